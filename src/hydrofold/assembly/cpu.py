@@ -1,0 +1,141 @@
+"""CPU contraction and scatter kernels (numba).
+
+The element tangent K_e = sum_q B^T A B dV is contracted from the quadrature-point tangents A
+and scattered straight into the CSR data array of the global matrix through a precomputed map,
+using the symmetry of A and K_e (only local pairs r <= s are formed). Cells are processed in
+colour classes (no two cells of a class share a node), so the classes run in parallel without
+write conflicts.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, parallel=True, fastmath=False)
+def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data):
+    """Add sum_q B^T A B dV of every cell to ``data``.
+
+    dNdX (n_cells, n_qp, npe, dim); dV (n_cells, n_qp); A (n_cells, n_qp, dim, dim, dim, dim);
+    pair_upper/pair_lower (n_cells, n_pairs) int64 data positions of local pair (r <= s) and of
+    its transpose (-1: skip); colours: cells color_cells[color_ptr[k]:color_ptr[k+1]].
+    """
+    n_cells, n_qp, npe, dim = dNdX.shape
+    nde = npe * dim
+    for k in range(color_ptr.size - 1):
+        start = color_ptr[k]
+        stop = color_ptr[k + 1]
+        for ii in numba.prange(start, stop):
+            c = color_cells[ii]
+            Ke = np.zeros((nde, nde))
+            G = np.empty((npe, dim, dim, dim))
+            for q in range(n_qp):
+                w = dV[c, q]
+                for b in range(npe):
+                    for i in range(dim):
+                        for J in range(dim):
+                            for kk in range(dim):
+                                s = 0.0
+                                for L in range(dim):
+                                    s += A[c, q, i, J, kk, L] * dNdX[c, q, b, L]
+                                G[b, i, J, kk] = s * w
+                for a in range(npe):
+                    for i in range(dim):
+                        r = a * dim + i
+                        for b in range(a, npe):
+                            k0 = i if b == a else 0
+                            for kk in range(k0, dim):
+                                s = 0.0
+                                for J in range(dim):
+                                    s += dNdX[c, q, a, J] * G[b, i, J, kk]
+                                Ke[r, b * dim + kk] += s
+            p = 0
+            for r in range(nde):
+                for s2 in range(r, nde):
+                    v = Ke[r, s2]
+                    iu = pair_upper[c, p]
+                    if iu >= 0:
+                        data[iu] += v
+                    il = pair_lower[c, p]
+                    if il >= 0:
+                        data[il] += v
+                    p += 1
+
+
+@numba.njit(cache=True)
+def residual_into(dNdX, dV, P, cell_dofs, out):
+    """Add sum_q P : grad N dV of every cell to the global vector ``out`` (n_dofs,)."""
+    n_cells, n_qp, npe, dim = dNdX.shape
+    for c in range(n_cells):
+        for q in range(n_qp):
+            w = dV[c, q]
+            for a in range(npe):
+                for i in range(dim):
+                    s = 0.0
+                    for J in range(dim):
+                        s += P[c, q, i, J] * dNdX[c, q, a, J]
+                    out[cell_dofs[c, a * dim + i]] += s * w
+
+
+@numba.njit(cache=True)
+def deformation_gradient(u, cells, dNdX, out):
+    """F = I + sum_a u_a (x) dN_a/dX into ``out`` (n_cells, n_qp, dim, dim); u (n_nodes, dim)."""
+    n_cells, n_qp, npe, dim = dNdX.shape
+    for c in range(n_cells):
+        for q in range(n_qp):
+            for i in range(dim):
+                for J in range(dim):
+                    s = 1.0 if i == J else 0.0
+                    for a in range(npe):
+                        s += u[cells[c, a], i] * dNdX[c, q, a, J]
+                    out[c, q, i, J] = s
+
+
+def greedy_coloring(cells: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Colour cells so that no two cells of a colour share a node.
+
+    Returns ``(order, ptr)``: cell indices sorted by colour and colour offsets."""
+    return _greedy_coloring(np.ascontiguousarray(cells, dtype=np.int64), n_nodes)
+
+
+@numba.njit(cache=True)
+def _greedy_coloring(cells, n_nodes):
+    n_cells, npe = cells.shape
+    color = -np.ones(n_cells, dtype=np.int64)
+    # node -> cells adjacency (CSR)
+    counts = np.zeros(n_nodes + 1, dtype=np.int64)
+    for c in range(n_cells):
+        for a in range(npe):
+            counts[cells[c, a] + 1] += 1
+    for i in range(n_nodes):
+        counts[i + 1] += counts[i]
+    fill = counts[:-1].copy()
+    adj = np.empty(counts[-1], dtype=np.int64)
+    for c in range(n_cells):
+        for a in range(npe):
+            n = cells[c, a]
+            adj[fill[n]] = c
+            fill[n] += 1
+    used = np.full(256, -1, dtype=np.int64)
+    n_colors = 0
+    for c in range(n_cells):
+        for a in range(npe):
+            n = cells[c, a]
+            for j in range(counts[n], counts[n + 1]):
+                o = adj[j]
+                if color[o] >= 0:
+                    used[color[o]] = c
+        k = 0
+        while used[k] == c:
+            k += 1
+        color[c] = k
+        if k + 1 > n_colors:
+            n_colors = k + 1
+    order = np.argsort(color, kind="mergesort")
+    ptr = np.zeros(n_colors + 1, dtype=np.int64)
+    for c in range(n_cells):
+        ptr[color[c] + 1] += 1
+    for k in range(n_colors):
+        ptr[k + 1] += ptr[k]
+    return order, ptr

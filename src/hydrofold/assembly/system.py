@@ -1,0 +1,261 @@
+"""The assembled system of a model: total energy, residual and tangent over the free dofs.
+
+The total potential is the sum of the strain energy (one JAX kernel per material kind), the
+potential of the external loads (gravity) and any extra energy terms (contact barrier).
+Unknowns are the nodal displacements ``u`` ``(n_nodes, dim)``, flattened node-major
+(dof = node * dim + component). Constrained dofs are eliminated: solvers see the free dofs only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from .._jax import jnp
+from ..fem.kinematics import cell_geometry
+from ..materials.base import broadcast_parameters
+from ..model import Model
+from . import cpu
+from .qp import make_kernels
+from .sparse import SparsePattern, build_pattern
+
+
+class EnergyTerm(Protocol):
+    """An extra energy on the nodal displacements (e.g. the contact barrier)."""
+
+    def value(self, u: np.ndarray) -> float: ...
+
+    def gradient(self, u: np.ndarray) -> np.ndarray: ...
+
+    def hessian(self, u: np.ndarray) -> sp.spmatrix: ...
+
+    def max_step(self, u: np.ndarray, du: np.ndarray) -> float: ...
+
+
+@dataclass
+class _Group:
+    kernels: Any
+    cells: np.ndarray  # global cell indices of this group
+    params: dict
+    conn: np.ndarray
+    dNdX: np.ndarray
+    dV: np.ndarray
+    cell_dofs: np.ndarray
+    color_order: np.ndarray
+    color_ptr: np.ndarray
+    pos: dict  # storage -> (pos_a, pos_b) restricted to this group
+
+
+class System:
+    """Compiled energy, residual and tangent of a :class:`~hydrofold.model.Model`.
+
+    Parameters
+    ----------
+    model : the model.
+    extra_terms : extra energy terms, each answering value/gradient/hessian/max_step.
+    """
+
+    def __init__(self, model: Model, extra_terms: Sequence[EnergyTerm] = ()):
+        self.model = model
+        mesh = model.mesh
+        self.mesh = mesh
+        self.dim = mesh.dim
+        self.n_dofs = mesh.n_nodes * self.dim
+        self.extra_terms = list(extra_terms)
+        geo = cell_geometry(mesh.points, mesh.cells, mesh.element)
+        self.geometry = geo
+        dim = self.dim
+        self.cell_dofs = (mesh.cells[:, :, None] * dim + np.arange(dim)).reshape(
+            mesh.n_cells, -1)
+        self.prescribed_dofs, self.prescribed_values = model.prescribed()
+        free_mask = np.ones(self.n_dofs, bool)
+        free_mask[self.prescribed_dofs] = False
+        self.free_dofs = np.flatnonzero(free_mask)
+        self.n_free = int(self.free_dofs.size)
+        self.free_index = -np.ones(self.n_dofs, dtype=np.int64)
+        self.free_index[self.free_dofs] = np.arange(self.n_free)
+        self._patterns: dict[str, SparsePattern] = {}
+
+        owner = model.material_of_cell()
+        materials = list(model.materials.values())
+        by_kind: dict[tuple, list[int]] = {}
+        for i, m in enumerate(materials):
+            key = (m.energy_fn(), m.admissible_fn(), tuple(sorted(m.parameters())))
+            by_kind.setdefault(key, []).append(i)
+        self.groups: list[_Group] = []
+        self.cell_order = np.empty(0, dtype=np.int64)
+        for (energy, admissible, names), mat_ids in by_kind.items():
+            cells_list, params_list = [], []
+            for i in mat_ids:
+                region_cells = np.flatnonzero(owner == i)
+                # parameters given per cell follow the order of the region's cells
+                p = broadcast_parameters(materials[i], region_cells.size)
+                cells_list.append(region_cells)
+                params_list.append(p)
+            cells = np.concatenate(cells_list)
+            params = {k: jnp.asarray(np.concatenate([p[k] for p in params_list]))
+                      for k in names}
+            conn = mesh.cells[cells]
+            order, ptr = cpu.greedy_coloring(conn, mesh.n_nodes)
+            self.groups.append(_Group(make_kernels(energy, admissible, dim), cells, params,
+                                      np.ascontiguousarray(conn),
+                                      np.ascontiguousarray(geo.dNdX[cells]),
+                                      np.ascontiguousarray(geo.dV[cells]),
+                                      np.ascontiguousarray(self.cell_dofs[cells]),
+                                      order, ptr, {}))
+        self.f_ext = self._external_forces()
+
+    # ---------------------------------------------------------------- helpers
+    def _external_forces(self) -> np.ndarray:
+        f = np.zeros(self.n_dofs)
+        g = self.model.gravity
+        if g is None:
+            return f
+        dens = np.zeros(self.mesh.n_cells)
+        owner = self.model.material_of_cell()
+        for i, (region, mat) in enumerate(self.model.materials.items()):
+            rho = (g.density or {}).get(region, getattr(mat, "density", 0.0))
+            dens[owner == i] = rho
+        geo = self.geometry
+        nodal = np.einsum("qa,cq,c->ca", geo.N, geo.dV, dens)  # (n_cells, npe)
+        acc = np.asarray(g.acceleration, dtype=float)
+        for k in range(self.dim):
+            f += np.bincount(self.cell_dofs[:, k::self.dim].ravel(),
+                             (nodal * acc[k]).ravel(), minlength=self.n_dofs)
+        return f
+
+    def pattern(self, storage: str) -> SparsePattern:
+        if storage not in self._patterns:
+            pat = build_pattern(self.cell_dofs, self.free_index, self.n_free, storage)
+            self._patterns[storage] = pat
+            offset = 0
+            # groups are contiguous slices of a stacked cell order: map each group's rows
+            for grp in self.groups:
+                grp.pos[storage] = (np.ascontiguousarray(pat.pos_a[grp.cells]),
+                                    np.ascontiguousarray(pat.pos_b[grp.cells]))
+                offset += grp.cells.size
+        return self._patterns[storage]
+
+    def full_vector(self, x_free: np.ndarray, load_factor: float = 1.0) -> np.ndarray:
+        """Full dof vector from the free values and the prescribed values at the load."""
+        u = np.empty(self.n_dofs)
+        u[self.free_dofs] = x_free
+        u[self.prescribed_dofs] = load_factor * self.prescribed_values
+        return u
+
+    def _F(self, grp: _Group, u: np.ndarray) -> np.ndarray:
+        n_cells, n_qp, _, dim = grp.dNdX.shape
+        F = np.empty((n_cells, n_qp, dim, dim))
+        cpu.deformation_gradient(u.reshape(-1, dim), grp.conn, grp.dNdX, F)
+        return F
+
+    # ------------------------------------------------------------- energies
+    def strain_energy(self, u: np.ndarray, T: float) -> float:
+        """Total strain energy (inf where any quadrature point is inadmissible)."""
+        total = 0.0
+        for grp in self.groups:
+            W, ok = grp.kernels.density(self._F(grp, u), T, grp.params)
+            if not bool(jnp.all(ok)):
+                return np.inf
+            total += float(jnp.sum(W * grp.dV))
+        return total
+
+    def energy(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> float:
+        """Total potential: strain energy - load_factor f_ext . u + extra terms."""
+        e = self.strain_energy(u, T)
+        if not np.isfinite(e):
+            return np.inf
+        e -= load_factor * float(self.f_ext @ u)
+        for term in self.extra_terms:
+            e += term.value(u)
+        return e
+
+    def internal_force(self, u: np.ndarray, T: float) -> np.ndarray:
+        """Gradient of the strain energy over all dofs ``(n_dofs,)``."""
+        r = np.zeros(self.n_dofs)
+        for grp in self.groups:
+            P = np.asarray(grp.kernels.stress(self._F(grp, u), T, grp.params))
+            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
+        return r
+
+    def gradient(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> np.ndarray:
+        """Gradient of the total potential over all dofs (reactions at constrained dofs)."""
+        g = self.internal_force(u, T) - load_factor * self.f_ext
+        for term in self.extra_terms:
+            g += term.gradient(u)
+        return g
+
+    def gradient_and_tangent(self, u: np.ndarray, T: float, load_factor: float = 1.0,
+                             projected: bool = False, storage: str = "upper"
+                             ) -> tuple[np.ndarray, sp.csr_matrix]:
+        """(gradient over all dofs, tangent over the free dofs in CSR ``storage``).
+
+        ``projected`` makes every quadrature-point tangent positive semi-definite, so the
+        assembled matrix is positive semi-definite by construction."""
+        pat = self.pattern(storage)
+        data = np.zeros(pat.nnz)
+        r = np.zeros(self.n_dofs)
+        for grp in self.groups:
+            F = self._F(grp, u)
+            fn = (grp.kernels.stress_tangent_projected if projected
+                  else grp.kernels.stress_tangent)
+            P, A = fn(F, T, grp.params)
+            P = np.asarray(P)
+            A = np.asarray(A)
+            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
+            pos_a, pos_b = grp.pos[storage]
+            cpu.tangent_into(grp.dNdX, grp.dV, A, pos_a, pos_b, grp.color_order,
+                             grp.color_ptr, data)
+        K = pat.matrix(data)
+        r -= load_factor * self.f_ext
+        if self.extra_terms:
+            f = self.free_dofs
+            for term in self.extra_terms:
+                r += term.gradient(u)
+                H = term.hessian(u)
+                if H is not None and H.nnz:
+                    H = sp.csr_matrix(H)[f][:, f]
+                    K = K + (sp.triu(H, format="csr") if storage == "upper" else H)
+            K = sp.csr_matrix(K)
+        return r, K
+
+    def tangent_action(self, u: np.ndarray, T: float, du: np.ndarray) -> np.ndarray:
+        """K(u) du over all dofs, matrix-free (used for the Dirichlet predictor)."""
+        out = np.zeros(self.n_dofs)
+        dim = self.dim
+        for grp in self.groups:
+            P, A = grp.kernels.stress_tangent(self._F(grp, u), T, grp.params)
+            dF = np.einsum("cai,cqaj->cqij", du.reshape(-1, dim)[grp.conn], grp.dNdX)
+            dP = np.einsum("cqijkl,cqkl->cqij", np.asarray(A), dF)
+            cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out)
+        return out
+
+    def max_step(self, u: np.ndarray, du: np.ndarray) -> float:
+        """Largest admissible fraction of the step ``du`` allowed by the extra terms (CCD)."""
+        alpha = 1.0
+        for term in self.extra_terms:
+            alpha = min(alpha, term.max_step(u, du))
+        return alpha
+
+    def reactions(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> np.ndarray:
+        """Reaction forces ``(n_nodes, dim)``: the gradient at constrained dofs, zero at free."""
+        g = self.gradient(u, T, load_factor)
+        out = np.zeros(self.n_dofs)
+        out[self.prescribed_dofs] = g[self.prescribed_dofs]
+        return out.reshape(-1, self.dim)
+
+
+def build_system(model: Model, extra_terms: Sequence[EnergyTerm] = ()) -> System:
+    """Compile the energy, residual and tangent of ``model`` (plus contact if enabled)."""
+    terms = list(extra_terms)
+    if model.contact is not None and model.contact.enabled:
+        from ..contact import make_contact_term  # noqa: PLC0415  (heavy optional import)
+
+        terms.append(make_contact_term(model))
+    return System(model, terms)
+
+
+EnergyFn = Callable[[np.ndarray], float]

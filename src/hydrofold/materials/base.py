@@ -1,0 +1,101 @@
+"""The material protocol: a strain-energy density as a pure JAX function.
+
+A material supplies ``energy(F, T, params)``: the strain-energy density per unit *reference*
+volume (units kT/v) as a function of the 3x3 deformation gradient ``F`` (measured from the
+material's stress-free reference), the temperature ``T`` (K) and a dict of scalar parameters.
+Stress and tangent come from automatic differentiation; no derivative is written by hand.
+
+``parameters()`` returns the parameter dict; values may be arrays with one entry per cell of
+the region the material is assigned to (patterned properties). ``admissible(F, T, params)``
+says where the energy is defined (default: ``det F > 0``); the assembly reports inadmissible
+states to the line search instead of evaluating the energy there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+
+import numpy as np
+
+from .._jax import jnp
+
+
+@runtime_checkable
+class Material(Protocol):
+    """What the assembly needs from a material."""
+
+    name: str
+
+    def parameters(self) -> Mapping[str, Any]:
+        """Parameter name -> float, or array ``(n_cells_in_region,)``."""
+        ...
+
+    def energy_fn(self) -> Callable:
+        """The pure function ``W(F, T, params) -> scalar``; the same object for all instances
+        of a material kind (cells of equal kind are assembled together)."""
+        ...
+
+    def admissible_fn(self) -> Callable:
+        """The pure function ``ok(F, T, params) -> bool``."""
+        ...
+
+
+def positive_jacobian(F, T, params):
+    """Default admissibility: det F > 0."""
+    return jnp.linalg.det(F) > 0.0
+
+
+@dataclass(frozen=True)
+class UserMaterial:
+    """A material from any energy function: hydrofold's answer to ABAQUS UHYPER.
+
+    Parameters
+    ----------
+    energy : ``W(F, T, params) -> scalar``, written with ``jax.numpy``; ``F`` is 3x3 (plane
+        strain embeds the in-plane gradient with F33 = 1), ``T`` in K, ``params`` a dict.
+    params : parameter values (floats, or arrays with one value per cell of the region).
+    name : a label for outputs.
+    admissible : optional ``ok(F, T, params) -> bool``; default det F > 0.
+    density : mass density per reference volume, used by gravity.
+
+    Example
+    -------
+    >>> def mooney_rivlin(F, T, p):
+    ...     C = F.T @ F; J = jnp.linalg.det(F)
+    ...     I1 = jnp.trace(C) * J ** (-2 / 3)
+    ...     I2 = 0.5 * (jnp.trace(C) ** 2 - jnp.trace(C @ C)) * J ** (-4 / 3)
+    ...     return p["c10"] * (I1 - 3) + p["c01"] * (I2 - 3) + 0.5 * p["k"] * (J - 1) ** 2
+    >>> mat = UserMaterial(mooney_rivlin, {"c10": 0.5, "c01": 0.1, "k": 10.0})
+    """
+
+    energy: Callable
+    params: Mapping[str, Any] = field(default_factory=dict)
+    name: str = "user"
+    admissible: Callable | None = None
+    density: float = 0.0
+
+    def parameters(self) -> Mapping[str, Any]:
+        return dict(self.params)
+
+    def energy_fn(self) -> Callable:
+        return self.energy
+
+    def admissible_fn(self) -> Callable:
+        return self.admissible or positive_jacobian
+
+
+def broadcast_parameters(material: Material, n_cells: int) -> dict[str, np.ndarray]:
+    """The material's parameters as float arrays ``(n_cells,)``."""
+    out = {}
+    for key, value in material.parameters().items():
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0:
+            arr = np.full(n_cells, float(arr))
+        elif arr.shape != (n_cells,):
+            from ..errors import ConfigError
+
+            raise ConfigError(f"{material.name}.{key}", f"per-cell values need shape "
+                              f"({n_cells},), got {arr.shape}")
+        out[key] = arr
+    return out
