@@ -1,0 +1,1 @@
+"""Subcommands of the ``hydrofold`` command line; each module defines ``register(subparsers)``."""

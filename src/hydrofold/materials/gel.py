@@ -1,0 +1,212 @@
+"""The temperature-sensitive PNIPAM hydrogel (Hong et al. 2008; Cai & Suo 2011).
+
+Energy per unit *reference* volume, units kT/v (about 4e7 Pa at room temperature), with ``F``
+the deformation gradient from the as-prepared, free-swollen, stress-free reference (isotropic
+stretch ``lambda0`` from the dry network; DESIGN §1.2)::
+
+    Fd = lambda0 F,  Jd = lambda0^3 det F,  I1d = lambda0^2 tr(F^T F),  phi = 1/Jd
+    Wd = 1/2 Nv (I1d - 3 - 2 ln Jd) + (Jd - 1) ln(1 - 1/Jd) + chi(T, phi) (1 - 1/Jd) - mu (Jd - 1)
+    chi(T, phi) = A0 + B0 T + (A1 + B1 T) phi
+    W(F, T) = s(T) Wd / lambda0^3
+
+``mu`` (units kT) is the chemical potential of the solvent, held fixed; ``s(T)`` is the entropic
+factor (below). The mixing term is the Flory-Rehner form of Hong et al.; the paper's printed
+equation (2), taken literally, lacks ``+chi`` and gives wrong swelling for chi depending on phi
+(see ``docs/gel.md``).
+
+Entropic factor
+---------------
+Every term of Wd is an entropy times T (network elasticity, mixing, and mu when mu is measured
+in units of the current kT). Normalizing by kT_ref/v therefore gives ``s(T) = T / T_ref``. The
+paper's UHYPER used fixed normalized constants, i.e. ``s = 1``. :data:`ENTROPIC_FACTOR_DEFAULT`
+(``False``: s = 1, as in the paper) is the one place where the default is set. Because s(T)
+multiplies the whole of Wd, it never moves a free-swelling equilibrium; it scales the gel's
+stresses and stiffness relative to the inert passive polymers by T/T_ref (about 5% at 284 K).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from .._jax import jax, jnp
+from ..errors import ConfigError, check_range
+from . import swelling
+
+#: Default of :attr:`PNIPAMGel.entropic_factor`: ``False`` multiplies the energy by 1 at every
+#: temperature (the paper's fixed normalized constants); ``True`` by T/T_ref.
+ENTROPIC_FACTOR_DEFAULT = False
+
+
+def gel_energy(F, T, p):
+    """W(F, T) of the PNIPAM gel per unit reference volume (kT/v); see the module docstring.
+
+    ``F`` 3x3 from the swollen reference (plane strain: F33 = 1); ``T`` in K; ``p`` a dict of
+    scalars with keys ``nv, lambda0, a0, b0, a1, b1, mu, entropic (0 or 1), t_ref``.
+
+    Defined where ``det F > 0`` and ``Jd > 1`` (wetter than dry). Outside, the energy and its
+    derivatives are evaluated at the safe substitute ``Jd = lambda0^3`` (the reference volume)
+    so that they stay finite (no NaN in gradients through ``jnp.where``); the assembly rejects
+    such states by :func:`gel_admissible` before using them.
+    """
+    lambda0 = p["lambda0"]
+    l0_cubed = lambda0**3
+    J = jnp.linalg.det(F)
+    Jd = l0_cubed * J
+    ok = (J > 0.0) & (Jd > 1.0)
+    Jd = jnp.where(ok, Jd, l0_cubed)
+    phi = 1.0 / Jd
+    I1d = lambda0**2 * jnp.sum(F * F)
+    chi = p["a0"] + p["b0"] * T + (p["a1"] + p["b1"] * T) * phi
+    Wd = (0.5 * p["nv"] * (I1d - 3.0 - 2.0 * jnp.log(Jd))
+          + (Jd - 1.0) * jnp.log1p(-phi)
+          + chi * (1.0 - phi)
+          - p["mu"] * (Jd - 1.0))
+    scale = 1.0 + p["entropic"] * (T / p["t_ref"] - 1.0)
+    return scale * Wd / l0_cubed
+
+
+def gel_admissible(F, T, p):
+    """``(det F > 0) & (lambda0^3 det F > 1)``: positive volume and wetter than dry."""
+    J = jnp.linalg.det(F)
+    return (J > 0.0) & (p["lambda0"] ** 3 * J > 1.0)
+
+
+@dataclass(frozen=True)
+class PNIPAMGel:
+    """The PNIPAM gel as a :class:`~hydrofold.materials.base.Material`.
+
+    Parameters
+    ----------
+    nv : Nv, network shear modulus of the dry network in kT/v (> 0).
+    lambda0 : isotropic swelling stretch of the reference from the dry network (> 1).
+    a0, b0, a1, b1 : chi(T, phi) = a0 + b0 T + (a1 + b1 T) phi (b0, b1 in 1/K).
+    mu : chemical potential in kT; ``None`` derives it so that the reference is stress-free at
+        ``reference_temperature`` (:meth:`stress_free_mu`).
+    reference_temperature : T_ref in K (> 0).
+    entropic_factor : multiply the energy by T/T_ref (default
+        :data:`ENTROPIC_FACTOR_DEFAULT`, off).
+    name, density : label, and mass per reference volume for gravity.
+
+    Defaults are Cai & Suo (2011) PNIPAM; :meth:`pnipam` is the named preset.
+    """
+
+    nv: float = swelling.NV_DEFAULT
+    lambda0: float = swelling.LAMBDA0_DEFAULT
+    a0: float = swelling.CAI_SUO_2011["a0"]
+    b0: float = swelling.CAI_SUO_2011["b0"]
+    a1: float = swelling.CAI_SUO_2011["a1"]
+    b1: float = swelling.CAI_SUO_2011["b1"]
+    mu: float | None = None
+    reference_temperature: float = swelling.T_REF_DEFAULT
+    entropic_factor: bool = ENTROPIC_FACTOR_DEFAULT
+    name: str = "gel"
+    density: float = 0.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("name", "entropic_factor") or (f.name == "mu" and value is None):
+                continue
+            v = check_range(f"{self.name}.{f.name}", value)
+            if not np.isfinite(v):
+                raise ConfigError(f"{self.name}.{f.name}", f"{v} is not finite; allowed range "
+                                  "(-inf, inf)")
+        check_range(f"{self.name}.nv", self.nv, 0.0, None)
+        check_range(f"{self.name}.lambda0", self.lambda0, 1.0, None)
+        check_range(f"{self.name}.reference_temperature", self.reference_temperature, 0.0, None)
+        check_range(f"{self.name}.density", self.density, 0.0, None, low_inclusive=True)
+        if not isinstance(self.entropic_factor, (bool, np.bool_)):
+            raise ConfigError(f"{self.name}.entropic_factor",
+                              f"expected true or false, got {self.entropic_factor!r}")
+
+    @classmethod
+    def pnipam(cls, **overrides: Any) -> "PNIPAMGel":
+        """Cai & Suo (2011) PNIPAM as used by Guo et al. (2013): A0 = -12.947, B0 = 0.04496 /K,
+        A1 = 17.92, B1 = -0.0569 /K, Nv = 0.01, lambda0 = 1.5, T_ref = 300 K, mu stress-free
+        at T_ref (-0.0343). Any field may be overridden by keyword."""
+        base = cls(nv=swelling.NV_DEFAULT, lambda0=swelling.LAMBDA0_DEFAULT,
+                   reference_temperature=swelling.T_REF_DEFAULT, **swelling.CAI_SUO_2011)
+        return replace(base, **overrides) if overrides else base
+
+    # ----------------------------------------------------------------------------------------
+
+    def _coefficients(self) -> dict[str, float]:
+        return {"nv": float(self.nv), "a0": float(self.a0), "b0": float(self.b0),
+                "a1": float(self.a1), "b1": float(self.b1)}
+
+    def stress_free_mu(self) -> float:
+        """The mu (kT) for which the reference (stretch lambda0 from dry) is stress-free at
+        ``reference_temperature``: -0.03430 for the preset."""
+        return swelling.stress_free_mu(float(self.lambda0), float(self.reference_temperature),
+                                       **self._coefficients())
+
+    @property
+    def chemical_potential(self) -> float:
+        """The mu in use: ``mu`` if given, else :meth:`stress_free_mu`."""
+        return self.stress_free_mu() if self.mu is None else float(self.mu)
+
+    def parameters(self) -> Mapping[str, Any]:
+        p: dict[str, float] = self._coefficients()
+        p.update(lambda0=float(self.lambda0), mu=self.chemical_potential,
+                 entropic=1.0 if self.entropic_factor else 0.0,
+                 t_ref=float(self.reference_temperature))
+        return p
+
+    def energy_fn(self):
+        return gel_energy
+
+    def admissible_fn(self):
+        return gel_admissible
+
+    # ----------------------------------------------------------------------------------------
+
+    def network_shear_modulus(self) -> float:
+        """Nv / lambda0 (kT/v): the small-strain shear modulus of the stress-free swollen
+        network (0.00667 for the preset), times T/T_ref with the entropic factor."""
+        return float(self.nv) / float(self.lambda0)
+
+    def free_swelling(self, T: float) -> swelling.SwellingEquilibria:
+        """Every free-swelling equilibrium at ``T`` with this gel's mu."""
+        return swelling.free_swelling_stretches(T, self.chemical_potential,
+                                                **self._coefficients())
+
+    def small_strain_moduli(self, T: float | None = None) -> tuple[float, float, float, float]:
+        """``(E, nu, K, G)`` (kT/v) of the gel at fixed mu, linearized about its stress-free,
+        freely swollen state at ``T`` (default ``reference_temperature``, where that state is
+        the reference F = I), from the AD tangent of W.
+
+        The state is ``F0 = (lambda_T / lambda0) I`` with ``lambda_T`` the stable free-swelling
+        stretch at T (the one nearest lambda0 if the gel is bistable there); the energy per
+        volume of that state, ``W'(F') = W(F' F0) / det F0``, is stress-free at ``F' = I`` and
+        its tangent ``A = d2W'/dF'2`` there is the isotropic elasticity tensor:
+        ``G = A_1212``, ``lambda = A_1122``, ``K = lambda + 2G/3``, ``E = 9KG/(3K + G)``,
+        ``nu = (3K - 2G)/(2(3K + G))``. Analytically ``G = Nv / lambda_T`` and
+        ``K = -phi dmu_eq/dphi`` at ``phi = lambda_T^-3`` (times T/T_ref with the entropic
+        factor). For the preset at 300 K: G = Nv/lambda0 = 0.00667, K = 0.0471, E = 0.0191,
+        nu = 0.432.
+        """
+        T = float(self.reference_temperature) if T is None else check_range("T", T, 0.0, None)
+        l0 = float(self.lambda0)
+        if T == float(self.reference_temperature) and self.mu is None:
+            stretch = 1.0
+        else:
+            stable = self.free_swelling(T).stable_stretches
+            if not stable:
+                raise ConfigError("T", f"no stable free-swelling state at {T:g} K")
+            stretch = min(stable, key=lambda s: abs(s - l0)) / l0
+        params = {k: jnp.asarray(v) for k, v in self.parameters().items()}
+        F0 = stretch * jnp.eye(3)
+
+        def energy_about_state(F):
+            return gel_energy(F @ F0, T, params) / stretch**3
+
+        A = np.asarray(jax.hessian(energy_about_state)(jnp.eye(3)))
+        G = float(A[0, 1, 0, 1])
+        lam = float(A[0, 0, 1, 1])
+        K = lam + 2.0 * G / 3.0
+        E = 9.0 * K * G / (3.0 * K + G)
+        nu = (3.0 * K - 2.0 * G) / (2.0 * (3.0 * K + G))
+        return E, nu, K, G

@@ -1,0 +1,178 @@
+"""Newton's method on a total energy with an energy line search.
+
+The solver takes functions (energy, gradient-and-tangent, linear solve, step cap) and knows
+nothing of finite elements. Safeguards (DESIGN §2.2):
+
+- far from convergence the tangent is the quadrature-point PSD projection (positive
+  semi-definite by construction); near convergence (relative residual below
+  ``exact_tangent_below``) the exact tangent is used, falling back to the projected one when
+  the factorization reports it indefinite or the direction is not a descent direction;
+- backtracking (Armijo) line search on the total energy, started from the largest step that
+  keeps the state admissible (energy finite) and, with contact, collision free (CCD cap);
+- converged when the residual norm is below ``atol + rtol * reference`` and the last update
+  is below ``xtol`` relative to the size of the state.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConvergenceError
+from .linear import NotPositiveDefinite
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class NewtonOptions:
+    """Newton settings.
+
+    rtol, atol : residual tolerance ``||g|| <= atol + rtol * reference`` where reference is
+        ``residual_reference`` if given, else the residual norm at the start.
+    xtol : update tolerance ``||dx||_inf <= xtol * max(1, ||x||_inf)``.
+    max_iterations : Newton iterations before giving up.
+    tangent : "auto" (projected far, exact near convergence), "exact" or "projected".
+    exact_tangent_below : relative residual where "auto" switches to the exact tangent.
+    armijo : sufficient-decrease constant c in E(x + a d) <= E(x) + c a g.d.
+    max_backtracks : halvings of the step before the line search fails.
+    """
+
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    xtol: float = 1e-8
+    max_iterations: int = 30
+    tangent: str = "auto"
+    exact_tangent_below: float = 1e-2
+    armijo: float = 1e-4
+    max_backtracks: int = 30
+
+
+@dataclass
+class NewtonResult:
+    x: np.ndarray
+    converged: bool
+    iterations: int
+    residual_norm: float
+    energy: float
+    residual_history: list = field(default_factory=list)
+    message: str = ""
+
+
+def newton(x0: np.ndarray,
+           energy: Callable[[np.ndarray], float],
+           gradient: Callable[[np.ndarray], np.ndarray],
+           gradient_and_tangent: Callable[[np.ndarray, bool], tuple],
+           linear_solve: Callable,
+           options: NewtonOptions = NewtonOptions(),
+           max_step: Callable[[np.ndarray, np.ndarray], float] | None = None,
+           residual_reference: float | None = None,
+           on_iteration: Callable[[int, float], None] | None = None) -> NewtonResult:
+    """Minimize ``energy`` from ``x0``.
+
+    Parameters
+    ----------
+    energy : x -> total energy (``inf`` where the state is inadmissible).
+    gradient : x -> gradient (free dofs).
+    gradient_and_tangent : (x, projected) -> (gradient, sparse tangent in the storage the
+        linear solver expects).
+    linear_solve : (K, b) -> x; raises :class:`NotPositiveDefinite` on an indefinite K.
+    max_step : (x, dx) -> largest safe fraction of dx in (0, 1] (e.g. CCD); None: 1.
+    on_iteration : called with (iteration, residual norm) after each iteration.
+
+    Raises
+    ------
+    ConvergenceError : inadmissible start, failed line search, too many iterations.
+    """
+    x = np.array(x0, dtype=float, copy=True)
+    E = energy(x)
+    if not np.isfinite(E):
+        raise ConvergenceError("the starting state is inadmissible (J <= 0 or a gel at its "
+                               "dry state somewhere)")
+    history: list[float] = []
+    ref = residual_reference
+    mode = options.tangent
+    for it in range(options.max_iterations + 1):
+        projected = mode == "projected"
+        if mode == "auto":
+            rel = history[-1] / ref if history and ref else np.inf
+            projected = rel > options.exact_tangent_below
+        g, K = gradient_and_tangent(x, projected)
+        gnorm = float(np.linalg.norm(g))
+        history.append(gnorm)
+        if ref is None:
+            ref = max(gnorm, 1e-300)
+            if mode == "auto":
+                projected_next = gnorm / ref > options.exact_tangent_below
+                if projected_next != projected:
+                    g, K = gradient_and_tangent(x, projected_next)
+                    projected = projected_next
+        if on_iteration is not None:
+            on_iteration(it, gnorm)
+        tol = options.atol + options.rtol * ref
+        if gnorm <= tol and (it == 0 or last_update <= options.xtol * max(1.0, np.max(np.abs(x)))):
+            return NewtonResult(x, True, it, gnorm, E, history)
+        if it == options.max_iterations:
+            break
+        d = _direction(g, K, projected, x, gradient_and_tangent, linear_solve)
+        slope = float(g @ d)
+        alpha = 1.0
+        if max_step is not None:
+            alpha = min(1.0, max_step(x, d))
+            if not alpha > 0.0:
+                raise ConvergenceError("the collision-free step is zero (surfaces touch)")
+        accepted = False
+        for _ in range(options.max_backtracks):
+            x_try = x + alpha * d
+            E_try = energy(x_try)
+            if np.isfinite(E_try):
+                if E_try <= E + options.armijo * alpha * slope:
+                    accepted = True
+                    break
+                # near convergence the energy decrease is below round-off: accept a full
+                # step that reduces the residual
+                if abs(E_try - E) <= 1e-12 * max(1.0, abs(E)) and alpha == 1.0:
+                    if np.linalg.norm(gradient(x_try)) < gnorm:
+                        accepted = True
+                        break
+            alpha *= 0.5
+        if not accepted:
+            raise ConvergenceError(f"line search failed after {options.max_backtracks} "
+                                   f"halvings (residual {gnorm:.3e})")
+        last_update = float(np.max(np.abs(alpha * d)))
+        x, E = x_try, E_try
+    raise ConvergenceError(f"no convergence in {options.max_iterations} iterations "
+                           f"(residual {history[-1]:.3e}, tolerance {tol:.3e})")
+
+
+def _direction(g, K, projected, x, gradient_and_tangent, linear_solve):
+    try:
+        d = linear_solve(K, -g)
+        if float(g @ d) < 0.0:
+            return d
+    except NotPositiveDefinite:
+        pass
+    if not projected:
+        _, Kp = gradient_and_tangent(x, True)
+        try:
+            d = linear_solve(Kp, -g)
+            if float(g @ d) < 0.0:
+                return d
+        except NotPositiveDefinite:
+            pass
+    # a positive semi-definite tangent can be singular (a mechanism): shift it by tau I
+    Kp = K if projected else gradient_and_tangent(x, True)[1]
+    scale = float(np.max(np.abs(Kp.diagonal()))) or 1.0
+    eye = sp.identity(Kp.shape[0], format="csr")
+    for tau in scale * 10.0 ** np.arange(-8, 3):
+        try:
+            d = linear_solve(sp.csr_matrix(Kp + tau * eye), -g)
+            if float(g @ d) < 0.0:
+                return d
+        except NotPositiveDefinite:
+            continue
+    return -g / max(1.0, float(np.linalg.norm(g)))
