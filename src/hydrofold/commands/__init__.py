@@ -1,1 +1,0 @@
-"""Subcommands of the ``hydrofold`` command line; each module defines ``register(subparsers)``."""

@@ -106,18 +106,18 @@ class PNIPAMGel:
     density: float = 0.0
 
     def __post_init__(self):
+        lower = {"nv": 0.0, "lambda0": 1.0, "reference_temperature": 0.0, "density": 0.0}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in ("name", "entropic_factor") or (f.name == "mu" and value is None):
                 continue
-            v = check_range(f"{self.name}.{f.name}", value)
+            low = lower.get(f.name)
+            field = f"{self.name}.{f.name}"
+            v = check_range(field, value, low, None, low_inclusive=f.name == "density")
             if not np.isfinite(v):
-                raise ConfigError(f"{self.name}.{f.name}", f"{v} is not finite; allowed range "
-                                  "(-inf, inf)")
-        check_range(f"{self.name}.nv", self.nv, 0.0, None)
-        check_range(f"{self.name}.lambda0", self.lambda0, 1.0, None)
-        check_range(f"{self.name}.reference_temperature", self.reference_temperature, 0.0, None)
-        check_range(f"{self.name}.density", self.density, 0.0, None, low_inclusive=True)
+                lo = "-inf" if low is None else f"{low:g}"
+                lb = "[" if f.name == "density" else "("
+                raise ConfigError(field, f"{v} is not finite; allowed range {lb}{lo}, inf)")
         if not isinstance(self.entropic_factor, (bool, np.bool_)):
             raise ConfigError(f"{self.name}.entropic_factor",
                               f"expected true or false, got {self.entropic_factor!r}")

@@ -126,6 +126,11 @@ class Solver:
             if self.on_iteration is not None:
                 self.on_iteration(it, r)
 
+        u0 = full(x_guess)
+        for term in sysm.extra_terms:
+            if hasattr(term, "begin_solve"):
+                # e.g. adapt the barrier stiffness: only between solves, never inside one
+                term.begin_solve(u0, sysm.internal_force(u0, T) - load_factor * sysm.f_ext)
         res = newton(x_guess, energy, gradient, grad_tangent, self.linear.solve, self.options,
                      max_step if sysm.extra_terms else None, residual_reference, count)
         return res

@@ -1,0 +1,220 @@
+"""``hydrofold swell``: free-swelling equilibria of the PNIPAM gel against temperature.
+
+Prints every equilibrium stretch (from dry and from the as-prepared reference) with its
+stability, the bistable range and the Maxwell temperature at the given mu; ``--json`` prints
+one JSON object instead; ``--plot FILE.png`` draws lambda(T) with every branch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, check_range
+from ..materials import swelling
+
+DEFAULT_RANGE = (270.0, 320.0)
+N_TABLE_POINTS = 11  # temperatures tabulated over --range when no --temperature is given
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add the ``swell`` subcommand to an argparse subparsers object (``func=run``)."""
+    p = subparsers.add_parser(
+        "swell", help="free-swelling equilibria of the PNIPAM gel",
+        description="Free-swelling equilibria of the PNIPAM gel (Cai & Suo 2011) at fixed "
+                    "chemical potential: every equilibrium stretch, its stability, the "
+                    "bistable range and the Maxwell temperature.")
+    p.add_argument("--temperature", "-T", type=float, nargs="+", metavar="T",
+                   help="temperatures in K (required unless --plot or --range is given)")
+    p.add_argument("--mu", type=float, default=None,
+                   help="chemical potential in kT (default: stress-free at lambda0, T_ref)")
+    p.add_argument("--nv", type=float, default=swelling.NV_DEFAULT,
+                   help=f"network modulus Nv in kT/v (default {swelling.NV_DEFAULT:g})")
+    p.add_argument("--lambda0", type=float, default=swelling.LAMBDA0_DEFAULT,
+                   help="swelling stretch of the reference from dry "
+                        f"(default {swelling.LAMBDA0_DEFAULT:g})")
+    p.add_argument("--reference-temperature", type=float, default=swelling.T_REF_DEFAULT,
+                   metavar="TR", help=f"T_ref in K (default {swelling.T_REF_DEFAULT:g})")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="draw lambda(T) over --range with every branch")
+    p.add_argument("--range", type=float, nargs=2, metavar=("TMIN", "TMAX"), default=None,
+                   help="temperature range of the plot (default %g %g)" % DEFAULT_RANGE)
+    p.set_defaults(func=run)
+    return p
+
+
+def _finite(field: str, value: float, low: float | None = None) -> float:
+    v = check_range(field, value, low, None)
+    if not math.isfinite(v):
+        lo = "-inf" if low is None else f"{low:g}"
+        raise ConfigError(field, f"{v} is outside the allowed range ({lo}, inf)")
+    return v
+
+
+def _validated(args) -> dict[str, Any]:
+    nv = _finite("--nv", args.nv, 0.0)
+    lambda0 = _finite("--lambda0", args.lambda0, 1.0)
+    t_ref = _finite("--reference-temperature", args.reference_temperature, 0.0)
+    temps = [_finite("--temperature", T, 0.0) for T in (args.temperature or [])]
+    t_range = DEFAULT_RANGE if args.range is None else tuple(args.range)
+    t_min = _finite("--range", t_range[0], 0.0)
+    t_max = _finite("--range", t_range[1], 0.0)
+    if not t_min < t_max:
+        raise ConfigError("--range", f"TMIN = {t_min:g} must be < TMAX = {t_max:g}")
+    if not temps and args.plot is None and args.range is None:
+        raise ConfigError("--temperature", "give one or more temperatures (K), or --plot or "
+                          "--range")
+    plot = None
+    if args.plot is not None:
+        plot = Path(args.plot)
+        if not plot.parent.is_dir():
+            raise ConfigError("--plot", f"directory {str(plot.parent)!r} does not exist")
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        kinds = FigureCanvasBase.get_supported_filetypes()
+        if plot.suffix.lower().lstrip(".") not in kinds:
+            raise ConfigError("--plot", f"unsupported picture format {plot.suffix!r}; allowed: "
+                              + ", ".join("." + k for k in sorted(kinds)))
+    mu = swelling.stress_free_mu(lambda0, t_ref, nv) if args.mu is None else \
+        _finite("--mu", args.mu)
+    if not temps:
+        temps = list(np.linspace(t_min, t_max, N_TABLE_POINTS))
+    return {"nv": nv, "lambda0": lambda0, "t_ref": t_ref, "mu": mu, "temperatures": temps,
+            "range": (t_min, t_max), "plot": plot}
+
+
+def swelling_report(mu: float, nv: float, lambda0: float, t_ref: float,
+                    temperatures: list[float]) -> dict[str, Any]:
+    """The JSON-ready summary printed by ``hydrofold swell --json``."""
+    points = []
+    for T in temperatures:
+        eq = swelling.free_swelling_stretches(T, mu, nv)
+        points.append({"temperature": float(T),
+                       "stretch_from_dry": list(eq.stretch_from_dry),
+                       "stretch_from_reference": list(eq.stretch_from_reference(lambda0)),
+                       "polymer_fraction": list(eq.polymer_fraction),
+                       "stable": list(eq.stable)})
+    bistable = swelling.bistable_range(mu, nv)
+    return {"mu": float(mu), "nv": float(nv), "lambda0": float(lambda0),
+            "reference_temperature": float(t_ref),
+            "bistable_range": None if bistable is None else [float(t) for t in bistable],
+            "maxwell_temperature": swelling.maxwell_temperature(mu, nv),
+            "points": points}
+
+
+def _table(report: dict[str, Any]) -> str:
+    lines = [f"PNIPAM gel, free swelling: mu = {report['mu']:.5f} kT, Nv = {report['nv']:g}, "
+             f"lambda0 = {report['lambda0']:g} (T_ref = {report['reference_temperature']:g} K)"]
+    if report["bistable_range"] is None:
+        lines.append("bistable range: none (continuous swelling curve)")
+    else:
+        lo, hi = report["bistable_range"]
+        lines.append(f"bistable range: {lo:.3f} - {hi:.3f} K; Maxwell temperature "
+                     f"{report['maxwell_temperature']:.3f} K")
+    lines.append(f"{'T [K]':>9}  {'stretch from dry':>16}  {'from reference':>14}  "
+                 f"{'phi':>8}  stable")
+    for pt in report["points"]:
+        rows = zip(pt["stretch_from_dry"], pt["stretch_from_reference"],
+                   pt["polymer_fraction"], pt["stable"])
+        any_row = False
+        for s, r, phi, ok in rows:
+            lines.append(f"{pt['temperature']:9.3f}  {s:16.5f}  {r:14.5f}  {phi:8.5f}  "
+                         f"{'yes' if ok else 'no'}")
+            any_row = True
+        if not any_row:
+            lines.append(f"{pt['temperature']:9.3f}  {'(none)':>16}")
+    return "\n".join(lines)
+
+
+def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref: float,
+                        t_range: tuple[float, float],
+                        temperatures: list[float] | None = None) -> None:
+    """Draw lambda(T)/lambda0 at fixed mu over ``t_range``: stable branches solid, unstable
+    dashed, the bistable range shaded and the Maxwell jump marked; writes ``path``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.4), dpi=150)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    branches = swelling.free_swelling_branches(mu, *t_range, nv=nv)
+    bistable = swelling.bistable_range(mu, nv)
+    t_maxwell = swelling.maxwell_temperature(mu, nv)
+    jump = None
+    if t_maxwell is not None:
+        eq = swelling.free_swelling_stretches(t_maxwell, mu, nv).stable_stretches
+        jump = [min(eq) / lambda0, max(eq) / lambda0]
+
+    def draw(axes, branches, legend):
+        labelled = set()
+        for br in branches:
+            style = "-" if br.stable else "--"
+            label = "stable" if br.stable else "unstable"
+            axes.plot(br.temperature, br.stretch_from_dry / lambda0, style, color="C0", lw=1.8,
+                      label=None if (label in labelled or not legend) else label)
+            labelled.add(label)
+        if bistable is not None:
+            axes.axvspan(*bistable, color="C1", alpha=0.15, label=None if not legend else
+                         f"bistable {bistable[0]:.2f}-{bistable[1]:.2f} K")
+        if jump is not None:
+            axes.plot([t_maxwell, t_maxwell], jump, ":", color="C3", lw=1.5,
+                      label=None if not legend else f"Maxwell {t_maxwell:.2f} K")
+
+    draw(ax, branches, True)
+    if bistable is not None:
+        # The transition is a fraction of a kelvin wide: zoom on it.
+        width = bistable[1] - bistable[0]
+        zoom = (max(t_range[0], bistable[0] - 0.6 * width),
+                min(t_range[1], bistable[1] + 0.6 * width))
+        if zoom[0] < zoom[1]:
+            inset = ax.inset_axes([0.09, 0.08, 0.36, 0.42])
+            draw(inset, swelling.free_swelling_branches(mu, *zoom, nv=nv), False)
+            inset.set_xlim(*zoom)
+            inset.tick_params(labelsize=6)
+            inset.set_title("transition (zoom)", fontsize=7)
+            inset.grid(alpha=0.3)
+    if t_range[0] <= t_ref <= t_range[1]:
+        ref = swelling.free_swelling_stretches(t_ref, mu, nv).stretch_from_dry
+        ax.plot([t_ref] * len(ref), np.asarray(ref) / lambda0, "o", mfc="none", color="k",
+                ms=5, label=f"T_ref = {t_ref:g} K")
+    if temperatures:
+        for T in temperatures:
+            eq = swelling.free_swelling_stretches(T, mu, nv).stable_stretches
+            ax.plot([T] * len(eq), np.asarray(eq) / lambda0, "s", color="C2", ms=4,
+                    label=None if "asked" in labelled else "requested T")
+            labelled.add("asked")
+    ax.set_xlim(*t_range)
+    ax.set_xlabel("temperature T [K]")
+    ax.set_ylabel(r"stretch from reference $\lambda/\lambda_0$")
+    sec = ax.secondary_yaxis("right", functions=(lambda y: y * lambda0,
+                                                  lambda y: y / lambda0))
+    sec.set_ylabel(r"stretch from dry $\lambda$")
+    ax.set_title(f"PNIPAM free swelling: $\\mu$ = {mu:.4f} kT, Nv = {nv:g}, "
+                 f"$\\lambda_0$ = {lambda0:g}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def run(args) -> int:
+    """Run ``hydrofold swell``; raises :class:`~hydrofold.errors.ConfigError` on bad input."""
+    opts = _validated(args)
+    report = swelling_report(opts["mu"], opts["nv"], opts["lambda0"], opts["t_ref"],
+                             opts["temperatures"])
+    if opts["plot"] is not None:
+        plot_swelling_curve(opts["plot"], opts["mu"], opts["nv"], opts["lambda0"],
+                            opts["t_ref"], opts["range"], args.temperature)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(_table(report))
+        if opts["plot"] is not None:
+            print(f"wrote {opts['plot']}")
+    return 0
