@@ -62,10 +62,11 @@ def test_range_without_temperatures_tabulates(capsys):
     assert out["points"][0]["temperature"] == 280.0
 
 
-@pytest.mark.parametrize("mu", ["0", None], ids=["mu0", "mu-ref"])
-def test_plot_writes_png(tmp_path, capsys, mu):
+@pytest.mark.parametrize("extra", [["--mu", "0"], [], ["-T", "284", "305.3", "--mu", "0"]],
+                         ids=["mu0", "mu-ref", "with-temperatures"])
+def test_plot_writes_png(tmp_path, capsys, extra):
     path = tmp_path / "swelling.png"
-    argv = ["--plot", str(path), "--range", "295", "310"] + (["--mu", mu] if mu else [])
+    argv = ["--plot", str(path), "--range", "280", "310"] + extra
     assert run(argv) == 0
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000

@@ -15,7 +15,8 @@ from hydrofold.materials import swelling
 
 GEL = PNIPAMGel.pnipam()
 GEL_ENTROPIC = PNIPAMGel.pnipam(entropic_factor=True)
-P = jax.grad(gel_energy)
+P = jax.jit(jax.grad(gel_energy))
+A_FN = jax.jit(jax.hessian(gel_energy))
 
 
 def params(gel=GEL):
@@ -109,7 +110,7 @@ def test_tangent_against_finite_differences_and_symmetric():
     rng = np.random.default_rng(2)
     F = jnp.asarray(np.eye(3) * 0.95 + 0.05 * rng.standard_normal((3, 3)))
     p, T = params(), 296.0
-    A = np.asarray(jax.hessian(gel_energy)(F, T, p)).reshape(9, 9)
+    A = np.asarray(A_FN(F, T, p)).reshape(9, 9)
     h = 1e-6
     fd = np.zeros((9, 9))
     for k in range(9):
@@ -123,7 +124,7 @@ def test_tangent_against_finite_differences_and_symmetric():
 
 
 def test_tangent_at_reference_gives_network_shear_and_bulk_modulus():
-    A = np.asarray(jax.hessian(gel_energy)(jnp.eye(3), 300.0, params()))
+    A = np.asarray(A_FN(jnp.eye(3), 300.0, params()))
     G = GEL.nv / GEL.lambda0
     assert A[0, 1, 0, 1] == pytest.approx(G, rel=1e-10)
     assert GEL.network_shear_modulus() == pytest.approx(0.0066667, abs=1e-7)
@@ -168,7 +169,7 @@ def test_admissibility_guard(F):
     assert not bool(gel_admissible(F, 300.0, p))
     assert math.isfinite(float(gel_energy(F, 300.0, p)))
     assert np.all(np.isfinite(np.asarray(P(F, 300.0, p))))
-    assert np.all(np.isfinite(np.asarray(jax.hessian(gel_energy)(F, 300.0, p))))
+    assert np.all(np.isfinite(np.asarray(A_FN(F, 300.0, p))))
 
 
 def test_admissible_just_above_dry_and_vectorized():

@@ -10,6 +10,7 @@ from hydrofold.materials import swelling
 from hydrofold.materials.gel import PNIPAMGel, gel_energy
 
 MU_REF = swelling.stress_free_mu()
+P_FN = jax.jit(jax.grad(gel_energy))
 C = swelling.CAI_SUO_2011
 
 
@@ -179,7 +180,7 @@ def test_constrained_layer_equilibrium_and_stress(T):
     assert eq.constraint_stress[0] == pytest.approx(sigma11, abs=1e-8)
     # The same through the FE energy: F = diag(1, 1, l3/lambda0) from the reference.
     F = jnp.diag(jnp.array([1.0, 1.0, l3 / 1.5]))
-    P = np.asarray(jax.grad(gel_energy)(F, T, PNIPAMGel.pnipam().parameters()))
+    P = np.asarray(P_FN(F, T, PNIPAMGel.pnipam().parameters()))
     assert abs(P[2, 2]) < 1e-10
     J = l3 / 1.5
     assert P[0, 0] / J == pytest.approx(eq.constraint_stress[0], abs=1e-10)
@@ -203,7 +204,7 @@ def test_plane_strain_block_equilibrium(T):
     (lam,) = eq.stretch_from_dry
     s = lam / 1.5
     F = jnp.diag(jnp.array([s, s, 1.0]))
-    P = np.asarray(jax.grad(gel_energy)(F, T, PNIPAMGel.pnipam().parameters()))
+    P = np.asarray(P_FN(F, T, PNIPAMGel.pnipam().parameters()))
     assert abs(P[0, 0]) < 1e-10 and abs(P[1, 1]) < 1e-10
     assert P[2, 2] / (s * s) == pytest.approx(eq.constraint_stress[0], abs=1e-10)
     if T == 300.0:

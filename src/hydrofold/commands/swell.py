@@ -183,12 +183,10 @@ def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref:
         ref = swelling.free_swelling_stretches(t_ref, mu, nv).stretch_from_dry
         ax.plot([t_ref] * len(ref), np.asarray(ref) / lambda0, "o", mfc="none", color="k",
                 ms=5, label=f"T_ref = {t_ref:g} K")
-    if temperatures:
-        for T in temperatures:
-            eq = swelling.free_swelling_stretches(T, mu, nv).stable_stretches
-            ax.plot([T] * len(eq), np.asarray(eq) / lambda0, "s", color="C2", ms=4,
-                    label=None if "asked" in labelled else "requested T")
-            labelled.add("asked")
+    for i, T in enumerate(temperatures or []):
+        eq = swelling.free_swelling_stretches(T, mu, nv).stable_stretches
+        ax.plot([T] * len(eq), np.asarray(eq) / lambda0, "s", color="C2", ms=4,
+                label="requested T" if i == 0 else None)
     ax.set_xlim(*t_range)
     ax.set_xlabel("temperature T [K]")
     ax.set_ylabel(r"stretch from reference $\lambda/\lambda_0$")

@@ -74,6 +74,16 @@ def gel_admissible(F, T, p):
     return (J > 0.0) & (p["lambda0"] ** 3 * J > 1.0)
 
 
+def _energy_about_state(F, stretch, T, p):
+    """W per unit volume of the state ``stretch * I`` (from the reference), as a function of the
+    deformation gradient ``F`` measured from that state."""
+    return gel_energy(F * stretch, T, p) / stretch**3
+
+
+# d2W/dF2 about an isotropically stretched state; traced arguments, compiled once.
+_tangent_about_state = jax.jit(jax.hessian(_energy_about_state))
+
+
 @dataclass(frozen=True)
 class PNIPAMGel:
     """The PNIPAM gel as a :class:`~hydrofold.materials.base.Material`.
@@ -197,13 +207,8 @@ class PNIPAMGel:
             if not stable:
                 raise ConfigError("T", f"no stable free-swelling state at {T:g} K")
             stretch = min(stable, key=lambda s: abs(s - l0)) / l0
-        params = {k: jnp.asarray(v) for k, v in self.parameters().items()}
-        F0 = stretch * jnp.eye(3)
-
-        def energy_about_state(F):
-            return gel_energy(F @ F0, T, params) / stretch**3
-
-        A = np.asarray(jax.hessian(energy_about_state)(jnp.eye(3)))
+        A = np.asarray(_tangent_about_state(jnp.eye(3), jnp.asarray(stretch), T,
+                                            self.parameters()))
         G = float(A[0, 1, 0, 1])
         lam = float(A[0, 0, 1, 1])
         K = lam + 2.0 * G / 3.0

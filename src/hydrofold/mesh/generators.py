@@ -127,7 +127,7 @@ def _simplices(base, p, dim, gid):
         verts = s * p  # (dim+1, dim) in local grid index
         if dim == 2:
             a, b, c = verts
-            if np.cross(b - a, c - a) < 0:
+            if (b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0] < 0:
                 verts = verts[[0, 2, 1]]
         else:
             a, b, c, d = verts

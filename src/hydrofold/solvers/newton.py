@@ -9,8 +9,9 @@ nothing of finite elements. Safeguards (DESIGN §2.2):
   the factorization reports it indefinite or the direction is not a descent direction;
 - backtracking (Armijo) line search on the total energy, started from the largest step that
   keeps the state admissible (energy finite) and, with contact, collision free (CCD cap);
-- converged when the residual norm is below ``atol + rtol * reference`` and the last update
-  is below ``xtol`` relative to the size of the state.
+- converged when the residual norm is below ``atol + rtol * reference``, or when the last
+  update is below ``xtol`` relative to the size of the state while the residual is within
+  1e3 of the tolerance (round-off stagnation).
 """
 
 from __future__ import annotations
@@ -114,7 +115,10 @@ def newton(x0: np.ndarray,
         if on_iteration is not None:
             on_iteration(it, gnorm)
         tol = options.atol + options.rtol * ref
-        if gnorm <= tol and (it == 0 or last_update <= options.xtol * max(1.0, np.max(np.abs(x)))):
+        small_step = it > 0 and last_update <= options.xtol * max(1.0, np.max(np.abs(x)))
+        # residual test; or round-off stagnation: a vanishing update with a residual within
+        # three orders of the tolerance (the residual cannot fall further in float64)
+        if gnorm <= tol or (small_step and gnorm <= 1e3 * tol):
             return NewtonResult(x, True, it, gnorm, E, history)
         if it == options.max_iterations:
             break

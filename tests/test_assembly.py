@@ -1,0 +1,126 @@
+"""Assembly: patch test, AD residual and tangent vs finite differences, no recompiles."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from conftest import distort, neo_hookean_W
+from hydrofold.assembly import System
+from hydrofold.materials import NeoHookean, UserMaterial
+from hydrofold.mesh import grid
+from hydrofold.model import Clamp, Model
+
+TYPES_2D = ["quad", "quad8", "quad9", "triangle", "triangle6"]
+TYPES_3D = ["hexahedron", "hexahedron20", "hexahedron27", "tetra", "tetra10"]
+
+
+def _mesh(cell_type):
+    if cell_type in TYPES_2D:
+        return grid([[0, 2.0], [0, 1.0]], [4, 3], cell_type)
+    return grid([[0, 1.0], [0, 1.0], [0, 1.0]], [2, 2, 2], cell_type)
+
+
+@pytest.mark.parametrize("cell_type", TYPES_2D + TYPES_3D)
+def test_patch_affine_field_has_constant_F_and_zero_interior_residual(cell_type):
+    mesh = distort(_mesh(cell_type))
+    dim = mesh.dim
+    rng = np.random.default_rng(3)
+    H = 0.2 * rng.uniform(-1, 1, size=(dim, dim))
+    u = (mesh.points @ H.T).ravel()
+    model = Model(mesh, {"all": NeoHookean(E=2.0, nu=0.3)}, [Clamp("boundary")])
+    system = System(model)
+    for grp in system.groups:
+        F = system._F(grp, u)
+        assert np.allclose(F, np.eye(dim) + H, atol=1e-12)
+    g = system.gradient(u, 300.0)
+    scale = np.abs(system.internal_force(u, 300.0)).max()
+    assert scale > 1e-3  # non-vacuous: boundary reactions are not zero
+    assert np.abs(g[system.free_dofs]).max() < 1e-11 * max(1.0, scale)
+
+
+@pytest.mark.parametrize("cell_type", ["quad9", "triangle6", "hexahedron", "tetra10"])
+@pytest.mark.parametrize("storage", ["upper", "full"])
+def test_residual_and_tangent_match_finite_differences(cell_type, storage, nh_params):
+    mesh = distort(_mesh(cell_type), seed=4)
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")])
+    system = System(model)
+    rng = np.random.default_rng(5)
+    u = 0.01 * rng.normal(size=system.n_dofs)
+    u[system.prescribed_dofs] = 0.0
+    d = np.zeros(system.n_dofs)
+    d[system.free_dofs] = rng.normal(size=system.n_free)
+    h = 1e-6
+    g = system.gradient(u, 300.0)
+    fd = (system.energy(u + h * d, 300.0) - system.energy(u - h * d, 300.0)) / (2 * h)
+    assert abs(g @ d) > 1e-3
+    assert fd == pytest.approx(g @ d, rel=1e-6)
+    r, K = system.gradient_and_tangent(u, 300.0, storage=storage)
+    assert np.allclose(r, g, atol=1e-13)
+    if storage == "upper":
+        K = K + sp.triu(K, 1).T
+    Kd = K @ d[system.free_dofs]
+    fdK = (system.gradient(u + h * d, 300.0) - system.gradient(u - h * d, 300.0)) / (2 * h)
+    assert np.abs(Kd).max() > 1e-2
+    assert np.allclose(Kd, fdK[system.free_dofs], rtol=1e-5, atol=1e-6 * np.abs(Kd).max())
+    assert abs(K - K.T).max() < 1e-12  # symmetric
+
+
+def test_projected_tangent_is_positive_semidefinite_and_exact_when_convex(nh_params):
+    mesh = _mesh("quad9")
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")])
+    system = System(model)
+    u0 = np.zeros(system.n_dofs)
+    _, K = system.gradient_and_tangent(u0, 300.0, storage="full")
+    _, Kp = system.gradient_and_tangent(u0, 300.0, projected=True, storage="full")
+    assert abs(K - Kp).max() < 1e-10  # the reference tangent is already PSD
+    # a strongly compressed state: the exact tangent is indefinite, the projected one is not
+    u = (mesh.points * np.array([-0.6, 0.0])).ravel()
+    u[system.prescribed_dofs] = 0.0
+    _, K = system.gradient_and_tangent(u, 300.0, storage="full")
+    _, Kp = system.gradient_and_tangent(u, 300.0, projected=True, storage="full")
+    eig = np.linalg.eigvalsh(K.toarray())
+    eigp = np.linalg.eigvalsh(Kp.toarray())
+    assert eig.min() < -1e-6
+    assert eigp.min() > -1e-10
+
+
+def test_changing_temperature_or_parameters_does_not_recompile():
+    mesh = _mesh("quad9")
+    E = np.linspace(1.0, 2.0, mesh.n_cells)
+    sys1 = System(Model(mesh, {"all": NeoHookean(E=E, nu=0.3)}, [Clamp("left")]))
+    u = np.zeros(sys1.n_dofs)
+    sys1.gradient_and_tangent(u, 300.0)
+    kern = sys1.groups[0].kernels.stress_tangent
+    n0 = kern._cache_size()
+    sys2 = System(Model(mesh, {"all": NeoHookean(E=2 * E, nu=0.25)}, [Clamp("left")]))
+    sys2.gradient_and_tangent(u, 284.0)
+    sys1.gradient_and_tangent(u, 273.0)
+    assert sys2.groups[0].kernels.stress_tangent is kern
+    assert kern._cache_size() == n0
+
+
+def test_per_cell_moduli_scale_the_tangent():
+    mesh = grid([[0, 2.0], [0, 1.0]], [2, 1], "quad")
+    sysA = System(Model(mesh, {"all": NeoHookean(E=[1.0, 1.0], nu=0.3)}))
+    sysB = System(Model(mesh, {"all": NeoHookean(E=[1.0, 3.0], nu=0.3)}))
+    u = np.zeros(sysA.n_dofs)
+    KA = sysA.gradient_and_tangent(u, 300.0, storage="full")[1].toarray()
+    KB = sysB.gradient_and_tangent(u, 300.0, storage="full")[1].toarray()
+    right = mesh.cells[1]
+    only_right = np.setdiff1d(right, mesh.cells[0])
+    dofs = (only_right[:, None] * 2 + np.arange(2)).ravel()
+    assert np.allclose(KB[np.ix_(dofs, dofs)], 3 * KA[np.ix_(dofs, dofs)])
+
+
+def test_gravity_work_is_weight_times_displacement():
+    from hydrofold.model import Gravity
+    mesh = grid([[0, 2.0], [0, 0.5]], [4, 1], "quad9")
+    model = Model(mesh, {"all": NeoHookean(E=1.0, nu=0.3, density=2.0)},
+                  gravity=Gravity((0.0, -0.5)))
+    system = System(model)
+    # total nodal force = rho g * area
+    fy = system.f_ext[1::2].sum()
+    assert fy == pytest.approx(2.0 * -0.5 * 1.0)
+    u = np.zeros(system.n_dofs)
+    u[1::2] = -0.1  # rigid translation down: energy drops by weight * 0.1
+    assert system.energy(u, 300.0) == pytest.approx(-(1.0 * 0.1), rel=1e-12)

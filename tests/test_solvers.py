@@ -1,0 +1,125 @@
+"""Newton, continuation and linear solvers."""
+
+import numpy as np
+import pytest
+
+from conftest import neo_hookean_W
+from hydrofold._jax import jnp
+from hydrofold.assembly import System
+from hydrofold.errors import ConvergenceError
+from hydrofold.materials import UserMaterial
+from hydrofold.mesh import box, grid
+from hydrofold.model import Clamp, Model, Prescribed
+from hydrofold.solvers import (ContinuationOptions, NewtonOptions, Schedule, Solver,
+                               continuation, simulate)
+from hydrofold.solvers.newton import NewtonResult
+
+
+def linear_elastic_W(F, T, p):
+    eps = 0.5 * (F + F.T) - jnp.eye(3)
+    return p["mu"] * jnp.sum(eps * eps) + 0.5 * p["lmbda"] * jnp.trace(eps) ** 2
+
+
+@pytest.mark.parametrize("linear_solver", ["superlu", "pardiso", "amg"])
+def test_linear_problem_converges_in_one_iteration(linear_solver):
+    mesh = grid([[0, 4.0], [0, 1.0]], [8, 2], "quad9")
+    model = Model(mesh, {"all": UserMaterial(linear_elastic_W, {"mu": 1.0, "lmbda": 2.0})},
+                  [Clamp("left"), Prescribed("right", 1, 0.3)])
+    solver = Solver(System(model), NewtonOptions(tangent="exact", rtol=1e-9),
+                    linear_solver=linear_solver)
+    res = solver.solve(300.0, 1.0, np.zeros(solver.system.n_free))
+    assert res.converged and res.iterations == 1
+
+
+def test_newton_converges_quadratically():
+    mesh = box(1, 1, 1, 3, 3, 3, "hexahedron")
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 10.0})},
+                  [Clamp("xmin"), Prescribed("xmax", 0, 0.3), Prescribed("xmax", 1, 0.1)])
+    system = System(model)
+    solver = Solver(system, NewtonOptions(tangent="exact", rtol=1e-13, atol=1e-14))
+    x, _ = solver.dirichlet_predictor(300.0, 0.0, 1.0, np.zeros(system.n_free))
+    res = solver.solve(300.0, 1.0, x)
+    r = np.array(res.residual_history)
+    assert res.converged and len(r) >= 4
+    # r_{k+1} <= C r_k^2 over the last iterations: the ratio stays bounded while r drops
+    above_roundoff = r[1:] > 1e-12 * r[0]
+    ratios = (r[2:] / r[1:-1] ** 2)[above_roundoff[1:]]
+    assert ratios.size >= 2 and np.all(ratios < 10.0)
+    # superlinear: each reduction factor is smaller than the one before
+    factors = r[1:] / r[:-1]
+    assert np.all(np.diff(factors) < 0)
+    assert r[-1] < 1e-12 * r[0]
+
+
+def test_neo_hookean_cube_benchmark_reaction():
+    """The cube of benchmarks/cube.py at n = 10: two independent codes give 1.12847357."""
+    mesh = box(1, 1, 1, 10, 10, 10, "hexahedron")
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 10.0})},
+                  [Clamp("xmin"), Prescribed("xmax", 0, 0.5)])
+    res = simulate(model, Schedule("load", 0.0, 1.0, outputs=[0.2, 0.4, 0.6, 0.8],
+                                   steps=ContinuationOptions(initial_step=0.2, max_step=0.2)),
+                   NewtonOptions(tangent="exact", rtol=1e-8))
+    R = res.system.reactions(res.displacement.ravel(), 300.0)
+    assert R[mesh.nodes_of("xmax"), 0].sum() == pytest.approx(1.12847357, rel=1e-7)
+    assert [s.record.iterations for s in res.steps[1:]] == [4, 4, 4, 4, 4]
+
+
+def test_continuation_cuts_failed_steps_and_recovers():
+    calls = []
+
+    def solve(t, t_old, x_old, guess):
+        calls.append((t_old, t))
+        if abs(t - t_old) > 0.1:  # steps longer than 0.1 fail
+            raise ConvergenceError("too long")
+        return NewtonResult(np.array([t]), True, 3, -t, 0.0)
+
+    steps = []
+    res = continuation(solve, np.array([0.0]), 0.0, 1.0, outputs=[0.5],
+                       options=ContinuationOptions(initial_step=0.4, min_step=1e-3),
+                       on_step=lambda rec, x: steps.append(rec))
+    assert res.x[0] == pytest.approx(1.0)
+    values = [s.value for s in steps]
+    assert 0.5 in values and values[-1] == 1.0  # landed exactly on the outputs
+    assert np.all(np.diff([0.0] + values) <= 0.1 + 1e-12)
+    assert any(s.cuts > 0 for s in steps)
+    assert [s.output for s in steps].count(True) == 2
+
+
+def test_continuation_reports_where_it_failed():
+    def solve(t, t_old, x_old, guess):
+        if t > 0.3:
+            raise ConvergenceError("line search failed")
+        return NewtonResult(np.array([t]), True, 2, 0.0, 0.0)
+
+    with pytest.raises(ConvergenceError) as info:
+        continuation(solve, np.array([0.0]), 0.0, 1.0,
+                     options=ContinuationOptions(initial_step=0.1, min_step=0.01))
+    assert info.value.step is not None and 0.3 < info.value.value <= 0.4
+    assert "line search failed" in str(info.value)
+
+
+def test_energy_decreases_over_accepted_newton_steps():
+    mesh = grid([[0, 10.0], [0, 1.0]], [10, 2], "quad9")
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 5.0})},
+                  [Clamp("left"), Prescribed("right", 1, 3.0)])
+    system = System(model)
+    energies = []
+    orig = system.energy
+
+    def recording(u, T, s=1.0):
+        e = orig(u, T, s)
+        energies.append(e)
+        return e
+
+    system.energy = recording
+    solver = Solver(system, NewtonOptions())
+    x, _ = solver.dirichlet_predictor(300.0, 0.0, 1.0, np.zeros(system.n_free))
+    energies.clear()
+    res = solver.solve(300.0, 1.0, x)
+    assert res.converged
+    # the accepted energies are the running minima of the evaluated ones
+    accepted = [energies[0]]
+    for e in energies[1:]:
+        if e <= accepted[-1]:
+            accepted.append(e)
+    assert len(accepted) >= 3 and np.all(np.diff(accepted) <= 1e-12 * abs(accepted[0]))
