@@ -76,6 +76,9 @@ class Model:
     constraints : clamps and prescribed displacements.
     gravity : optional body force.
     contact : optional self-contact options.
+    volumetric_integration : "full" or "reduced": selective reduced integration of the
+        volumetric part of materials that declare it (``volumetric_split``), against
+        volumetric locking of nearly incompressible solids (nu -> 0.5) on quadratic cells.
     """
 
     mesh: Mesh
@@ -83,10 +86,14 @@ class Model:
     constraints: Sequence[Clamp | Prescribed] = ()
     gravity: Gravity | None = None
     contact: ContactOptions | None = None
+    volumetric_integration: str = "full"
     metadata: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
         object.__setattr__(self, "constraints", tuple(self.constraints))
+        if self.volumetric_integration not in ("full", "reduced"):
+            raise ConfigError("volumetric_integration", f"{self.volumetric_integration!r} is "
+                              "not one of 'full', 'reduced'")
         if not self.materials:
             raise ConfigError("materials", "at least one region needs a material")
         self.material_of_cell()  # validates coverage

@@ -23,6 +23,16 @@ from .qp import make_kernels
 from .sparse import SparsePattern, build_pattern
 
 
+def reduced_rule(element):
+    """The quadrature rule one order below the element's default (for the volumetric part):
+    2x2 (2x2x2) Gauss for quadratic quads (hexes), one point for linear cells and simplices."""
+    from ..fem.quadrature import simplex_rule, tensor_rule
+
+    if element.shape == "cube":
+        return tensor_rule(element.degree, element.dim)
+    return simplex_rule(1, element.dim)
+
+
 class EnergyTerm(Protocol):
     """An extra energy on the nodal displacements (e.g. the contact barrier)."""
 
@@ -81,13 +91,24 @@ class System:
 
         owner = model.material_of_cell()
         materials = list(model.materials.values())
+        reduced = reduced_rule(mesh.element) if model.volumetric_integration == "reduced" \
+            else None
+        geometries = {None: geo}
         by_kind: dict[tuple, list[int]] = {}
         for i, m in enumerate(materials):
-            key = (m.energy_fn(), m.admissible_fn(), tuple(sorted(m.parameters())))
-            by_kind.setdefault(key, []).append(i)
+            names = tuple(sorted(m.parameters()))
+            split = getattr(m, "volumetric_split", None)
+            if reduced is not None and split is not None:
+                w_shear, w_vol = split()
+                by_kind.setdefault((w_shear, m.admissible_fn(), names, None), []).append(i)
+                by_kind.setdefault((w_vol, m.admissible_fn(), names, "reduced"), []).append(i)
+            else:
+                by_kind.setdefault((m.energy_fn(), m.admissible_fn(), names, None), []).append(i)
         self.groups: list[_Group] = []
-        self.cell_order = np.empty(0, dtype=np.int64)
-        for (energy, admissible, names), mat_ids in by_kind.items():
+        for (energy, admissible, names, rule), mat_ids in by_kind.items():
+            if rule not in geometries:
+                geometries[rule] = cell_geometry(mesh.points, mesh.cells, mesh.element, reduced)
+            g = geometries[rule]
             cells_list, params_list = [], []
             for i in mat_ids:
                 region_cells = np.flatnonzero(owner == i)
@@ -102,8 +123,8 @@ class System:
             order, ptr = cpu.greedy_coloring(conn, mesh.n_nodes)
             self.groups.append(_Group(make_kernels(energy, admissible, dim), cells, params,
                                       np.ascontiguousarray(conn),
-                                      np.ascontiguousarray(geo.dNdX[cells]),
-                                      np.ascontiguousarray(geo.dV[cells]),
+                                      np.ascontiguousarray(g.dNdX[cells]),
+                                      np.ascontiguousarray(g.dV[cells]),
                                       np.ascontiguousarray(self.cell_dofs[cells]),
                                       order, ptr, {}))
         self.f_ext = self._external_forces()
@@ -131,12 +152,9 @@ class System:
         if storage not in self._patterns:
             pat = build_pattern(self.cell_dofs, self.free_index, self.n_free, storage)
             self._patterns[storage] = pat
-            offset = 0
-            # groups are contiguous slices of a stacked cell order: map each group's rows
             for grp in self.groups:
                 grp.pos[storage] = (np.ascontiguousarray(pat.pos_a[grp.cells]),
                                     np.ascontiguousarray(pat.pos_b[grp.cells]))
-                offset += grp.cells.size
         return self._patterns[storage]
 
     def full_vector(self, x_free: np.ndarray, load_factor: float = 1.0) -> np.ndarray:

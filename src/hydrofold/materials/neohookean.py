@@ -20,6 +20,20 @@ def lame_from_young(E, nu):
     return mu, lam
 
 
+def neo_hookean_isochoric_energy(F, T, p):
+    """The shear part mu/2 (I1 - 3 - 2 ln J) of :func:`neo_hookean_energy`."""
+    J = jnp.linalg.det(F)
+    J = jnp.where(J > 0.0, J, 1.0)
+    return 0.5 * p["mu"] * (jnp.sum(F * F) - 3.0 - 2.0 * jnp.log(J))
+
+
+def neo_hookean_volumetric_energy(F, T, p):
+    """The volumetric part lambda/2 (ln J)^2 of :func:`neo_hookean_energy`."""
+    J = jnp.linalg.det(F)
+    J = jnp.where(J > 0.0, J, 1.0)
+    return 0.5 * p["lmbda"] * jnp.log(J) ** 2
+
+
 def neo_hookean_energy(F, T, p):
     """W = mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2 per reference volume.
 
@@ -61,3 +75,7 @@ class NeoHookean:
 
     def admissible_fn(self):
         return positive_jacobian
+
+    def volumetric_split(self):
+        """(shear part, volumetric part) of the energy, for selective reduced integration."""
+        return neo_hookean_isochoric_energy, neo_hookean_volumetric_energy

@@ -1,0 +1,754 @@
+"""Run files: the TOML input of ``hydrofold run``, validated before anything is computed.
+
+A run file (``docs/runfiles.md``) maps one-to-one onto the Python API:
+
+=================  ==========================================================================
+TOML               Python
+=================  ==========================================================================
+``[structure]``    a builder of :data:`hydrofold.structures.BUILDERS` called with the keys
+``[mesh]``         :func:`hydrofold.mesh.read_mesh` (physical groups become regions)
+``[materials.R]``  the material of region R: :class:`~hydrofold.materials.NeoHookean`,
+                   :meth:`PNIPAMGel.pnipam(**overrides) <hydrofold.materials.gel.PNIPAMGel>`,
+                   :class:`~hydrofold.materials.UserMaterial` (energy from a Python file)
+``[[constraints]]``:class:`~hydrofold.model.Clamp`, :class:`~hydrofold.model.Prescribed`
+``[gravity]``      :class:`~hydrofold.model.Gravity`
+``[contact]``      :class:`~hydrofold.model.ContactOptions` (overrides the builder's)
+``[schedule]``     :class:`~hydrofold.solvers.Schedule` + ``ContinuationOptions``
+``[solver]``       :class:`~hydrofold.solvers.NewtonOptions` + the linear solver name
+``[output]``       what the runner writes besides ``result.xdmf`` and ``summary.json``
+=================  ==========================================================================
+
+:func:`load_config` reads and checks the file (types, ranges, unknown keys, builder name and
+parameters, files, user energies); :func:`build_model` builds the model and checks every
+region name against the mesh; :func:`schedule` merges the builder's default schedule with the
+file's and checks the output values. Every error is a :class:`RunFileError` (a
+:class:`~hydrofold.errors.ConfigError`) whose one-line message names the file, the field as a
+dotted path (``materials.centre.E``) and what is allowed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import importlib.util
+import inspect
+import json
+import math
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated, Any, Callable, Literal, Mapping, Union
+
+from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr,
+                      ValidationError, model_validator)
+from pydantic_core import PydanticCustomError
+
+from ..errors import ConfigError
+
+__all__ = ["RunConfig", "RunFileError", "build_model", "builders", "config_from_dict",
+           "config_hash", "example_description", "examples", "linear_solver", "load_config",
+           "newton_options", "resolve_run_file", "schedule"]
+
+
+class RunFileError(ConfigError):
+    """A :class:`ConfigError` located in a run file: ``str()`` is ``"FILE: field: message"``.
+
+    Attributes ``source`` (the file, or ``<dict>``), ``field`` (dotted path) and ``message``.
+    """
+
+    def __init__(self, source: str, field: str, message: str):
+        super().__init__(field, message)
+        self.source = str(source)
+        self.args = (f"{self.source}: {field}: {message}",)
+
+
+def _did_you_mean(word: str, choices) -> str:
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _listing(choices) -> str:
+    return ", ".join(sorted(str(c) for c in choices)) or "(none)"
+
+
+# --------------------------------------------------------------------------- scalar types
+def _range_text(low, high, low_incl, high_incl) -> str:
+    lo = "-inf" if low is None else f"{low:g}"
+    hi = "inf" if high is None else f"{high:g}"
+    return (("[" if low is not None and low_incl else "(") + f"{lo}, {hi}"
+            + ("]" if high is not None and high_incl else ")"))
+
+
+def _kind(value: Any) -> str:
+    return {bool: "a boolean", str: "a string", list: "an array", dict: "a table"}.get(
+        type(value), type(value).__name__)
+
+
+def _number_check(low=None, high=None, low_incl=False, high_incl=False, integer=False):
+    allowed = _range_text(low, high, low_incl, high_incl)
+    what = "an integer" if integer else "a number"
+
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+                integer and not isinstance(value, int)):
+            raise PydanticCustomError("type", "expected {what} in {allowed}, got {got}",
+                                      {"what": what, "allowed": allowed,
+                                       "got": f"{value!r} ({_kind(value)})"})
+        v = int(value) if integer else float(value)
+        ok = math.isfinite(v)
+        if low is not None:
+            ok = ok and (v >= low if low_incl else v > low)
+        if high is not None:
+            ok = ok and (v <= high if high_incl else v < high)
+        if not ok:
+            raise PydanticCustomError("range", "{value} is outside the allowed range {allowed}",
+                                      {"value": f"{v:g}", "allowed": allowed})
+        return v
+    return check
+
+
+def Number(low=None, high=None, low_incl=False, high_incl=False):  # noqa: N802 (a type)
+    """A finite float (TOML int or float, not bool) in the given range."""
+    return Annotated[float, PlainValidator(_number_check(low, high, low_incl, high_incl))]
+
+
+def Integer(low=None, high=None):  # noqa: N802
+    return Annotated[int, PlainValidator(_number_check(low, high, True, True, integer=True))]
+
+
+def _numbers_check(low=None, high=None, low_incl=False, high_incl=False, length=None,
+                   scalar_ok=False):
+    one = _number_check(low, high, low_incl, high_incl)
+
+    def check(value):
+        if scalar_ok and not isinstance(value, list):
+            return one(value)
+        if not isinstance(value, list) or (length is not None and len(value) != length) \
+                or not value:
+            n = "an array of numbers" if length is None else f"an array of {length} numbers"
+            raise PydanticCustomError("type", "expected {n}{alt}, got {got}",
+                                      {"n": n, "alt": " or a number" if scalar_ok else "",
+                                       "got": f"{value!r} ({_kind(value)})"})
+        out = []
+        for i, v in enumerate(value):
+            try:
+                out.append(one(v))
+            except PydanticCustomError as exc:
+                raise PydanticCustomError("item", "entry {i}: {msg}",
+                                          {"i": i, "msg": exc.message()}) from None
+        return out
+    return check
+
+
+def Numbers(low=None, high=None, low_incl=False, high_incl=False, length=None,  # noqa: N802
+            scalar_ok=False):
+    return Annotated[Any, PlainValidator(_numbers_check(low, high, low_incl, high_incl,
+                                                        length, scalar_ok))]
+
+
+Positive = Number(0.0)
+NonNegative = Number(0.0, low_incl=True)
+Real = Number()
+
+
+# --------------------------------------------------------------------------- sections
+class _Section(BaseModel):
+    """Strict, frozen, no unknown keys (with a did-you-mean)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_keys(cls, data):
+        if isinstance(data, dict) and cls.model_config.get("extra") == "forbid":
+            allowed = list(cls.model_fields)
+            for key in data:
+                if key not in allowed:
+                    raise PydanticCustomError(
+                        "unknown_key", "unknown key{hint}; allowed: {allowed}",
+                        {"key": key, "hint": _did_you_mean(key, allowed),
+                         "allowed": _listing(allowed)})
+        elif not isinstance(data, dict):
+            raise PydanticCustomError("type", "expected a table, got {got}",
+                                      {"got": f"{data!r} ({_kind(data)})"})
+        return data
+
+
+class StructureSection(_Section):
+    """``builder`` plus the builder's keyword arguments (checked against its signature)."""
+
+    model_config = ConfigDict(extra="allow", strict=True, frozen=True)
+    builder: str
+
+    def params(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class MeshSection(_Section):
+    file: str
+
+
+class NeoHookeanSection(_Section):
+    type: Literal["neo-hookean"]
+    E: Numbers(0.0, scalar_ok=True)
+    nu: Number(-1.0, 0.5) = 0.3
+    density: NonNegative = 0.0
+
+
+class GelSection(_Section):
+    type: Literal["gel"]
+    nv: Positive | None = None
+    lambda0: Number(1.0) | None = None
+    a0: Real | None = None
+    b0: Real | None = None
+    a1: Real | None = None
+    b1: Real | None = None
+    mu: Real | None = None
+    reference_temperature: Positive | None = None
+    entropic_factor: bool | None = None
+    density: NonNegative | None = None
+
+
+class UserSection(_Section):
+    type: Literal["user"]
+    module: str
+    function: str
+    params: dict[str, Numbers(scalar_ok=True)] = {}
+    admissible: str | None = None
+    density: NonNegative = 0.0
+
+
+MaterialSection = Annotated[Union[NeoHookeanSection, GelSection, UserSection],
+                            Field(discriminator="type")]
+
+
+class ClampSection(_Section):
+    type: Literal["clamp"]
+    region: str
+    components: list[Integer(0, 2)] | None = None
+
+
+class PrescribedSection(_Section):
+    type: Literal["prescribed"]
+    region: str
+    component: Integer(0, 2)
+    value: Real
+
+
+ConstraintSection = Annotated[Union[ClampSection, PrescribedSection],
+                              Field(discriminator="type")]
+
+
+class GravitySection(_Section):
+    acceleration: Numbers()
+    density: dict[str, NonNegative] | None = None
+
+
+class ContactSection(_Section):
+    enabled: bool = True
+    dhat: Positive | None = None
+    stiffness: Positive | None = None
+    floor: list[Numbers()] | None = None
+    ccd_tolerance: Positive | None = None
+    ccd_max_iterations: Integer(1) | None = None
+    dhat_relative: Positive | None = None
+
+
+class ScheduleSection(_Section):
+    """Every key optional: given keys override the builder's default schedule."""
+
+    parameter: Literal["temperature", "load"] | None = None
+    start: Real | None = None
+    stop: Real | None = None
+    outputs: list[Real] | None = None
+    temperature: Positive | None = None
+    initial_step: Positive | None = None
+    min_step: Positive | None = None
+    max_step: Positive | None = None
+    grow: Number(1.0, low_incl=True) | None = None
+    cut: Number(0.0, 1.0) | None = None
+    easy_iterations: Integer(0) | None = None
+    predictor: Literal["extrapolate", "previous"] | None = None
+
+
+class SolverSection(_Section):
+    linear_solver: Literal["auto", "pardiso", "superlu", "amg"] = "auto"
+    tangent: Literal["auto", "exact", "projected"] = "auto"
+    rtol: Positive = 1e-8
+    atol: NonNegative = 1e-10
+    xtol: Positive = 1e-8
+    max_iterations: Integer(1) = 30
+    exact_tangent_below: Number(0.0, 1.0, high_incl=True) = 1e-2
+    armijo: Number(0.0, 1.0) = 1e-4
+    max_backtracks: Integer(1) = 30
+
+
+class OutputSection(_Section):
+    frames: bool = True
+    gif: bool = True
+    vtu: bool = False
+    view: Numbers(length=2) = [25.0, -60.0]
+
+
+class RunConfig(_Section):
+    """A validated run file. ``source`` is the file (or a label), ``base_dir`` the folder
+    that relative paths in it refer to."""
+
+    structure: StructureSection | None = None
+    mesh: MeshSection | None = None
+    materials: dict[str, MaterialSection] = {}
+    constraints: list[ConstraintSection] | None = None
+    gravity: GravitySection | None = None
+    contact: ContactSection | None = None
+    schedule: ScheduleSection = ScheduleSection()
+    solver: SolverSection = SolverSection()
+    output: OutputSection = OutputSection()
+
+    _source: str = PrivateAttr("<dict>")
+    _base_dir: Path = PrivateAttr(Path("."))
+    _user: dict = PrivateAttr(default_factory=dict)  # region -> (energy, admissible)
+
+    @property
+    def source(self) -> str:
+        return self._source
+
+    @property
+    def base_dir(self) -> Path:
+        return self._base_dir
+
+    def error(self, field: str, message: str) -> RunFileError:
+        return RunFileError(self._source, field, message)
+
+
+# --------------------------------------------------------------------------- errors
+def _dotted(loc: tuple, data: Any) -> str:
+    """Dotted path of a pydantic location in the raw data (union members and tags, which
+    pydantic inserts into the location, are skipped)."""
+    out = ""
+    cur = data
+    for item in loc:
+        if isinstance(cur, dict) and isinstance(item, str) and item in cur:
+            out = f"{out}.{item}" if out else item
+            cur = cur[item]
+        elif isinstance(cur, list) and isinstance(item, int) and 0 <= item < len(cur):
+            out = f"{out}[{item}]"
+            cur = cur[item]
+    return out
+
+
+def _from_validation(exc: ValidationError, data: dict, source: str) -> RunFileError:
+    errors = exc.errors()
+    err = errors[0]
+    field = _dotted(err["loc"], data)
+    kind = err["type"]
+    ctx = err.get("ctx") or {}
+    if kind == "unknown_key":
+        field = f"{field}.{ctx['key']}" if field else str(ctx["key"])
+        message = err["msg"]
+    elif kind == "missing":
+        field = f"{field}.{err['loc'][-1]}" if field else str(err["loc"][-1])
+        message = "required key is missing"
+    elif kind == "union_tag_invalid":
+        field = f"{field}.type"
+        message = f"unknown type {ctx.get('tag')!r}; allowed: {ctx.get('expected_tags')}"
+    elif kind == "union_tag_not_found":
+        field = f"{field}.type"
+        message = "required key is missing"
+    elif kind in ("type", "range", "item"):
+        message = err["msg"]
+    else:
+        msg = err["msg"]
+        message = f"{msg[:1].lower()}{msg[1:]}, got {err.get('input')!r}"
+    if len(errors) > 1:
+        message += f" (and {len(errors) - 1} more error{'s' if len(errors) > 2 else ''})"
+    return RunFileError(source, field or "(top level)", message)
+
+
+# --------------------------------------------------------------------------- registries
+def builders() -> dict[str, Callable]:
+    """Every structure builder by name: :data:`hydrofold.structures.BUILDERS` merged over the
+    runner's built-in ones (``bilayer``)."""
+    from ..runner import BUILTIN_BUILDERS
+
+    out = dict(BUILTIN_BUILDERS)
+    try:
+        from ..structures import BUILDERS
+    except ImportError:
+        BUILDERS = {}
+    out.update(BUILDERS)
+    return out
+
+
+def examples() -> dict[str, Path]:
+    """Bundled example run files by name (:data:`hydrofold.structures.EXAMPLES`)."""
+    try:
+        from ..structures import EXAMPLES
+    except ImportError:
+        return {}
+    return {name: Path(path) for name, path in EXAMPLES.items()}
+
+
+def example_description(path: str | Path) -> str:
+    """The first comment line of a run file, without the ``#`` (its one-line description)."""
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return ""
+    for line in lines:
+        text = line.strip()
+        if text.startswith("#"):
+            text = text.lstrip("#").strip()
+            if text:
+                return text
+        elif text:
+            break
+    return ""
+
+
+def resolve_run_file(name: str | Path) -> Path:
+    """``name`` if it is an existing file, else the bundled example of that name."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    if path.exists():
+        raise ConfigError("FILE", f"{str(name)!r} is not a file")
+    known = examples()
+    if str(name) in known:
+        return known[str(name)]
+    if path.suffix == ".toml" or len(path.parts) > 1:
+        raise ConfigError("FILE", f"no such file: {str(name)!r}")
+    raise ConfigError("FILE", f"{str(name)!r} is neither a file nor an example"
+                      f"{_did_you_mean(name, known)}; examples: {_listing(known)}")
+
+
+# --------------------------------------------------------------------------- loading
+def load_config(path: str | Path) -> RunConfig:
+    """Read and validate a run file (see the module docstring)."""
+    path = Path(path)
+    if not path.is_file():
+        raise RunFileError(str(path), "FILE", "no such file" if not path.exists()
+                           else "not a file")
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise RunFileError(str(path), "(syntax)", f"invalid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunFileError(str(path), "FILE", f"cannot read: {exc}") from None
+    return config_from_dict(data, source=str(path), base_dir=path.parent)
+
+
+def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
+                     base_dir: str | Path = ".") -> RunConfig:
+    """Validate a run-file dict (the parsed TOML) and check builder, files and user
+    energies. ``source`` labels error messages; relative paths refer to ``base_dir``."""
+    data = dict(data)
+    try:
+        cfg = RunConfig.model_validate(data)
+    except ValidationError as exc:
+        raise _from_validation(exc, data, source) from None
+    cfg._source = source
+    cfg._base_dir = Path(base_dir)
+    if (cfg.structure is None) == (cfg.mesh is None):
+        raise cfg.error("structure", "give exactly one of [structure] (a builder) and [mesh] "
+                        "(a mesh file)")
+    if cfg.structure is not None:
+        _check_builder(cfg)
+    else:
+        file = cfg.base_dir / cfg.mesh.file
+        if not file.is_file():
+            raise cfg.error("mesh.file", f"no such file: {str(file)!r}")
+        if not cfg.materials:
+            raise cfg.error("materials", "a [mesh] run needs a [materials.GROUP] table for "
+                            "each physical group of cells")
+    for region, mat in cfg.materials.items():
+        if isinstance(mat, UserSection):
+            cfg._user[region] = _load_user_energy(cfg, region, mat)
+    return cfg
+
+
+def _check_builder(cfg: RunConfig) -> None:
+    name = cfg.structure.builder
+    known = builders()
+    if name not in known:
+        raise cfg.error("structure.builder", f"unknown builder {name!r}"
+                        f"{_did_you_mean(name, known)}; allowed: {_listing(known)}")
+    sig = inspect.signature(known[name])
+    params = cfg.structure.params()
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return
+    accepted = [n for n, p in sig.parameters.items()
+                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and n != "smoke"]
+    for key, value in params.items():
+        if key not in accepted:
+            raise cfg.error(f"structure.{key}", f"unknown parameter of builder {name!r}"
+                            f"{_did_you_mean(key, accepted)}; allowed: {_listing(accepted)}")
+        default = sig.parameters[key].default
+        if default is inspect.Parameter.empty or default is None:
+            continue
+        if not _same_kind(value, default):
+            raise cfg.error(f"structure.{key}", f"expected {_kind_of_default(default)} (the "
+                            f"default is {default!r}), got {value!r} ({_kind(value)})")
+    for key in accepted:
+        if sig.parameters[key].default is inspect.Parameter.empty and key not in params:
+            raise cfg.error(f"structure.{key}", f"required parameter of builder {name!r} "
+                            "is missing")
+
+
+def _same_kind(value, default) -> bool:
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        return isinstance(value, int) or not isinstance(default, int)
+    if isinstance(default, str):
+        return isinstance(value, str)
+    if isinstance(default, (list, tuple)):
+        return isinstance(value, list)
+    return True
+
+
+def _kind_of_default(default) -> str:
+    if isinstance(default, bool):
+        return "true or false"
+    if isinstance(default, int):
+        return "an integer"
+    if isinstance(default, float):
+        return "a number"
+    return _kind(default)
+
+
+def _load_user_energy(cfg: RunConfig, region: str, mat: UserSection):
+    field = f"materials.{region}"
+    file = cfg.base_dir / mat.module
+    if not file.is_file():
+        raise cfg.error(f"{field}.module", f"no such file: {str(file)!r}")
+    digest = hashlib.sha1(str(file.resolve()).encode()).hexdigest()[:12]
+    spec = importlib.util.spec_from_file_location(f"hydrofold_user_{digest}", file)
+    if spec is None or spec.loader is None:
+        raise cfg.error(f"{field}.module", f"cannot load {str(file)!r} as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # noqa: BLE001 (any error in user code is an input error)
+        raise cfg.error(f"{field}.module", f"importing {str(file)!r} failed: "
+                        f"{type(exc).__name__}: {_first_line(exc)}") from None
+    functions = [n for n, v in vars(module).items() if callable(v) and not n.startswith("_")]
+
+    def get(key: str, name: str):
+        fn = getattr(module, name, None)
+        if not callable(fn):
+            raise cfg.error(f"{field}.{key}", f"{str(file)!r} has no function {name!r}"
+                            f"{_did_you_mean(name, functions)}; functions: "
+                            f"{_listing(functions)}")
+        return fn
+
+    energy = get("function", mat.function)
+    admissible = get("admissible", mat.admissible) if mat.admissible else None
+    # one evaluation at F = I so that a broken energy fails here, not in the solver
+    from .._jax import jnp
+
+    try:
+        params = {k: jnp.asarray(v if not isinstance(v, list) else v[0])
+                  for k, v in mat.params.items()}
+        value = float(energy(jnp.eye(3), 300.0, params))
+    except Exception as exc:  # noqa: BLE001
+        raise cfg.error(f"{field}.function", f"{mat.function}(F=I, T=300, params) failed: "
+                        f"{type(exc).__name__}: {_first_line(exc)}") from None
+    if not math.isfinite(value):
+        raise cfg.error(f"{field}.function", f"{mat.function}(F=I, T=300, params) = {value}; "
+                        "the energy must be finite at the reference")
+    return energy, admissible
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else ""
+
+
+def config_hash(cfg: RunConfig) -> str:
+    """A fingerprint of the validated settings (what ``--resume`` checks)."""
+    text = json.dumps(cfg.model_dump(mode="json", exclude_unset=True), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+
+# --------------------------------------------------------------------------- building
+def _material(cfg: RunConfig, region: str, sec):
+    import numpy as np
+
+    from ..materials import NeoHookean, UserMaterial
+    from ..materials.gel import PNIPAMGel
+
+    def arr(v):
+        return np.asarray(v, dtype=float) if isinstance(v, list) else v
+    try:
+        if isinstance(sec, NeoHookeanSection):
+            return NeoHookean(arr(sec.E), sec.nu, name=region, density=sec.density)
+        if isinstance(sec, GelSection):
+            overrides = {k: v for k, v in sec.model_dump(exclude_unset=True).items()
+                         if k != "type" and v is not None}
+            return PNIPAMGel.pnipam(name=region, **overrides)
+        energy, admissible = cfg._user[region]
+        return UserMaterial(energy, {k: arr(v) for k, v in sec.params.items()}, name=region,
+                            admissible=admissible, density=sec.density)
+    except ConfigError as exc:
+        field = exc.field if exc.field.startswith("materials.") else f"materials.{exc.field}"
+        raise cfg.error(field, exc.message) from None
+
+
+def _call_builder(cfg: RunConfig, smoke: bool):
+    from ..model import Model
+
+    name = cfg.structure.builder
+    fn = builders()[name]
+    params = cfg.structure.params()
+    if smoke:
+        sig = inspect.signature(fn).parameters
+        if "smoke" in sig or any(p.kind is p.VAR_KEYWORD for p in sig.values()):
+            params["smoke"] = True
+    try:
+        model = fn(**params)
+    except ConfigError as exc:
+        field = exc.field if exc.field.startswith("structure") else f"structure.{exc.field}"
+        raise cfg.error(field, exc.message) from None
+    if not isinstance(model, Model):
+        raise cfg.error("structure.builder", f"builder {name!r} returned "
+                        f"{type(model).__name__}, not a Model")
+    return model
+
+
+def build_model(cfg: RunConfig, smoke: bool = False):
+    """The :class:`~hydrofold.model.Model` of a run file: the builder's model (``smoke``
+    asks builders that accept it for their smoke size) or the mesh file's, with the file's
+    materials, constraints, gravity and contact options applied. Raises
+    :class:`RunFileError` for unknown regions and mismatched sizes."""
+    from ..mesh import read_mesh
+    from ..model import Clamp, ContactOptions, Gravity, Model, Prescribed
+
+    if cfg.structure is not None:
+        base = _call_builder(cfg, smoke)
+        mesh, materials = base.mesh, dict(base.materials)
+        constraints, gravity, contact = base.constraints, base.gravity, base.contact
+        meta = dict(base.metadata)
+    else:
+        file = cfg.base_dir / cfg.mesh.file
+        try:
+            mesh = read_mesh(file)
+        except ConfigError as exc:
+            raise cfg.error("mesh.file", exc.message) from None
+        materials, constraints, gravity, contact = {}, (), None, None
+        meta = {"structure": f"mesh:{cfg.mesh.file}", "schedule": {}}
+    for region, sec in cfg.materials.items():
+        field = f"materials.{region}"
+        if region not in materials:
+            if cfg.mesh is not None and region != "all" and region not in mesh.cell_regions:
+                raise cfg.error(field, f"the mesh file {cfg.mesh.file!r} has no physical group "
+                                f"{region!r} of cells{_did_you_mean(region, mesh.cell_regions)}"
+                                f"; groups: {_listing(mesh.cell_regions)}")
+            if cfg.structure is not None:
+                owned = (" has no material of its own in this structure"
+                         if region in mesh.cell_regions else
+                         f" is unknown{_did_you_mean(region, materials)}")
+                raise cfg.error(field, f"region {region!r}{owned}; regions with materials: "
+                                f"{_listing(materials)}")
+        materials[region] = _material(cfg, region, sec)
+
+    known = set(mesh.region_names()) | {"all"}
+    if cfg.constraints is not None:
+        constraints = []
+        for i, c in enumerate(cfg.constraints):
+            field = f"constraints[{i}]"
+            if c.region not in known:
+                raise cfg.error(f"{field}.region", f"unknown region {c.region!r}"
+                                f"{_did_you_mean(c.region, known)}; known: {_listing(known)}")
+            comps = c.components if isinstance(c, ClampSection) else [c.component]
+            for k in comps or ():
+                if k >= mesh.dim:
+                    key = "components" if isinstance(c, ClampSection) else "component"
+                    raise cfg.error(f"{field}.{key}", f"{k} is outside the allowed range "
+                                    f"0..{mesh.dim - 1} (the mesh is {mesh.dim}D)")
+            constraints.append(
+                Clamp(c.region, None if c.components is None else tuple(c.components))
+                if isinstance(c, ClampSection) else Prescribed(c.region, c.component, c.value))
+    if cfg.gravity is not None:
+        if len(cfg.gravity.acceleration) != mesh.dim:
+            raise cfg.error("gravity.acceleration", f"needs {mesh.dim} components (the mesh "
+                            f"is {mesh.dim}D), got {len(cfg.gravity.acceleration)}")
+        for region in cfg.gravity.density or {}:
+            if region not in materials:
+                raise cfg.error(f"gravity.density.{region}", "unknown region"
+                                f"{_did_you_mean(region, materials)}; regions with "
+                                f"materials: {_listing(materials)}")
+        gravity = Gravity(tuple(cfg.gravity.acceleration), cfg.gravity.density)
+    if cfg.contact is not None:
+        given = cfg.contact.model_dump(exclude_unset=True)
+        if "floor" in given:
+            floor = given["floor"]
+            if len(floor) != 2 or any(len(v) != mesh.dim for v in floor):
+                raise cfg.error("contact.floor", f"expected [point, normal], two arrays of "
+                                f"{mesh.dim} numbers, got {floor!r}")
+            given["floor"] = (tuple(floor[0]), tuple(floor[1]))
+        contact = ContactOptions(**given) if contact is None else replace(contact, **given)
+    meta.setdefault("material_names", {r: r for r in materials})
+    meta["run_file"] = cfg.source
+    try:
+        return Model(mesh, materials, constraints, gravity, contact, meta)
+    except ConfigError as exc:
+        raise cfg.error(exc.field, exc.message) from None
+
+
+_STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
+              "predictor")
+
+
+def schedule(cfg: RunConfig, model=None):
+    """The :class:`~hydrofold.solvers.Schedule`: the builder's default schedule
+    (``model.metadata["schedule"]``) overridden key by key by ``[schedule]``. Builder
+    default outputs outside a changed range are dropped; the file's own are checked."""
+    from ..solvers import ContinuationOptions, Schedule
+
+    defaults = dict((model.metadata.get("schedule") or {}) if model is not None else {})
+    defaults.update(defaults.pop("steps", None) or {})
+    given = cfg.schedule.model_dump(exclude_unset=True)
+    merged = {**defaults, **given}
+    temp = merged.get("parameter", "temperature") == "temperature"
+    start = float(merged.get("start", 300.0 if temp else 0.0))
+    stop = float(merged.get("stop", 284.0 if temp else 1.0))
+    if temp:
+        for key, v in (("start", start), ("stop", stop)):
+            if not v > 0:
+                raise cfg.error(f"schedule.{key}", f"temperature {v:g} K is outside the "
+                                "allowed range (0, inf)")
+    if start == stop:
+        raise cfg.error("schedule.stop", f"{stop:g} equals start; the schedule needs a range")
+    span = stop - start
+    outputs = []
+    for i, v in enumerate(merged.get("outputs") or ()):
+        inside = 0.0 < (v - start) / span <= 1.0
+        if not inside and "outputs" in given:
+            raise cfg.error(f"schedule.outputs[{i}]", f"{v:g} is outside the schedule; "
+                            f"allowed: between start {start:g} (excluded) and stop {stop:g}")
+        if inside:
+            outputs.append(float(v))
+    steps = ContinuationOptions(**{k: merged[k] for k in _STEP_KEYS if k in merged})
+    try:
+        return Schedule(parameter="temperature" if temp else "load", start=start, stop=stop,
+                        outputs=tuple(outputs), temperature=float(merged.get("temperature",
+                                                                             300.0)),
+                        steps=steps)
+    except ConfigError as exc:
+        raise cfg.error(exc.field, exc.message) from None
+
+
+def newton_options(cfg: RunConfig):
+    """:class:`~hydrofold.solvers.NewtonOptions` from ``[solver]``."""
+    from ..solvers import NewtonOptions
+
+    return NewtonOptions(**cfg.solver.model_dump(exclude={"linear_solver"}))
+
+
+def linear_solver(cfg: RunConfig) -> str:
+    """The linear solver name of ``[solver]`` (``auto``, ``pardiso``, ``superlu``, ``amg``)."""
+    return cfg.solver.linear_solver

@@ -1,0 +1,140 @@
+"""Helpers shared by the structure builders: material specs, supports, metadata."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, check_range
+from ..materials.base import Material
+from ..materials.neohookean import NeoHookean
+from ..mesh.mesh import Mesh
+from ..model import ContactOptions
+
+#: Poisson's ratio of the passive polymers when a spec gives only Young's modulus.
+PASSIVE_NU = 0.3
+
+MaterialSpec = Any  # Material | float (neo-Hookean E) | "gel" | {"type": ..., ...}
+
+
+def make_material(spec: MaterialSpec, name: str, field: str) -> Material:
+    """A material from a spec.
+
+    ``spec`` is a :class:`~hydrofold.materials.base.Material` (used as is), a number (a
+    neo-Hookean polymer with that Young's modulus in kT/v and nu = :data:`PASSIVE_NU`), the
+    string ``"gel"`` (the PNIPAM preset), or a dict ``{"type": "gel", **overrides}`` /
+    ``{"type": "neo-hookean", "E": ..., "nu": ...}``. ``field`` names the input in errors.
+    """
+    from ..materials.gel import PNIPAMGel  # noqa: PLC0415  (keeps import order simple)
+
+    if isinstance(spec, Material) and not isinstance(spec, (str, dict, int, float)):
+        return spec
+    if isinstance(spec, bool):
+        raise ConfigError(field, f"expected a material, a Young's modulus or 'gel', got {spec!r}")
+    if isinstance(spec, (int, float, np.floating, np.integer)):
+        return NeoHookean(check_range(f"{field}.E", spec, 0.0, None), PASSIVE_NU, name=name)
+    if isinstance(spec, str):
+        if spec.lower() == "gel":
+            return PNIPAMGel.pnipam(name=name)
+        raise ConfigError(field, f"{spec!r} is not a material; use 'gel', a Young's modulus "
+                          "(number > 0) or a table with type = 'gel' | 'neo-hookean'")
+    if isinstance(spec, Mapping):
+        spec = dict(spec)
+        kind = str(spec.pop("type", "neo-hookean")).lower()
+        if kind == "gel":
+            try:
+                return PNIPAMGel.pnipam(name=name, **spec)
+            except TypeError as exc:
+                raise ConfigError(field, f"unknown gel parameter: {exc}") from None
+        if kind in ("neo-hookean", "neohookean", "polymer"):
+            unknown = set(spec) - {"E", "nu", "density"}
+            if unknown or "E" not in spec:
+                raise ConfigError(field, "a neo-Hookean polymer takes E (> 0), nu in (-1, 0.5) "
+                                  f"and density; got {sorted(spec)}")
+            return NeoHookean(spec["E"], float(spec.get("nu", PASSIVE_NU)), name=name,
+                              density=float(spec.get("density", 0.0)))
+        raise ConfigError(f"{field}.type", f"{kind!r} is not one of 'gel', 'neo-hookean'")
+    raise ConfigError(field, f"expected a material, a Young's modulus or 'gel', got {spec!r}")
+
+
+def is_gel(material: Material) -> bool:
+    from ..materials.gel import PNIPAMGel  # noqa: PLC0415
+
+    return isinstance(material, PNIPAMGel)
+
+
+def label_of(material: Material) -> str:
+    """A short label for pictures: ``"gel"`` or ``"E = 3"``."""
+    if is_gel(material):
+        return "PNIPAM gel"
+    E = getattr(material, "E", None)
+    if E is not None and np.ndim(E) == 0:
+        return f"polymer E = {float(E):g}"
+    return str(getattr(material, "name", "material"))
+
+
+def positive(field: str, value: float) -> float:
+    return check_range(field, value, 0.0, None)
+
+
+def positive_int(field: str, value: int, low: int = 1) -> int:
+    try:
+        v = int(value)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"expected an integer >= {low}, got {value!r}") from None
+    if v != value or v < low:
+        raise ConfigError(field, f"{value!r} is outside the allowed range: integers >= {low}")
+    return v
+
+
+def check_cell_type(cell_type: str, allowed: Sequence[str], field: str = "cell_type") -> str:
+    if cell_type not in allowed:
+        raise ConfigError(field, f"{cell_type!r} is not allowed; use one of {', '.join(allowed)}")
+    return cell_type
+
+
+def contact_options(contact: bool | ContactOptions | Mapping | None,
+                    default: ContactOptions | None) -> ContactOptions | None:
+    """Normalize a builder's ``contact`` argument: True/False, options, a dict of fields,
+    or None (the builder's default)."""
+    if contact is None:
+        return default
+    if isinstance(contact, ContactOptions):
+        return contact
+    if isinstance(contact, bool):
+        if not contact:
+            return None
+        return default if default is not None else ContactOptions()
+    if isinstance(contact, Mapping):
+        base = default if default is not None else ContactOptions()
+        from dataclasses import fields, replace  # noqa: PLC0415
+
+        known = {f.name for f in fields(ContactOptions)}
+        unknown = set(contact) - known
+        if unknown:
+            raise ConfigError("contact", f"unknown options {sorted(unknown)}; known: "
+                              f"{sorted(known)}")
+        return replace(base, **dict(contact))
+    raise ConfigError("contact", f"expected true, false or a table of options, got {contact!r}")
+
+
+def schedule_dict(stop: float, outputs: Sequence[float], initial_step: float,
+                  start: float = 300.0, **extra: float) -> dict:
+    """The default schedule stored in ``model.metadata["schedule"]`` (TOML [schedule] keys)."""
+    return {"parameter": "temperature", "start": float(start), "stop": float(stop),
+            "outputs": [float(v) for v in outputs], "initial_step": float(initial_step),
+            **{k: float(v) for k, v in extra.items()}}
+
+
+def nearest_node(mesh: Mesh, point: Sequence[float]) -> int:
+    """Index of the mesh node nearest ``point``."""
+    d = np.linalg.norm(mesh.points - np.asarray(point, dtype=float), axis=1)
+    return int(np.argmin(d))
+
+
+def divisions_by_length(lengths: Sequence[float], total: int, minimum: int = 1) -> list[int]:
+    """Split ``total`` cells over intervals in proportion to their lengths (each >= minimum)."""
+    lengths = np.asarray(lengths, dtype=float)
+    raw = total * lengths / lengths.sum()
+    return [max(minimum, int(round(r))) for r in raw]

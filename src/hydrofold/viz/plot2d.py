@@ -1,0 +1,247 @@
+"""Deformed 2D meshes filled by material, like the figures of Guo et al. (2013).
+
+The gel is green, the passive polymers take other fixed colours (:func:`material_colors`).
+Quadratic cells are drawn with curved edges: each edge is sampled through its own
+shape functions (the trace of the element map on the edge), so a coarse quad9 mesh bent into
+an arc looks like an arc. Rendering uses matplotlib's Agg canvas directly (no pyplot state),
+one :class:`~matplotlib.collections.PolyCollection` for all cells: about 0.1-0.2 s for 2000
+cells.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..fem.elements import get_element
+from ..io.atomic import write_bytes_atomic
+from ..mesh.mesh import Mesh, boundary_facets
+
+__all__ = ["GEL_COLOR", "PASSIVE_COLORS", "cell_outlines", "facet_curves", "material_colors",
+           "new_figure", "plot_deformed_2d", "save_figure"]
+
+#: the gel's colour (green, as in the paper)
+GEL_COLOR = "#5fb85a"
+#: passive polymers, in the order they are listed (never green)
+PASSIVE_COLORS = ("#f2b134", "#4f86c6", "#e0643c", "#9a6fc4", "#8c8c8c", "#3fb5b0",
+                  "#c9a27e", "#d9709e")
+_EDGE_COLOR = "#2b2b2b"
+_REFERENCE_COLOR = "#b5b5b5"
+
+
+def material_colors(material_names: Sequence[str],
+                    colors: Mapping[str, str] | None = None) -> list[str]:
+    """One colour per material: ``colors[name]`` if given, else green for a name containing
+    "gel" (case-insensitive) and the passive palette, in order, for the others."""
+    colors = dict(colors or {})
+    out, k = [], 0
+    for name in material_names:
+        if name in colors:
+            out.append(colors[name])
+        elif "gel" in name.lower():
+            out.append(GEL_COLOR)
+        else:
+            out.append(PASSIVE_COLORS[k % len(PASSIVE_COLORS)])
+            k += 1
+    return out
+
+
+def _edge_samples(facet_type: str, samples_per_edge: int) -> np.ndarray:
+    """Shape-function values ``(n_samples, n_facet_nodes)`` at points along an edge from its
+    first corner towards (not including) its second: 1 sample for linear edges."""
+    n = samples_per_edge if facet_type == "line3" else 1
+    xi = np.linspace(-1.0, 1.0, n + 1)[:-1]
+    return get_element(facet_type).shape_functions(xi[:, None])
+
+
+def cell_outlines(mesh: Mesh, x: np.ndarray, samples_per_edge: int = 8) -> np.ndarray:
+    """Closed outline of every cell at node positions ``x`` ``(n_nodes, 2)``:
+    ``(n_cells, n_edges * s, 2)`` with ``s`` = ``samples_per_edge`` points per quadratic edge
+    (1 per linear edge), counter-clockwise for positively oriented cells."""
+    el = mesh.element
+    if el.dim != 2:
+        raise ConfigError("mesh", f"2D plotting needs a 2D mesh, got {mesh.cell_type}")
+    edges = np.array(el.facets)  # (n_edges, n_edge_nodes): corners first
+    N = _edge_samples(el.facet_type, samples_per_edge)
+    pts = x[mesh.cells[:, edges]]  # (n_cells, n_edges, n_edge_nodes, 2)
+    curve = np.einsum("sn,cenk->cesk", N, pts)
+    return curve.reshape(mesh.n_cells, -1, 2)
+
+
+def facet_curves(mesh: Mesh, x: np.ndarray, facets: np.ndarray,
+                 samples_per_edge: int = 8) -> np.ndarray:
+    """Polylines ``(n_facets, s + 1, 2)`` through facets ``(n_facets, 2)`` (cell, local
+    facet) at node positions ``x``, curved for quadratic facets."""
+    el = mesh.element
+    n = samples_per_edge if el.facet_type == "line3" else 1
+    xi = np.linspace(-1.0, 1.0, n + 1)
+    N = get_element(el.facet_type).shape_functions(xi[:, None])
+    nodes = mesh.facet_nodes(facets)  # (n_facets, n_facet_nodes)
+    return np.einsum("sn,fnk->fsk", N, x[nodes])
+
+
+def new_figure(figsize: tuple[float, float], dpi: float):
+    """A matplotlib Figure on its own Agg canvas (no pyplot, no global state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: PLC0415
+    from matplotlib.figure import Figure  # noqa: PLC0415
+
+    fig = Figure(figsize=figsize, dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: float | None = None) -> Path:
+    """Render ``fig`` to PNG and write it atomically (exact figure size, no tight crop)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi or fig.dpi, facecolor=fig.get_facecolor())
+    return write_bytes_atomic(path, buffer.getvalue())
+
+
+def _check_inputs(mesh: Mesh, displacement, material_ids, material_names, dim: int):
+    u = np.asarray(displacement, dtype=float)
+    if u.size == mesh.n_nodes * mesh.dim:
+        u = u.reshape(mesh.n_nodes, mesh.dim)
+    if u.shape != (mesh.n_nodes, dim):
+        raise ConfigError("displacement", f"needs shape ({mesh.n_nodes}, {dim}), got "
+                          f"{np.shape(displacement)}")
+    ids = np.asarray(material_ids)
+    if ids.shape != (mesh.n_cells,):
+        raise ConfigError("material_ids", f"needs shape ({mesh.n_cells},), got {ids.shape}")
+    ids = ids.astype(np.int64)
+    if ids.size and (ids.min() < 0 or ids.max() >= len(material_names)):
+        raise ConfigError("material_ids", f"ids must lie in 0..{len(material_names) - 1} "
+                          "(one name per id)")
+    return u, ids
+
+
+def _limits(points: np.ndarray, margin: float = 0.04) -> np.ndarray:
+    """``((xmin, xmax), (ymin, ymax))`` around ``points`` ``(n, 2)`` plus ``margin`` of the
+    larger extent on every side."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = margin * max(float(np.max(hi - lo)), 1e-12)
+    return np.stack([lo - pad, hi + pad], axis=1)
+
+
+def _emptiest_corner(ax, points: np.ndarray) -> str:
+    """The axes corner whose 35% x 25% box holds the fewest of ``points`` (data units):
+    matplotlib's ``loc="best"`` tests every drawn path and takes seconds on big meshes."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    fx = (points[:, 0] - x0) / (x1 - x0)
+    fy = (points[:, 1] - y0) / (y1 - y0)
+    left, right, low, high = fx < 0.35, fx > 0.65, fy < 0.25, fy > 0.75
+    counts = {"upper right": np.sum(right & high), "upper left": np.sum(left & high),
+              "lower right": np.sum(right & low), "lower left": np.sum(left & low)}
+    return min(counts, key=counts.get)  # ties: the order above
+
+
+def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndarray,
+                     material_names: Sequence[str], path: str | os.PathLike | None,
+                     title: str | None = None, show_undeformed: bool = False, ax=None, *,
+                     colors: Mapping[str, str] | None = None,
+                     figsize: tuple[float, float] | None = None, dpi: float = 100,
+                     limits=None, samples_per_edge: int = 8, cell_edges: bool = True):
+    """Draw the deformed mesh filled by material colour and write a PNG.
+
+    Parameters
+    ----------
+    mesh : a 2D mesh (any 2D cell type; quadratic edges are drawn curved).
+    displacement : ``(n_nodes, 2)`` (or flattened) nodal displacement, length units.
+    material_ids : ``(n_cells,)`` index into ``material_names`` per cell.
+    material_names : legend labels; a name containing "gel" is green.
+    path : PNG to write (atomically); None to only draw.
+    title : optional axes title.
+    show_undeformed : draw the reference outline in light grey behind.
+    ax : draw into this matplotlib Axes instead of a new figure.
+    colors : optional name -> colour overrides.
+    figsize : figure size in inches (the PNG has ``figsize * dpi`` pixels); None: 8 inches
+        wide and as tall as the shape's aspect needs (2.4 to 7 inches).
+    dpi : pixels per inch.
+    limits : ``((xmin, xmax), (ymin, ymax))`` of the view; None: the shape plus 4%. Give
+        the same limits and figsize to every frame of an animation.
+    samples_per_edge : points per quadratic edge of the drawn outlines.
+    cell_edges : draw thin cell outlines (the body outline is always drawn).
+
+    Returns the matplotlib Figure.
+    """
+    from matplotlib.collections import LineCollection, PolyCollection  # noqa: PLC0415
+    from matplotlib.patches import Patch  # noqa: PLC0415
+
+    from matplotlib.lines import Line2D  # noqa: PLC0415
+
+    if mesh.dim != 2:
+        raise ConfigError("mesh", f"plot_deformed_2d needs a 2D mesh, got {mesh.cell_type}")
+    u, ids = _check_inputs(mesh, displacement, material_ids, material_names, 2)
+    x = mesh.points + u
+    palette = material_colors(material_names, colors)
+    boundary = boundary_facets(mesh)
+    outlines = cell_outlines(mesh, x, samples_per_edge)
+    pts = outlines.reshape(-1, 2)
+    if show_undeformed:
+        pts = np.concatenate([pts, mesh.points], axis=0)
+    (x0, x1), (y0, y1) = _limits(pts) if limits is None else np.asarray(limits, float)
+    if not (x1 > x0 and y1 > y0):
+        raise ConfigError("limits", "need ((xmin, xmax), (ymin, ymax)) with min < max")
+
+    used = sorted(set(ids.tolist()))
+    handles = [Patch(facecolor=palette[i], edgecolor=_EDGE_COLOR, linewidth=0.6,
+                     label=material_names[i]) for i in used]
+    if show_undeformed:
+        handles.append(Line2D([], [], color=_REFERENCE_COLOR, linestyle="--",
+                              label="reference"))
+    own_figure = ax is None
+    if own_figure:
+        ncol = max(1, min(len(handles), 4))
+        rows = -(-len(handles) // ncol)
+        # margins in inches: tick labels left and below, title above, legend rows below
+        left, right = 0.55, 0.2
+        top = 0.45 if title else 0.15
+        bottom = 0.4 + (0.1 + 0.25 * rows if handles else 0.0)
+        if figsize is None:
+            width = 8.0
+            height = (width - left - right) * (y1 - y0) / (x1 - x0) + top + bottom
+            figsize = (width, float(np.clip(height, 2.4, 7.0)))
+        fig = new_figure(figsize, dpi)
+        w, h = figsize
+        ax = fig.add_axes((left / w, bottom / h, 1 - (left + right) / w, 1 - (top + bottom) / h))
+        if handles:
+            # legend entries in a row under the picture: they never cover the shape
+            fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8.5,
+                       frameon=False, handlelength=1.6, columnspacing=1.8,
+                       bbox_to_anchor=(0.5, 0.02 / h))
+    else:
+        fig = ax.figure
+
+    if show_undeformed:
+        ref = facet_curves(mesh, mesh.points, boundary, samples_per_edge)
+        ax.add_collection(LineCollection(ref, colors=_REFERENCE_COLOR, linewidths=0.8,
+                                         linestyles="--", zorder=1))
+    faces = [palette[i] for i in ids]
+    width_pt = 0.35 if mesh.n_cells < 3000 else 0.2
+    # thin, half-transparent cell lines; without them, edges in the face colour close the
+    # hairline gaps that antialiasing leaves between neighbours
+    ax.add_collection(PolyCollection(
+        outlines, facecolors=faces,
+        edgecolors=(0.17, 0.17, 0.17, 0.45) if cell_edges else faces,
+        linewidths=width_pt if cell_edges else 0.3, zorder=2))
+    ax.add_collection(LineCollection(facet_curves(mesh, x, boundary, samples_per_edge),
+                                     colors=_EDGE_COLOR, linewidths=1.1, zorder=3,
+                                     capstyle="round", joinstyle="round"))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal", adjustable="box")
+    ax.tick_params(labelsize=8)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    if not own_figure and handles:
+        ax.legend(handles=handles, loc=_emptiest_corner(ax, pts), fontsize=8,
+                  framealpha=0.85)
+    if path is not None:
+        save_figure(fig, path)
+    return fig

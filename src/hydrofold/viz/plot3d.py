@@ -1,0 +1,238 @@
+"""Deformed 3D meshes: the boundary surface coloured by material, with simple shading.
+
+Two renderers draw the same surface (the boundary facets of :func:`hydrofold.mesh.boundary_facets`):
+
+- pyvista, off screen, when it is importable (an optional extra; VTK falls back to EGL/Mesa
+  without a display, and ``VTK_DEFAULT_OPENGL_WINDOW=vtkEGLRenderWindow`` is set before the
+  import to skip the X attempt): quadratic facets are split into linear triangles through
+  their nodes (:func:`~hydrofold.fem.elements.facet_linear_pieces`), facet outlines drawn.
+- matplotlib (``Poly3DCollection`` on an Agg canvas) otherwise: one polygon per visible facet,
+  its outline sampled through the facet's shape functions (curved quadratic edges), shaded by
+  Lambert's law with the facet normal (the area-weighted normal of its linear pieces), back
+  faces culled, painter-sorted by depth, orthographic, equal axis scaling, no axes.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..fem.elements import facet_linear_pieces, get_element
+from ..io.atomic import atomic_path
+from ..mesh.mesh import Mesh, boundary_facets
+from .plot2d import _check_inputs, material_colors, new_figure, save_figure
+
+__all__ = ["facet_loops", "facet_normals", "plot_deformed_3d", "pyvista_available"]
+
+_EDGE_RGBA = (0.12, 0.12, 0.12, 0.5)
+
+
+def pyvista_available() -> bool:
+    """Whether pyvista can be imported (it is an optional extra)."""
+    try:
+        import importlib.util  # noqa: PLC0415
+
+        return importlib.util.find_spec("pyvista") is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def _loop_weights(facet_type: str, samples_per_edge: int) -> np.ndarray:
+    """Shape-function values ``(n_loop, n_facet_nodes)`` at points going once round the
+    boundary of the reference facet (``samples_per_edge`` per quadratic edge)."""
+    fe = get_element(facet_type)
+    per_edge = samples_per_edge if fe.degree == 2 else 1
+    t = np.linspace(0.0, 1.0, per_edge + 1)[:-1]
+    points = []
+    for edge in fe.facets:
+        a, b = fe.nodes[edge[0]], fe.nodes[edge[1]]
+        points.append(a[None, :] + t[:, None] * (b - a)[None, :])
+    return fe.shape_functions(np.concatenate(points))
+
+
+def facet_loops(mesh: Mesh, x: np.ndarray, facets: np.ndarray,
+                samples_per_edge: int = 4) -> np.ndarray:
+    """Outlines ``(n_facets, n_loop, 3)`` of facets ``(n_facets, 2)`` at node positions
+    ``x`` ``(n_nodes, 3)``, curved through the facet shape functions."""
+    W = _loop_weights(mesh.element.facet_type, samples_per_edge)
+    return np.einsum("ln,fnk->flk", W, x[mesh.facet_nodes(facets)])
+
+
+def facet_normals(mesh: Mesh, x: np.ndarray, facets: np.ndarray) -> np.ndarray:
+    """Unit outward normals ``(n_facets, 3)``: the area-weighted normal of each facet's
+    linear pieces (facets of hydrofold elements are outward oriented)."""
+    nodes = x[mesh.facet_nodes(facets)]  # (n_facets, n_fn, 3)
+    total = np.zeros((nodes.shape[0], 3))
+    for piece in facet_linear_pieces(mesh.element.facet_type):
+        a, b, c = (nodes[:, k] for k in piece)
+        total += np.cross(b - a, c - a)
+    norm = np.linalg.norm(total, axis=1, keepdims=True)
+    return total / np.where(norm > 0, norm, 1.0)
+
+
+def _view_vector(elev: float, azim: float) -> np.ndarray:
+    """Unit vector from the scene towards the viewer (matplotlib's elev/azim, degrees)."""
+    e, a = np.radians(elev), np.radians(azim)
+    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+
+
+def _shade(rgb: np.ndarray, normals: np.ndarray, view: np.ndarray) -> np.ndarray:
+    """Lambert shading with a light above and to the left of the viewer, plus ambient."""
+    up = np.array([0.0, 0.0, 1.0])
+    side = np.cross(up, view)
+    side = side / (np.linalg.norm(side) or 1.0)
+    light = view + 0.45 * up - 0.35 * side
+    light = light / np.linalg.norm(light)
+    diffuse = np.clip(normals @ light, 0.0, 1.0)
+    factor = 0.42 + 0.58 * diffuse
+    return np.clip(rgb * factor[:, None], 0.0, 1.0)
+
+
+def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndarray,
+                     material_names: Sequence[str], path: str | os.PathLike | None,
+                     title: str | None = None, view: tuple[float, float] = (25.0, -60.0), *,
+                     colors: Mapping[str, str] | None = None,
+                     figsize: tuple[float, float] = (8.0, 6.0), dpi: float = 100,
+                     backend: str = "auto", samples_per_edge: int = 4):
+    """Draw the deformed boundary surface coloured by material and write a PNG.
+
+    Parameters
+    ----------
+    mesh : a 3D mesh.
+    displacement : ``(n_nodes, 3)`` (or flattened) nodal displacement.
+    material_ids : ``(n_cells,)`` index into ``material_names``.
+    material_names : legend labels; a name containing "gel" is green.
+    path : PNG to write atomically (``figsize * dpi`` pixels); None to only draw (matplotlib).
+    title : optional title.
+    view : ``(elevation, azimuth)`` in degrees, as matplotlib's ``view_init``.
+    colors : optional name -> colour overrides.
+    backend : "auto" (pyvista if importable, else matplotlib), "matplotlib" or "pyvista".
+    samples_per_edge : points per quadratic edge of the matplotlib facet outlines.
+
+    Returns the matplotlib Figure, or the written path for pyvista.
+    """
+    if mesh.dim != 3:
+        raise ConfigError("mesh", f"plot_deformed_3d needs a 3D mesh, got {mesh.cell_type}")
+    if backend not in ("auto", "matplotlib", "pyvista"):
+        raise ConfigError("backend", f"{backend!r}: use 'auto', 'matplotlib' or 'pyvista'")
+    u, ids = _check_inputs(mesh, displacement, material_ids, material_names, 3)
+    x = mesh.points + u
+    facets = boundary_facets(mesh)
+    rgb = _rgb(material_colors(material_names, colors))
+    face_rgb = rgb[ids[facets[:, 0]]]
+    use_pyvista = backend == "pyvista" or (backend == "auto" and path is not None
+                                           and pyvista_available())
+    if use_pyvista:
+        if path is None:
+            raise ConfigError("path", "the pyvista backend needs a path to write")
+        return _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, material_names, path,
+                             title, view, figsize, dpi)
+    return _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, material_names, path, title,
+                            view, figsize, dpi, samples_per_edge)
+
+
+def _rgb(colors: Sequence[str]) -> np.ndarray:
+    from matplotlib.colors import to_rgb  # noqa: PLC0415
+
+    return np.array([to_rgb(c) for c in colors]).reshape(-1, 3)
+
+
+def _legend_handles(ids, rgb, names):
+    from matplotlib.patches import Patch  # noqa: PLC0415
+
+    return [Patch(facecolor=rgb[i], edgecolor="#2b2b2b", linewidth=0.6, label=names[i])
+            for i in sorted(set(ids.tolist()))]
+
+
+def _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, names, path, title, view, figsize,
+                     dpi, samples_per_edge):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: PLC0415
+
+    elev, azim = view
+    eye = _view_vector(elev, azim)
+    normals = facet_normals(mesh, x, facets)
+    visible = normals @ eye > -1e-9  # closed surface: back faces are hidden anyway
+    loops = facet_loops(mesh, x, facets[visible], samples_per_edge)
+    shaded = _shade(face_rgb[visible], normals[visible], eye)
+    # painter's order, far to near (matplotlib re-sorts by its own projected depth too)
+    order = np.argsort(loops.mean(axis=1) @ eye)
+    loops, shaded = loops[order], shaded[order]
+
+    fig = new_figure(figsize, dpi)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 0.93 if title else 1.0), projection="3d")
+    ax.set_proj_type("ortho")
+    ax.view_init(elev=elev, azim=azim)
+    n_visible = max(len(loops), 1)
+    coll = Poly3DCollection(loops, facecolors=shaded, edgecolors=_EDGE_RGBA,
+                            linewidths=0.4 if n_visible < 4000 else 0.2, zsort="average")
+    ax.add_collection3d(coll)
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    half = np.maximum(half, 1e-3 * half.max() + 1e-12)
+    ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
+    ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
+    ax.set_zlim(centre[2] - half[2], centre[2] + half[2])
+    ax.set_box_aspect(tuple(half), zoom=1.0)
+    ax.set_axis_off()
+    fig.legend(handles=_legend_handles(ids, rgb, names), loc="lower right", fontsize=9,
+               frameon=True, framealpha=0.85)
+    if title:
+        fig.suptitle(title, fontsize=11, y=0.97)
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, names, path, title, view, figsize,
+                  dpi):
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista as pv  # noqa: PLC0415
+
+    nodes = mesh.facet_nodes(facets)
+    pieces = np.array(facet_linear_pieces(mesh.element.facet_type))  # (n_pieces, 3)
+    tris = nodes[:, pieces].reshape(-1, 3)  # (n_facets * n_pieces, 3)
+    tri_rgb = np.repeat((face_rgb * 255).astype(np.uint8), len(pieces), axis=0)
+    faces = np.hstack([np.full((tris.shape[0], 1), 3), tris]).ravel()
+    surface = pv.PolyData(np.asarray(x, dtype=float), faces)
+    surface.cell_data["rgb"] = tri_rgb
+    loops = mesh.facet_nodes(facets)[:, _outline_order(mesh.element.facet_type)]
+    n_loop = loops.shape[1]
+    lines = np.hstack([np.full((loops.shape[0], 1), n_loop + 1), loops,
+                       loops[:, :1]]).ravel()
+    outline = pv.PolyData(np.asarray(x, dtype=float), lines=lines)
+
+    window = (int(round(figsize[0] * dpi)), int(round(figsize[1] * dpi)))
+    plotter = pv.Plotter(off_screen=True, window_size=window)
+    plotter.set_background("white")
+    plotter.add_mesh(surface, scalars="rgb", rgb=True, show_scalar_bar=False,
+                     ambient=0.3, diffuse=0.7, specular=0.1)
+    plotter.add_mesh(outline, color="#2b2b2b", line_width=1.0, opacity=0.6)
+    plotter.enable_parallel_projection()
+    plotter.view_vector(_view_vector(*view), viewup=(0.0, 0.0, 1.0))
+    plotter.reset_camera()
+    used = sorted(set(ids.tolist()))
+    plotter.add_legend([[names[i], tuple(rgb[i])] for i in used], bcolor="white",
+                       face="rectangle", size=(0.22, 0.06 * len(used) + 0.02),
+                       loc="lower right")
+    if title:
+        plotter.add_text(title, position="upper_edge", font_size=12, color="black")
+    with atomic_path(path) as tmp:
+        plotter.screenshot(str(tmp) + ".png", window_size=window)
+        os.replace(str(tmp) + ".png", tmp)
+    plotter.close()
+    return Path(path)
+
+
+def _outline_order(facet_type: str) -> list[int]:
+    """Facet nodes in order round the facet boundary (corners and mid-edge nodes)."""
+    fe = get_element(facet_type)
+    order = []
+    for edge in fe.facets:
+        order.append(edge[0])
+        if len(edge) == 3:
+            order.append(edge[2])
+    return order
