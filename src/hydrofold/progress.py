@@ -62,8 +62,9 @@ class ProgressReporter:
         self._residual = float("nan")
 
     # ------------------------------------------------------------- callbacks
-    def begin(self, schedule, resumed_from: float | None = None) -> None:
-        """Start of a run (or of its resumed part, from ``resumed_from``)."""
+    def begin(self, schedule, resumed_from: float | None = None, step: int = 0) -> None:
+        """Start of a run (or of its resumed part, from ``resumed_from`` after ``step``)."""
+        self._step = int(step)
         temp = schedule.parameter == "temperature"
         self._symbol, self._unit = ("T", " K") if temp else ("load", "")
         self._start, self._stop = float(schedule.start), float(schedule.stop)
@@ -80,16 +81,17 @@ class ProgressReporter:
         self._iteration, self._residual = int(iteration), float(residual)
         self._draw()
 
-    def on_step(self, state) -> None:
+    def on_step(self, state, index: int | None = None) -> None:
+        """A converged step; ``index`` overrides ``state.record.index`` (resumed runs)."""
         rec = state.record
-        self._step = int(rec.index)
+        self._step = int(rec.index if index is None else index)
         self._value = float(rec.value)
         if self.quiet:
             return
         if self.live:
             self._draw(force=True)
             return
-        self._write(f"step {rec.index:4d}  {self._value_text(rec.value)}  "
+        self._write(f"step {self._step:4d}  {self._value_text(rec.value)}  "
                     f"{rec.iterations:2d} Newton iterations  |r| = {rec.residual_norm:.2e}"
                     f"{'  (output)' if rec.output else ''}  elapsed "
                     f"{format_duration(self.elapsed())}\n")
@@ -129,7 +131,7 @@ class ProgressReporter:
     def _value_text(self, value) -> str:
         if value is None:
             return f"{self._symbol} = ?"
-        return f"{self._symbol} = {value:.4g}{self._unit}"
+        return f"{self._symbol} = {value:.6g}{self._unit}"
 
     def _draw(self, force: bool = False) -> None:
         if self.quiet or not self.live:

@@ -425,7 +425,7 @@ class _Run:
             self._record_output(st, index)
         self._write_summary()
         if self.progress is not None:
-            self.progress.on_step(st)
+            self.progress.on_step(st, index)
 
     def on_attempt(self, value: float, size: float) -> None:
         self.step_size.attempt(size)
@@ -481,8 +481,8 @@ class _Run:
                                                       0, math.nan, math.nan, False),
                                            prev_T, prev_s, self.previous[1])
         if self.progress is not None:
-            self.progress.begin(sched, resumed_from=None if initial is None else
-                                initial.record.value)
+            self.progress.begin(sched, None if initial is None else initial.record.value,
+                                self.index_offset)
         log.info("run %s: %d cells, %d dofs, %s from %g to %g", self.cfg.source,
                  self.mesh.n_cells, self.system.n_dofs, sched.parameter, sched.start,
                  sched.stop)

@@ -185,9 +185,10 @@ def bilayer_strip_mesh(length: float, thickness_1: float, thickness_2: float,
 
     2D (``width=None``): ``x`` in ``[0, length]``, ``y`` through the thickness. 3D: ``x``
     along, ``y`` across (``[0, width]``), ``z`` through the thickness. Cell regions
-    ``layer1``, ``layer2``; node regions ``interface`` (the bond line/surface), ``midspan``
-    (``x = L/2``), ``pin`` (the interface node(s) at mid-span, mid-width) and in 3D
-    ``midwidth`` (``y = width/2``). The mid-span and mid-width nodes exist for quadratic
+    ``layer1``, ``layer2``; node regions ``interface`` (the bond line/surface),
+    ``centerline`` (the bond line; in 3D its mid-width line), ``midspan`` (``x = L/2``),
+    ``pin`` (the interface node at mid-span, mid-width) and in 3D ``midwidth``
+    (``y = width/2``). The mid-span and mid-width nodes exist for quadratic
     cells with any division and for linear cells with even ``n_length``/``n_width``.
     """
     from ..mesh import grid
@@ -215,12 +216,13 @@ def bilayer_strip_mesh(length: float, thickness_1: float, thickness_2: float,
     on_interface = np.abs(X[:, t_axis] - a2) < tol
     midspan = np.abs(X[:, 0] - 0.5 * length) < tol
     nodes = {"interface": np.flatnonzero(on_interface), "midspan": np.flatnonzero(midspan)}
-    pin = on_interface & midspan
+    centerline = on_interface.copy()
     if width is not None:
         midwidth = np.abs(X[:, 1] - 0.5 * width) < tol
         nodes["midwidth"] = np.flatnonzero(midwidth)
-        pin &= midwidth
-    nodes["pin"] = np.flatnonzero(pin)
+        centerline &= midwidth
+    nodes["centerline"] = np.flatnonzero(centerline)
+    nodes["pin"] = np.flatnonzero(centerline & midspan)
     for name in ("midspan", "pin") + (("midwidth",) if width is not None else ()):
         if nodes[name].size == 0:
             raise ConfigError("n_length" if name != "midwidth" else "n_width",
@@ -286,10 +288,10 @@ class GelBilayerChart:
         return np.array([lin.swelling_strain for lin in self.linearizations])
 
 
-def gel_bilayer_chart(passive_moduli, temperatures, length: float = 5.0,
+def gel_bilayer_chart(passive_moduli, temperatures, length: float = 10.0,
                       gel_thickness: float = 0.5, passive_thickness: float = 0.5,
                       passive_nu: float = 0.3, gel: Any = None,
-                      divisions: tuple[int, int, int] = (20, 2, 2), trim: float = 0.25,
+                      divisions: tuple[int, int, int] = (40, 2, 2), trim: float = 0.25,
                       linear_solver: str = "superlu") -> GelBilayerChart:
     """FE curvature of a gel layer (bottom) under a passive neo-Hookean layer (top), plane
     strain, quad9, cooled (or heated) continuously from the gel's reference temperature
@@ -343,7 +345,7 @@ def gel_bilayer_chart(passive_moduli, temperatures, length: float = 5.0,
                           linear_solver=linear_solver)
         by_T = {st.temperature: st for st in result.outputs}
         for j, T in enumerate(temps):
-            fit = strip_curvature(mesh, by_T[float(T)].displacement, "interface", trim)
+            fit = strip_curvature(mesh, by_T[float(T)].displacement, "centerline", trim)
             fe[i, j], resid[i, j] = fit.curvature, fit.residual
             formula[i, j] = gel_timoshenko_curvature(lins[j], float(E), gel_thickness,
                                                      passive_thickness, passive_nu)

@@ -51,13 +51,13 @@ def register(subparsers) -> argparse.ArgumentParser:
                    default=list(DEFAULT_TEMPERATURES),
                    help="temperatures in K below the reference 300 K (default 299.5, "
                         "299, ..., 290)")
-    g.add_argument("--length", type=float, default=5.0, help="strip length (default 5)")
+    g.add_argument("--length", type=float, default=10.0, help="strip length (default 10)")
     g.add_argument("--gel-thickness", type=float, default=0.5, help="default 0.5")
     g.add_argument("--passive-thickness", type=float, default=0.5, help="default 0.5")
     g.add_argument("--passive-nu", type=float, default=0.3,
                    help="Poisson's ratio of the passive layer (default 0.3)")
-    g.add_argument("--cells", type=int, default=20,
-                   help="quad9 cells along the length (default 20; 2 per layer)")
+    g.add_argument("--cells", type=int, default=40,
+                   help="quad9 cells along the length (default 40; 2 through each layer)")
     g.add_argument("--plot", metavar="FILE.png", default=None, help="draw the chart")
     p.set_defaults(func=run)
     return p
@@ -166,7 +166,7 @@ def plot_chart(path: Path, chart) -> None:
     ax2.set_xlabel("temperature T [K]")
     ax2.set_ylabel("FE / Timoshenko")
     ax2.set_title("where formula and FE diverge", fontsize=10)
-    ax2.invert_xaxis()
+    ax2.set_xlim(ax.get_xlim())
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7, title="passive E [kT/v]", title_fontsize=7)
     fig.tight_layout()

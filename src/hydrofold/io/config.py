@@ -64,7 +64,7 @@ class RunFileError(ConfigError):
 
 def _did_you_mean(word: str, choices) -> str:
     close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _listing(choices) -> str:
@@ -281,6 +281,7 @@ class SolverSection(_Section):
     exact_tangent_below: Number(0.0, 1.0, high_incl=True) = 1e-2
     armijo: Number(0.0, 1.0) = 1e-4
     max_backtracks: Integer(1) = 30
+    volumetric_integration: Literal["full", "reduced"] | None = None  # a Model option
 
 
 class OutputSection(_Section):
@@ -336,6 +337,9 @@ def _dotted(loc: tuple, data: Any) -> str:
     return out
 
 
+_TAGS = {"materials": "'gel', 'neo-hookean', 'user'", "constraints": "'clamp', 'prescribed'"}
+
+
 def _from_validation(exc: ValidationError, data: dict, source: str) -> RunFileError:
     errors = exc.errors()
     err = errors[0]
@@ -353,7 +357,7 @@ def _from_validation(exc: ValidationError, data: dict, source: str) -> RunFileEr
         message = f"unknown type {ctx.get('tag')!r}; allowed: {ctx.get('expected_tags')}"
     elif kind == "union_tag_not_found":
         field = f"{field}.type"
-        message = "required key is missing"
+        message = "required key is missing; allowed: " + _TAGS.get(str(err["loc"][0]), "?")
     elif kind in ("type", "range", "item"):
         message = err["msg"]
     else:
@@ -631,6 +635,7 @@ def build_model(cfg: RunConfig, smoke: bool = False):
         base = _call_builder(cfg, smoke)
         mesh, materials = base.mesh, dict(base.materials)
         constraints, gravity, contact = base.constraints, base.gravity, base.contact
+        volumetric = getattr(base, "volumetric_integration", "full")
         meta = dict(base.metadata)
     else:
         file = cfg.base_dir / cfg.mesh.file
@@ -638,7 +643,7 @@ def build_model(cfg: RunConfig, smoke: bool = False):
             mesh = read_mesh(file)
         except ConfigError as exc:
             raise cfg.error("mesh.file", exc.message) from None
-        materials, constraints, gravity, contact = {}, (), None, None
+        materials, constraints, gravity, contact, volumetric = {}, (), None, None, "full"
         meta = {"structure": f"mesh:{cfg.mesh.file}", "schedule": {}}
     for region, sec in cfg.materials.items():
         field = f"materials.{region}"
@@ -693,8 +698,10 @@ def build_model(cfg: RunConfig, smoke: bool = False):
         contact = ContactOptions(**given) if contact is None else replace(contact, **given)
     meta.setdefault("material_names", {r: r for r in materials})
     meta["run_file"] = cfg.source
+    integration = cfg.solver.volumetric_integration or volumetric
     try:
-        return Model(mesh, materials, constraints, gravity, contact, meta)
+        return Model(mesh=mesh, materials=materials, constraints=constraints, gravity=gravity,
+                     contact=contact, volumetric_integration=integration, metadata=meta)
     except ConfigError as exc:
         raise cfg.error(exc.field, exc.message) from None
 
@@ -746,7 +753,8 @@ def newton_options(cfg: RunConfig):
     """:class:`~hydrofold.solvers.NewtonOptions` from ``[solver]``."""
     from ..solvers import NewtonOptions
 
-    return NewtonOptions(**cfg.solver.model_dump(exclude={"linear_solver"}))
+    return NewtonOptions(**cfg.solver.model_dump(exclude={"linear_solver",
+                                                           "volumetric_integration"}))
 
 
 def linear_solver(cfg: RunConfig) -> str:

@@ -21,8 +21,8 @@ def make_gif(frame_paths: Sequence[str | os.PathLike], path: str | os.PathLike,
     loop : number of repetitions, 0 for forever.
     hold_last_s : extra time on the last frame, so the final shape can be seen (>= 0).
 
-    Frames of a different size than the first are resized to it. Each frame gets its own
-    adaptive 256-colour palette.
+    Frames of different sizes are centred on a white canvas of the largest size (never
+    stretched). Each frame gets its own adaptive 256-colour palette.
     """
     from PIL import Image  # noqa: PLC0415
 
@@ -33,17 +33,19 @@ def make_gif(frame_paths: Sequence[str | os.PathLike], path: str | os.PathLike,
     hold = check_range("hold_last_s", hold_last_s, 0.0, None, low_inclusive=True)
     if int(loop) < 0:
         raise ConfigError("loop", f"{loop} is outside the allowed range [0, inf)")
-    images = []
-    size = None
+    loaded = []
     for frame in frames:
         if not frame.is_file():
             raise ConfigError("frame_paths", f"no such frame: {frame}")
         with Image.open(frame) as im:
-            rgb = im.convert("RGB")
-        if size is None:
-            size = rgb.size
-        elif rgb.size != size:
-            rgb = rgb.resize(size, Image.LANCZOS)
+            loaded.append(im.convert("RGB"))
+    size = (max(im.width for im in loaded), max(im.height for im in loaded))
+    images = []
+    for rgb in loaded:
+        if rgb.size != size:
+            canvas = Image.new("RGB", size, "white")
+            canvas.paste(rgb, ((size[0] - rgb.width) // 2, (size[1] - rgb.height) // 2))
+            rgb = canvas
         images.append(rgb.quantize(colors=256, method=Image.Quantize.MEDIANCUT,
                                    dither=Image.Dither.NONE))
     durations = [max(10, int(round(1000 * duration)))] * len(images)

@@ -119,6 +119,12 @@ def _check_inputs(mesh: Mesh, displacement, material_ids, material_names, dim: i
     return u, ids
 
 
+def _areas(polygons: np.ndarray) -> np.ndarray:
+    """Signed areas ``(n,)`` of closed polygons ``(n, n_vertices, 2)`` (shoelace)."""
+    x, y = polygons[..., 0], polygons[..., 1]
+    return 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+
+
 def _limits(points: np.ndarray, margin: float = 0.04) -> np.ndarray:
     """``((xmin, xmax), (ymin, ymax))`` around ``points`` ``(n, 2)`` plus ``margin`` of the
     larger extent on every side."""
@@ -164,7 +170,8 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     limits : ``((xmin, xmax), (ymin, ymax))`` of the view; None: the shape plus 4%. Give
         the same limits and figsize to every frame of an animation.
     samples_per_edge : points per quadratic edge of the drawn outlines.
-    cell_edges : draw thin cell outlines (the body outline is always drawn).
+    cell_edges : draw thin cell outlines (fainter, or none, where cells are only a few
+        pixels wide; the body outline is always drawn).
 
     Returns the matplotlib Figure.
     """
@@ -221,19 +228,26 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         ax.add_collection(LineCollection(ref, colors=_REFERENCE_COLOR, linewidths=0.8,
                                          linestyles="--", zorder=1))
     faces = [palette[i] for i in ids]
-    width_pt = 0.35 if mesh.n_cells < 3000 else 0.2
-    # thin, half-transparent cell lines; without them, edges in the face colour close the
-    # hairline gaps that antialiasing leaves between neighbours
-    ax.add_collection(PolyCollection(
-        outlines, facecolors=faces,
-        edgecolors=(0.17, 0.17, 0.17, 0.45) if cell_edges else faces,
-        linewidths=width_pt if cell_edges else 0.3, zorder=2))
-    ax.add_collection(LineCollection(facet_curves(mesh, x, boundary, samples_per_edge),
-                                     colors=_EDGE_COLOR, linewidths=1.1, zorder=3,
-                                     capstyle="round", joinstyle="round"))
+    # cell lines: thin and half transparent, fainter for cells only a few pixels wide (they
+    # would darken the colours); with no lines, edges in the face colour close the hairline
+    # gaps that antialiasing leaves between neighbours
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
+    ax.apply_aspect()
+    px_per_unit = fig.get_size_inches()[0] * fig.dpi * ax.get_position().width / (x1 - x0)
+    perimeter = np.sum(np.linalg.norm(outlines - np.roll(outlines, -1, axis=1), axis=2), axis=1)
+    # 4 area / perimeter: the side of a square cell, the short side of a sliver
+    cell_px = np.median(4.0 * np.abs(_areas(outlines)) / np.maximum(perimeter, 1e-300)
+                        ) * px_per_unit
+    alpha = 0.0 if not cell_edges or cell_px < 2.5 else (0.45 if cell_px > 8 else 0.25)
+    ax.add_collection(PolyCollection(
+        outlines, facecolors=faces,
+        edgecolors=(0.17, 0.17, 0.17, alpha) if alpha > 0 else faces,
+        linewidths=0.35 if alpha > 0 else 0.3, zorder=2))
+    ax.add_collection(LineCollection(facet_curves(mesh, x, boundary, samples_per_edge),
+                                     colors=_EDGE_COLOR, linewidths=1.1, zorder=3,
+                                     capstyle="round", joinstyle="round"))
     ax.tick_params(labelsize=8)
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)

@@ -14,19 +14,20 @@ Two renderers draw the same surface (the boundary facets of :func:`hydrofold.mes
 
 from __future__ import annotations
 
+import logging
 import os
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..fem.elements import facet_linear_pieces, get_element
-from ..io.atomic import atomic_path
 from ..mesh.mesh import Mesh, boundary_facets
 from .plot2d import _check_inputs, material_colors, new_figure, save_figure
 
 __all__ = ["facet_loops", "facet_normals", "plot_deformed_3d", "pyvista_available"]
+
+log = logging.getLogger(__name__)
 
 _EDGE_RGBA = (0.12, 0.12, 0.12, 0.5)
 
@@ -113,7 +114,7 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     backend : "auto" (pyvista if importable, else matplotlib), "matplotlib" or "pyvista".
     samples_per_edge : points per quadratic edge of the matplotlib facet outlines.
 
-    Returns the matplotlib Figure, or the written path for pyvista.
+    Returns the matplotlib Figure (for pyvista: the rendered image with legend and title).
     """
     if mesh.dim != 3:
         raise ConfigError("mesh", f"plot_deformed_3d needs a 3D mesh, got {mesh.cell_type}")
@@ -129,8 +130,14 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     if use_pyvista:
         if path is None:
             raise ConfigError("path", "the pyvista backend needs a path to write")
-        return _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, material_names, path,
-                             title, view, figsize, dpi)
+        try:
+            return _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, material_names, path,
+                                 title, view, figsize, dpi)
+        except (ImportError, RuntimeError, OSError) as exc:
+            if backend == "pyvista":
+                raise
+            # an installed but unusable VTK (no OpenGL) must not cost the user the picture
+            log.warning("pyvista rendering failed (%s); using matplotlib", exc)
     return _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, material_names, path, title,
                             view, figsize, dpi, samples_per_edge)
 
@@ -208,23 +215,29 @@ def _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, names, path, title, view,
     window = (int(round(figsize[0] * dpi)), int(round(figsize[1] * dpi)))
     plotter = pv.Plotter(off_screen=True, window_size=window)
     plotter.set_background("white")
-    plotter.add_mesh(surface, scalars="rgb", rgb=True, show_scalar_bar=False,
-                     ambient=0.3, diffuse=0.7, specular=0.1)
+    actor = plotter.add_mesh(surface, scalars="rgb", rgb=True, show_scalar_bar=False,
+                             ambient=0.3, diffuse=0.7, specular=0.1)
+    # push the faces back a little so that the outlines on them are not z-fighting
+    actor.mapper.SetResolveCoincidentTopologyToPolygonOffset()
+    actor.mapper.SetRelativeCoincidentTopologyPolygonOffsetParameters(1.0, 1.0)
     plotter.add_mesh(outline, color="#2b2b2b", line_width=1.0, opacity=0.6)
     plotter.enable_parallel_projection()
     plotter.view_vector(_view_vector(*view), viewup=(0.0, 0.0, 1.0))
     plotter.reset_camera()
-    used = sorted(set(ids.tolist()))
-    plotter.add_legend([[names[i], tuple(rgb[i])] for i in used], bcolor="white",
-                       face="rectangle", size=(0.22, 0.06 * len(used) + 0.02),
-                       loc="lower right")
-    if title:
-        plotter.add_text(title, position="upper_edge", font_size=12, color="black")
-    with atomic_path(path) as tmp:
-        plotter.screenshot(str(tmp) + ".png", window_size=window)
-        os.replace(str(tmp) + ".png", tmp)
+    plotter.camera.zoom(0.9)  # room for the title and legend
+    image = plotter.screenshot(return_img=True, window_size=window)
     plotter.close()
-    return Path(path)
+    # legend and title by matplotlib, so that both renderers label their pictures alike
+    fig = new_figure(figsize, dpi)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax.imshow(image, interpolation="antialiased")
+    ax.set_axis_off()
+    fig.legend(handles=_legend_handles(ids, rgb, names), loc="lower right", fontsize=9,
+               frameon=True, framealpha=0.85)
+    if title:
+        fig.suptitle(title, fontsize=11, y=0.97)
+    save_figure(fig, path)
+    return fig
 
 
 def _outline_order(facet_type: str) -> list[int]:

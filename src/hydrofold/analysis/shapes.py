@@ -1,0 +1,295 @@
+"""Shape measures of the paper's self-folding structures.
+
+:func:`measure` dispatches on ``model.metadata["structure"]`` and returns a dict of plain
+floats (JSON serialisable). Angles are in degrees, counter-clockwise positive (2D) or between
+plane normals (3D); distances are in the geometry's units unless the key says ``relative``.
+
+Beam rotations are measured from the cross-sections: at every station x along a beam the
+section vector (top node - bottom node, which is the +y axis in the reference) rotates by
+theta(x); theta is unwrapped along the beam so that rolls beyond 180 deg are counted in full.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from ..fem.elements import facet_linear_pieces
+from ..mesh.mesh import Mesh, boundary_facets
+
+__all__ = ["measure", "section_rotations", "mirror_symmetry_error", "min_surface_distance",
+           "boundary_primitives", "plane_frame", "MEASURES"]
+
+
+# ------------------------------------------------------------------------------ 2D beams
+def _stations(points: np.ndarray, nodes: np.ndarray, y_bottom: float, y_top: float,
+              x_range: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]:
+    """(x, bottom node, top node) of every station of a beam: reference nodes on the faces
+    y = y_bottom and y = y_top with equal x, sorted by x."""
+    scale = max(1.0, float(np.ptp(points[:, 0])))
+    tol = 1e-9 * scale
+    sub = points[nodes]
+    bottom = nodes[np.abs(sub[:, 1] - y_bottom) < tol]
+    top = nodes[np.abs(sub[:, 1] - y_top) < tol]
+    if x_range is not None:
+        bottom = bottom[(points[bottom, 0] >= x_range[0] - tol) &
+                        (points[bottom, 0] <= x_range[1] + tol)]
+    xb = points[bottom, 0]
+    order = np.argsort(xb)
+    bottom, xb = bottom[order], xb[order]
+    top_by_x = {round(float(points[n, 0]) / tol): n for n in top}
+    pairs = [(x, b, top_by_x.get(round(float(x) / tol))) for x, b in zip(xb, bottom)]
+    pairs = [(x, b, t) for x, b, t in pairs if t is not None]
+    if not pairs:
+        raise ValueError("no beam stations found (check the layer coordinates)")
+    x, b, t = (np.array(v) for v in zip(*pairs))
+    return x.astype(float), b.astype(np.int64), t.astype(np.int64)
+
+
+def section_rotations(points: np.ndarray, displacement: np.ndarray, bottom: np.ndarray,
+                      top: np.ndarray, origin: int = 0) -> np.ndarray:
+    """Rotation (rad, CCW positive) of each section ``bottom[k] -> top[k]`` (node indices,
+    ordered along the beam), unwrapped along the beam from station ``origin``.
+
+    ``points`` ``(n_nodes, 2)`` reference, ``displacement`` ``(n_nodes, 2)``."""
+    x = points + displacement
+    ref = points[top] - points[bottom]
+    cur = x[top] - x[bottom]
+    ang = np.arctan2(cur[:, 1], cur[:, 0]) - np.arctan2(ref[:, 1], ref[:, 0])
+    ang = np.unwrap(ang)
+    return ang - 2.0 * np.pi * np.round(ang[origin] / (2.0 * np.pi))
+
+
+def mirror_symmetry_error(points: np.ndarray, displacement: np.ndarray, x_mid: float,
+                          axis_nodes: np.ndarray) -> float:
+    """Max distance between the deformed shape and its mirror image about the deformed
+    mid-span axis (the line through the deformed ``axis_nodes``), for a body symmetric about
+    x = ``x_mid`` in the reference. Raises if a node has no mirror partner."""
+    from scipy.spatial import cKDTree  # noqa: PLC0415
+
+    x = points + displacement
+    mirrored_ref = points.copy()
+    mirrored_ref[:, 0] = 2.0 * x_mid - points[:, 0]
+    dist, partner = cKDTree(points).query(mirrored_ref)
+    if np.max(dist) > 1e-8 * max(1.0, float(np.ptp(points))):
+        raise ValueError("the reference mesh is not mirror symmetric")
+    axis = x[axis_nodes]
+    centre = axis.mean(axis=0)
+    _, _, vt = np.linalg.svd(axis - centre)
+    d = vt[0]
+    rel = x - centre
+    reflected = centre + 2.0 * (rel @ d)[:, None] * d - rel
+    return float(np.max(np.linalg.norm(reflected - x[partner], axis=1)))
+
+
+def _beam_measures(model, u: np.ndarray) -> dict[str, Any]:
+    mesh, md = model.mesh, model.metadata
+    L = float(md["length"])
+    x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0, float(md["thickness"]))
+    mid = int(np.argmin(np.abs(x_st - 0.5 * L)))
+    theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=mid))
+    out: dict[str, Any] = {"end_rotations_deg": [float(theta[0]), float(theta[-1])],
+                           "end_rotation_deg": float(0.5 * (abs(theta[0]) + abs(theta[-1])))}
+    segs = md.get("segments")
+    if segs and len(segs) > 2:
+        # rotation accumulated within each segment (its mean curvature times its length)
+        out["segment_turn_deg"] = [
+            float(np.interp(b, x_st, theta) - np.interp(a, x_st, theta))
+            for a, b in zip(segs[:-1], segs[1:])]
+    if md.get("clamp") in (None, "", "mid"):
+        axis = np.flatnonzero(np.abs(mesh.points[:, 0] - x_st[mid]) < 1e-9 * max(1.0, L))
+        out["symmetry_error_relative"] = mirror_symmetry_error(
+            mesh.points, u, float(x_st[mid]), axis) / L
+    x = mesh.points + u
+    out["tip_distance_relative"] = float(np.linalg.norm(
+        0.5 * (x[bot[0]] + x[top[0]]) - 0.5 * (x[bot[-1]] + x[top[-1]])) / L)
+    out["height"] = float(np.ptp(x[:, 1]))
+    out["width"] = float(np.ptp(x[:, 0]))
+    return out
+
+
+def _parallel_measures(model, u: np.ndarray) -> dict[str, Any]:
+    mesh, md = model.mesh, model.metadata
+    a, L = float(md["joint_length"]), float(md["length"])
+    x = mesh.points + u
+    out: dict[str, Any] = {}
+    tips = {}
+    for beam, (y0, y1) in md["beams"].items():
+        nodes = np.unique(np.concatenate([mesh.nodes_of(beam), mesh.nodes_of("joint")]))
+        x_st, bot, top = _stations(mesh.points, nodes, y0, y1, (a, a + L))
+        theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=0))
+        root = 0.5 * (x[bot[0]] + x[top[0]])
+        tip = x[mesh.nodes_of(f"{beam}_tip")].mean(axis=0)
+        tips[beam] = tip
+        out[f"{beam}_tip_rotation_deg"] = float(theta[-1] - theta[0])
+        out[f"{beam}_closure_relative"] = float(np.linalg.norm(tip - root) / L)
+    out["opposite_senses"] = bool(out["lower_tip_rotation_deg"] *
+                                  out["upper_tip_rotation_deg"] < 0)
+    out["tip_separation_relative"] = float(np.linalg.norm(tips["upper"] - tips["lower"]) / L)
+    return out
+
+
+def _hinged_measures(model, u: np.ndarray) -> dict[str, Any]:
+    mesh, md = model.mesh, model.metadata
+    x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0,
+                               float(md["thickness"]))
+    theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=0))
+    hinges = md["hinges"]
+    edges = [0.0] + [v for p, w, _ in hinges for v in (p - w / 2, p + w / 2)] + [md["length"]]
+    panel_mid = [0.5 * (edges[2 * k] + edges[2 * k + 1]) for k in range(len(hinges) + 1)]
+    rot = [float(np.interp(xm, x_st, theta)) for xm in panel_mid]
+    out: dict[str, Any] = {"hinge_angles_deg": [b - a for a, b in zip(rot, rot[1:])],
+                           "panel_rotations_deg": rot}
+    positions = [p for p, _, _ in hinges]
+    side = float(np.mean(np.diff(positions))) if len(positions) > 1 else float(md["length"])
+    out["side"] = side
+    if md.get("clamp_portion") is not None:
+        x = mesh.points + u
+        end = np.flatnonzero(np.abs(mesh.points[:, 0] - md["length"]) < 1e-9 * md["length"])
+        segs = _region_boundary_segments(mesh, "clamped")
+        gap = _point_segment_min_distance(x[end], x[segs[:, 0]], x[segs[:, 1]])
+        out["end_gap"] = gap
+        out["end_gap_relative"] = gap / side
+    return out
+
+
+def _region_boundary_segments(mesh: Mesh, region: str) -> np.ndarray:
+    """Linear pieces ``(n, 2)`` (node pairs) of the boundary facets of a 2D cell region."""
+    facets = boundary_facets(mesh)
+    facets = facets[np.isin(facets[:, 0], mesh.cells_of(region))]
+    nodes = mesh.facet_nodes(facets)
+    pieces = np.array(facet_linear_pieces(mesh.element.facet_type))
+    return nodes[:, pieces].reshape(-1, 2)
+
+
+def _point_segment_min_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a  # (m, dim)
+    ap = p[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("nmd,md->nm", ap, ab) / np.maximum(np.sum(ab * ab, axis=1), 1e-300),
+                0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return float(np.min(np.linalg.norm(p[:, None, :] - closest, axis=2)))
+
+
+# ------------------------------------------------------------------------------ 3D plates
+def plane_frame(points: np.ndarray, deformed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, unit normal) of the deformed image of a flat set of reference points: the
+    least-squares affine map of the reference in-plane coordinates (x, y), so that the normal
+    ``a_x x a_y`` keeps the reference orientation (+z for a net lying in the xy plane)."""
+    A = np.column_stack([points[:, 0], points[:, 1], np.ones(len(points))])
+    coef, *_ = np.linalg.lstsq(A, deformed, rcond=None)
+    n = np.cross(coef[0], coef[1])
+    return deformed.mean(axis=0), n / np.linalg.norm(n)
+
+
+def _angle(n1: np.ndarray, n2: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(n1, n2), -1.0, 1.0))))
+
+
+def _starfish_measures(model, u: np.ndarray) -> dict[str, Any]:
+    mesh, md = model.mesh, model.metadata
+    x = mesh.points + u
+    centre = x[mesh.nodes_of("centre_axis")][:, 2].min()
+    heights = [float(x[mesh.nodes_of(f"tip{k}")][:, 2].mean() - centre)
+               for k in range(int(md["n_arms"]))]
+    mean = float(np.mean(heights))
+    return {"tip_heights": heights, "tip_height_mean": mean,
+            "tip_height_spread_relative": float(np.ptp(heights) / max(abs(mean), 1e-12)),
+            "tip_height_relative": mean / float(md["arm_length"])}
+
+
+def _box_measures(model, u: np.ndarray) -> dict[str, Any]:
+    mesh, md = model.mesh, model.metadata
+    x = mesh.points + u
+    frames = {}
+    for name in md["panels"]:
+        nodes = mesh.nodes_of(f"{name}_top")
+        frames[name] = plane_frame(mesh.points[nodes], x[nodes])
+    nb = frames["base"][1]
+    angles = {name: _angle(nb, n) for name, (_, n) in frames.items() if name != "base"}
+    side = float(md["side"])
+    gaps = {}
+    for a, b in md["closure_pairs"]:
+        pa, pb = x[mesh.nodes_of(a)], x[mesh.nodes_of(b)]
+        d = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
+        gaps[f"{a}/{b}"] = float(d.min() / side)
+    walls = [v for k, v in angles.items() if k != "lid"]
+    return {"panel_angles_deg": angles,
+            "wall_angle_error_deg": float(max(abs(v - 90.0) for v in walls)),
+            "lid_tilt_deg": float(min(angles["lid"], 180.0 - angles["lid"])),
+            "closure_gaps_relative": gaps,
+            "closure_relative": float(max(gaps.values())) if gaps else 0.0}
+
+
+# ------------------------------------------------------------------------------ distance
+def boundary_primitives(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """(boundary node indices, linear pieces ``(n, 2 or 3)`` indexed into that list): the
+    boundary facets split into segments (2D) or triangles (3D) through their nodes."""
+    facets = boundary_facets(mesh)
+    nodes = mesh.facet_nodes(facets)
+    pieces = np.array(facet_linear_pieces(mesh.element.facet_type))
+    prims = nodes[:, pieces].reshape(-1, pieces.shape[1])
+    used, inverse = np.unique(prims, return_inverse=True)
+    return used, inverse.reshape(prims.shape).astype(np.int32)
+
+
+def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]:
+    """Minimum distance between non-adjacent boundary primitives (segments in 2D, triangles
+    in 3D; primitives sharing a vertex are adjacent) of the deformed mesh, from ipctk, and
+    whether the deformed boundary intersects itself.
+
+    On a smooth surface, neighbouring-but-not-adjacent primitives are about one boundary edge
+    apart, so the value is at most of the order of the boundary edge length; it drops below
+    that where two parts of the surface approach (contact)."""
+    import ipctk  # noqa: PLC0415
+
+    used, prims = boundary_primitives(mesh)
+    rest = np.asfortranarray(mesh.points[used], dtype=float)
+    V = np.asfortranarray((mesh.points + displacement)[used], dtype=float)
+    if mesh.dim == 2:
+        cmesh = ipctk.CollisionMesh(rest, np.asfortranarray(prims))
+    else:
+        faces = np.asfortranarray(prims)
+        cmesh = ipctk.CollisionMesh(rest, np.asfortranarray(ipctk.edges(faces)), faces)
+    edges = V[prims[:, 1]] - V[prims[:, 0]]
+    dhat = 2.0 * float(np.median(np.linalg.norm(edges, axis=1)))
+    diag = float(np.linalg.norm(np.ptp(V, axis=0)))
+    distance = np.inf
+    while not np.isfinite(distance):
+        collisions = ipctk.NormalCollisions()
+        collisions.build(cmesh, V, dhat)
+        if len(collisions) > 0:
+            distance = float(np.sqrt(collisions.compute_minimum_distance(cmesh, V)))
+        elif dhat > diag:
+            break
+        dhat *= 4.0
+    return {"min_surface_distance": distance,
+            "intersecting": bool(ipctk.has_intersections(cmesh, V))}
+
+
+# ------------------------------------------------------------------------------ dispatch
+MEASURES: dict[str, Callable[[Any, np.ndarray], dict[str, Any]]] = {
+    "layered_beam": _beam_measures, "heart": _beam_measures, "heart_gravity": _beam_measures,
+    "parallel_beams": _parallel_measures, "figure_eight": _parallel_measures,
+    "hinged_beam": _hinged_measures, "hinged_square": _hinged_measures,
+    "starfish": _starfish_measures, "box_net": _box_measures, "box": _box_measures,
+}
+
+
+def measure(model, displacement: np.ndarray, surface_distance: bool = True) -> dict[str, Any]:
+    """Shape measures of ``model`` (built by :mod:`hydrofold.structures`) at the nodal
+    ``displacement`` ``(n_nodes, dim)``; dispatches on ``model.metadata["structure"]``.
+
+    Always contains ``structure``; ``min_surface_distance`` and ``intersecting`` unless
+    ``surface_distance`` is false. A structure without specific measures gets only those."""
+    u = np.asarray(displacement, dtype=float).reshape(model.mesh.n_nodes, model.mesh.dim)
+    structure = str(model.metadata.get("structure", ""))
+    out: dict[str, Any] = {"structure": structure}
+    fn = MEASURES.get(structure)
+    if fn is not None:
+        out.update(fn(model, u))
+    if surface_distance:
+        out.update(min_surface_distance(model.mesh, u))
+    return out

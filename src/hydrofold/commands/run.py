@@ -1,0 +1,63 @@
+"""``hydrofold run FILE_OR_EXAMPLE --out DIR``: follow a run file and write its results.
+
+FILE_OR_EXAMPLE is a TOML run file (``docs/runfiles.md``) or the name of a bundled example
+(``hydrofold examples``). Exit status: 0 completed, 1 the solve failed (every converged step is
+kept and the summary says where and why), 2 bad input, 130 interrupted (``--resume`` goes on).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..io.config import resolve_run_file
+
+
+def add_common_arguments(p: argparse.ArgumentParser) -> None:
+    """``--out``, ``--resume``, ``--quiet``, ``--smoke`` (shared with ``hydrofold demo``)."""
+    p.add_argument("--out", "-o", required=True, metavar="DIR",
+                   help="output folder (created; a run's own files in it are replaced)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in DIR from its last converged step")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    p.add_argument("--smoke", action="store_true",
+                   help="the builder's smoke size (a fast check that everything runs)")
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add the ``run`` subcommand (``func=run``)."""
+    p = subparsers.add_parser(
+        "run", help="run a TOML run file or a bundled example",
+        description="Follow a run file (TOML, see docs/runfiles.md) or a bundled example "
+                    "and write DIR/result.xdmf, DIR/summary.json, DIR/frames/*.png, "
+                    "DIR/folding.gif and DIR/hydrofold.log. Exit status: 0 completed, 1 solve "
+                    "failed, 2 bad input, 130 interrupted.")
+    p.add_argument("file", metavar="FILE_OR_EXAMPLE",
+                   help="a run file, or the name of a bundled example (hydrofold examples)")
+    add_common_arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def execute(source, args, again: str) -> int:
+    """Run ``source`` (a path or a RunConfig) with the CLI arguments; report; exit code."""
+    from ..progress import ProgressReporter
+    from ..runner import run as run_file
+
+    summary = run_file(source, args.out, resume=args.resume,
+                       progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke)
+    if summary.status == "completed":
+        if not args.quiet:
+            files = ", ".join(summary.data.get("files", {}).values())
+            print(f"{summary.message}; results in {summary.out_dir} ({files})")
+        return summary.exit_code
+    hint = f"; continue with: {again} --resume" if summary.status == "interrupted" else \
+        f"; converged steps are kept in {summary.out_dir}"
+    print(f"hydrofold {args.command}: {summary.message}{hint}", file=sys.stderr)
+    return summary.exit_code
+
+
+def run(args) -> int:
+    """``hydrofold run``; raises ConfigError on bad input (exit 2 through the CLI)."""
+    path = resolve_run_file(args.file)
+    return execute(path, args, f"hydrofold run {args.file} --out {args.out}")
