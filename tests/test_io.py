@@ -185,6 +185,7 @@ def test_resume_removes_stray_temporaries_and_checks_the_mesh(tmp_path):
         XdmfSeriesWriter.resume(tmp_path, other)
     with pytest.raises(ConfigError, match="no result series"):
         XdmfSeriesWriter.resume(tmp_path / "nothing", mesh)
+    assert not (tmp_path / "nothing").exists()
 
 
 def test_new_writer_replaces_an_old_series(tmp_path):

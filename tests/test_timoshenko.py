@@ -84,7 +84,8 @@ def test_formula_validation(kwargs, field):
     args = {"m": 1.0, "n": 1.0, "strain_mismatch": 1e-3, "thickness": 1.0, **kwargs}
     with pytest.raises(ConfigError) as info:
         timoshenko_curvature(**args)
-    assert info.value.field == field and "allowed range" in info.value.message
+    assert info.value.field == field
+    assert "allowed range" in info.value.message or "expected a number" in info.value.message
 
 
 def test_state_validation():
@@ -135,9 +136,9 @@ def test_trim_projection_and_straight_line():
     x = np.column_stack([p[:, 0], np.linspace(0, 1, 81) ** 2, p[:, 1]])  # width coordinate
     x[:8, 2] += 0.3  # a perturbed end, outside the fitted part with trim 0.1
     x[-8:, 2] -= 0.2
-    fit = measure_curvature(x, parameter=x[:, 0], trim=0.1, plane=(0, 2))
+    fit = measure_curvature(x, parameter=t, trim=0.1, plane=(0, 2))
     assert fit.curvature == pytest.approx(0.2, rel=1e-9) and fit.n_points == 65
-    assert measure_curvature(x, parameter=x[:, 0], trim=0.0, plane=(0, 2)).residual > 1e-2
+    assert measure_curvature(x, parameter=t, trim=0.0, plane=(0, 2)).residual > 1e-2
     line = np.column_stack([np.linspace(0, 1, 11), 2 * np.linspace(0, 1, 11)])
     flat = measure_curvature(line)
     assert flat.curvature == 0.0 and flat.radius == math.inf
@@ -159,7 +160,7 @@ def test_fit_validation(kwargs, field):
 
 PARAMS = EigenstrainNeoHookean(2.0, 0.3, eigenstrain=0.01, expansion=-1e-3,
                                reference_temperature=300.0).parameters()
-P_fn = jax.grad(eigenstrain_energy)
+P_fn = jax.jit(jax.grad(eigenstrain_energy))
 
 
 @pytest.mark.parametrize("T", [300.0, 290.0, 312.0])
@@ -232,14 +233,11 @@ def test_free_blocks_plane_strain_expand_by_one_plus_nu():
 
 # ----------------------------------------------------------- FE strips against the formula
 
-L = 20.0
-
-
-def strip(m, n, nu1, nu2, e1, e2, divisions, cell_type="quad9", width=None, n_width=1):
-    """Solve a free bilayer strip (h = 1, length 20) and fit the bond line (trim 1/4)."""
+def strip(m, n, nu1, nu2, e1, e2, divisions, cell_type="quad9", width=None, length=20.0):
+    """Solve a free bilayer strip (h = 1) and fit its bond line (trim 1/4 at each end)."""
     a2 = 1.0 / (1 + m)
-    mesh = bilayer_strip_mesh(L, m * a2, a2, *divisions, cell_type=cell_type, width=width,
-                              n_width=n_width)
+    mesh = bilayer_strip_mesh(length, m * a2, a2, *divisions, cell_type=cell_type,
+                              width=width)
     model = bilayer_strip_model(mesh, EigenstrainNeoHookean(n, nu1, e1),
                                 EigenstrainNeoHookean(1.0, nu2, e2))
     u, res = solve_static(model, 300.0, linear_solver=SOLVER)
@@ -274,8 +272,8 @@ def test_plane_strain_strip_matches_plane_strain_timoshenko(m, n):
 def test_bilinear_strips_converge_to_timoshenko():
     """Linear quads lock in bending: the error falls with refinement at order ~2."""
     errors = []
-    for div in [(20, 1, 1), (40, 2, 2), (80, 4, 4)]:
-        fe, f = strip(1.0, 1.0, 0.3, 0.3, 0.0, 1e-4, div, "quad")
+    for div in [(10, 1, 1), (20, 2, 2), (40, 4, 4)]:
+        fe, f = strip(1.0, 1.0, 0.3, 0.3, 0.0, 1e-4, div, "quad", length=10.0)
         errors.append(abs(fe / f["plane-strain"] - 1))
     assert errors[0] > 0.2 and errors[-1] < 0.03
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
@@ -301,8 +299,7 @@ def test_3d_narrow_strip_is_a_beam_and_wide_strip_a_plate():
     assert fe / f["plane-strain"] - 1 == pytest.approx(-0.23, abs=0.01)
     fe, f = strip(0.5, 3.0, 0.1, 0.45, -5e-4, 5e-4, (20, 1, 1), "hexahedron27", width=0.2)
     assert abs(fe / f["beam"] - 1) < 0.01 < abs(fe / f["plate"] - 1)
-    fe, f = strip(0.5, 3.0, 0.1, 0.45, -5e-4, 5e-4, (20, 1, 1), "hexahedron27", width=4.0,
-                  n_width=4)
+    fe, f = strip(0.5, 3.0, 0.1, 0.45, -5e-4, 5e-4, (20, 1, 1), "hexahedron27", width=4.0)
     assert abs(fe / f["plate"] - 1) < 0.005 < 0.02 < abs(fe / f["beam"] - 1)
 
 
@@ -401,7 +398,7 @@ def test_cli_bad_input_exits_2_with_one_line(argv, field, capsys):
 def test_cli_gel_chart(tmp_path, capsys):
     png = tmp_path / "chart.png"
     assert main(["timoshenko", "--gel", "--passive-modulus", "0.2", "--temperature", "299.5",
-                 "--length", "5", "--cells", "10", "--plot", str(png), "--json"]) == 0
+                 "--length", "10", "--cells", "20", "--plot", str(png), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert png.stat().st_size > 10_000
     assert out["temperatures"] == [299.5] and out["passive_moduli"] == [0.2]

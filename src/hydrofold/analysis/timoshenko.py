@@ -33,6 +33,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -133,6 +134,12 @@ class GelLinearization:
     poisson: float
 
 
+@lru_cache(maxsize=32)
+def _reference_moduli(gel: Any) -> tuple[float, float]:
+    E, nu, _, _ = gel.small_strain_moduli()
+    return float(E), float(nu)
+
+
 def linearize_gel(gel: Any, T: float) -> GelLinearization:
     """The swelling strains of ``gel`` (a :class:`~hydrofold.materials.gel.PNIPAMGel`) at
     ``T`` (the stable free-swelling state nearest the reference) and its small-strain moduli
@@ -153,7 +160,7 @@ def linearize_gel(gel: Any, T: float) -> GelLinearization:
               "a1": float(gel.a1), "b1": float(gel.b1)}
     ps = nearest_stable(swelling.plane_strain_swelling_stretch(T, gel.chemical_potential, l0,
                                                                **coeffs))
-    E, nu, _, _ = gel.small_strain_moduli()
+    E, nu = _reference_moduli(gel)
     return GelLinearization(T, free / l0 - 1.0, ps / l0 - 1.0, float(E), float(nu))
 
 

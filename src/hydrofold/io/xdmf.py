@@ -138,7 +138,7 @@ class XdmfSeriesWriter:
         self._static = {k: (v.shape, v.dtype) for k, v in static.items()}
         self._steps: list[ET.Element] = []
         self._next_index = 0
-        self.h5_dir.mkdir(parents=True, exist_ok=True)
+        self.h5_dir.mkdir(parents=True, exist_ok=True)  # and the output directory
         # empty XML first: a crash below leaves a series with no steps, never old steps
         # pointing at a new mesh
         self._write_xml(self._steps)
@@ -159,7 +159,6 @@ class XdmfSeriesWriter:
         if not isinstance(name, str) or not re.match(r"^[A-Za-z0-9_.\-]+$", name):
             raise ConfigError("name", f"{name!r}: use letters, digits, '_', '-', '.' only")
         self.directory = Path(directory)
-        self.directory.mkdir(parents=True, exist_ok=True)
         self.mesh = mesh
         self.name = name
         self.xdmf_path = self.directory / f"{name}.xdmf"
@@ -194,6 +193,7 @@ class XdmfSeriesWriter:
             raise ConfigError("resume", f"cannot read the series {self.xdmf_path}: {exc}"
                               ) from None
         if (cell_type != mesh.cell_type or topology.shape != mesh.cells.shape
+                or geometry.shape[0] != mesh.n_nodes
                 or not np.array_equal(topology, mesh.cells)
                 or not np.allclose(geometry[:, :mesh.dim], mesh.points, rtol=1e-12,
                                    atol=1e-12 * (1.0 + np.abs(mesh.points).max()))):

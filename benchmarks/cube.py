@@ -1,0 +1,476 @@
+"""Neo-Hookean cube benchmark: hydrofold against FElupe on the same mesh, in the same run.
+
+Problem: W = mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2, mu = 1, lambda = 10; the unit cube
+as n x n x n hex8 cells with 2x2x2 Gauss points; the face x = 0 clamped (all components); the
+face x = 1 pulled to u_x = 0.5 in 5 equal load steps, its u_y and u_z free. Output: the
+reaction force sum(r_x) on x = 1, Newton iterations, and per-iteration times of assembly and
+of the linear solve.
+
+The same Newton for both codes (written here around each code's own assembly calls):
+
+- every step starts from the last equilibrium with the linearised response to the increment
+  of the prescribed values (the Dirichlet predictor): K_ff dx = -(r_f + K_fp du_p). FElupe
+  does this in ``felupe.solve.solve`` with ``ext0``; hydrofold in
+  ``Solver.dirichlet_predictor`` (here with ``System.tangent_action`` for K_fp du_p, reusing
+  the residual and tangent of the last equilibrium, as FElupe does);
+- then full Newton steps until ||r_f|| <= 1e-8 ||r_f at the first residual evaluation after
+  the predictor|| (the reference hydrofold's own ``newton`` takes inside ``simulate``);
+- ``newton_iterations`` counts linear solves (the predictor included), over the 5 steps.
+
+Timed per iteration: assembly (hydrofold: ``System.gradient_and_tangent``, which returns the
+free-free upper-triangle CSR; FElupe: ``SolidBody.assemble.vector`` + ``.matrix`` + the
+partition to the free-free block + ``scipy.sparse.triu`` when the solver takes the upper
+triangle) and solve (factorisation + back substitution). Medians over the iterations; JIT
+compilation and first MKL calls are excluded by a warm-up on the same mesh. Each (code, n)
+runs in its own subprocess so that the peak resident memory (``ru_maxrss``) is per run.
+
+Usage::
+
+    python benchmarks/cube.py --n 10 20 30 [--json]
+    python benchmarks/cube.py --compare-felupe --n 10     # FElupe material paths and solvers
+    python benchmarks/cube.py --profile --n 30            # where hydrofold's assembly time goes
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+MU, LMBDA = 1.0, 10.0
+U_END = 0.5  # final u_x on x = 1
+N_STEPS = 5
+RTOL = 1e-8
+MAX_ITERATIONS = 25
+TEMPERATURE = 300.0  # K (the neo-Hookean energy does not depend on it)
+REACTION_N10 = 1.12847357  # FIELD-NOTES: FElupe and an independent implementation agree
+AGREEMENT = 1e-7  # relative agreement demanded between the two codes
+FELUPE_MATERIALS = ("neohooke-compressible", "neohooke-compressible-threads",
+                    "hyperelastic-tensortrax", "hyperelastic-jax")
+FELUPE_SOLVERS = ("pardiso-spd", "pardiso-spd-hydrofold", "pypardiso-spsolve")
+DEFAULT_FELUPE_MATERIAL = "neohooke-compressible"  # fastest measured (README)
+DEFAULT_FELUPE_SOLVER = "pardiso-spd"  # fastest measured (README)
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process in MiB (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def young_poisson(mu: float, lmbda: float) -> tuple[float, float]:
+    """(E, nu) of the Lame constants (mu, lambda)."""
+    return mu * (3 * lmbda + 2 * mu) / (lmbda + mu), lmbda / (2 * (lmbda + mu))
+
+
+def pardiso_solve(K_csr, b, mtype: int, hydrofold_settings: bool, times: dict) -> np.ndarray:
+    """Factorise and solve with MKL PARDISO (pypardiso); records both times in ``times``.
+
+    mtype 2 expects the upper triangle (SPD Cholesky), 11 the full matrix (general LU, what
+    ``pypardiso.spsolve`` does). ``hydrofold_settings`` copies hydrofold's ``PardisoSolver``
+    (``set_iparm(1, 2)``), otherwise MKL's defaults are used."""
+    import pypardiso
+
+    ps = pypardiso.PyPardisoSolver(mtype=mtype)
+    if hydrofold_settings:
+        ps.set_iparm(1, 2)
+    K_csr.sort_indices()
+    t0 = time.perf_counter()
+    ps.factorize(K_csr)
+    t1 = time.perf_counter()
+    x = ps.solve(K_csr, b)
+    t2 = time.perf_counter()
+    ps.free_memory(everything=True)
+    times["factorization"].append(t1 - t0)
+    times["back_substitution"].append(t2 - t1)
+    return np.ravel(x)
+
+
+# --------------------------------------------------------------------------- the two codes
+class HydrofoldCube:
+    """The benchmark on hydrofold's ``System`` and its default linear solver (PARDISO SPD)."""
+
+    code = "hydrofold"
+
+    def __init__(self, n: int, mesh_out: str | None = None):
+        from hydrofold.materials import NeoHookean
+        from hydrofold.mesh import box
+        from hydrofold.model import Clamp, Model, Prescribed
+        from hydrofold.solvers import NewtonOptions, Solver
+        from hydrofold.assembly import System
+
+        self.mesh = box(1.0, 1.0, 1.0, n, n, n, "hexahedron")
+        if mesh_out:
+            np.savez(mesh_out, points=self.mesh.points, cells=self.mesh.cells)
+        E, nu = young_poisson(MU, LMBDA)
+        model = Model(self.mesh, {"all": NeoHookean(E, nu)},
+                      [Clamp("xmin"), Prescribed("xmax", 0, U_END)])
+        self.system = System(model)
+        self.solver = Solver(self.system, NewtonOptions(tangent="exact", rtol=RTOL), "pardiso")
+        self.free = self.system.free_dofs
+        self.n_free = self.system.n_free
+        self.s = 0.0
+        self.u = np.zeros(self.system.n_dofs)
+        self.extra_times: dict = {"predictor": []}
+        self.material_path = "NeoHookean (JAX AD P, A) + numba contraction"
+        self.linear_solver = "hydrofold PardisoSolver (pypardiso mtype=2, upper CSR)"
+
+    def warm_up(self):
+        """Compile the JAX and numba kernels and load MKL on this mesh (not timed)."""
+        rng = np.random.default_rng(0)
+        u = 1e-3 * rng.standard_normal(self.system.n_dofs)
+        g, K = self.system.gradient_and_tangent(u, TEMPERATURE, 0.0, False, "upper")
+        self.system.tangent_action(u, TEMPERATURE, u)
+        self.system.energy(u, TEMPERATURE)
+        self.solver.linear.solve(K, -g[self.free])
+        self.solver.linear.stats.factorization_s.clear()
+
+    def assemble(self):
+        """(r_f, K_ff upper CSR, r over all dofs) at the current state."""
+        r, K = self.system.gradient_and_tangent(self.u, TEMPERATURE, self.s, False, "upper")
+        self._r = r
+        return r[self.free], K
+
+    def predictor_rhs(self, s_new: float) -> np.ndarray:
+        """-(r_f + K_fp du_p) at the current (equilibrium) state for the jump to ``s_new``."""
+        t0 = time.perf_counter()
+        du = np.zeros(self.system.n_dofs)
+        du[self.system.prescribed_dofs] = (s_new - self.s) * self.system.prescribed_values
+        Kdu = self.system.tangent_action(self.u, TEMPERATURE, du)
+        self._du_p = du
+        self.extra_times["predictor"].append(time.perf_counter() - t0)
+        return -(self._r + Kdu)[self.free]
+
+    def apply(self, dx: np.ndarray, s_new: float | None = None):
+        if s_new is not None:  # the predictor: prescribed jump + free increment
+            self.u = self.u + self._du_p
+            self.s = s_new
+        self.u[self.free] += dx
+
+    def solve(self, K, b, times: dict) -> np.ndarray:
+        stats = self.solver.linear.stats
+        k = len(stats.factorization_s)
+        x = self.solver.linear.solve(K, b)
+        times["factorization"].append(stats.factorization_s[k])
+        return x
+
+    def reaction(self) -> float:
+        r = self.system.reactions(self.u, TEMPERATURE, self.s)
+        return float(r[self.mesh.nodes_of("xmax"), 0].sum())
+
+
+class FelupeCube:
+    """The benchmark on FElupe's ``SolidBody`` assembly and a PARDISO solve."""
+
+    code = "felupe"
+
+    def __init__(self, n: int, mesh_file: str | None, material: str, solver: str,
+                 threads: bool = False):
+        import felupe as fem
+
+        if mesh_file:
+            data = np.load(mesh_file)
+            points, cells = data["points"], data["cells"]
+        else:  # standalone: the same structured mesh from hydrofold's generator
+            from hydrofold.mesh import box
+
+            m = box(1.0, 1.0, 1.0, n, n, n, "hexahedron")
+            points, cells = m.points, m.cells
+        self.fem = fem
+        mesh = fem.Mesh(np.array(points, float), np.array(cells, np.int64), "hexahedron")
+        region = fem.RegionHexahedron(mesh)  # 2x2x2 Gauss
+        self.field = fem.FieldContainer([fem.Field(region, dim=3)])
+        # only u_x is prescribed on x = 1 (FIELD-NOTES: a Boundary value applies to every
+        # component not skipped)
+        bounds = {"clamp": fem.Boundary(self.field[0], fx=0.0),
+                  "pull": fem.Boundary(self.field[0], fx=1.0, skip=(0, 1, 1))}
+        self.dof0, self.dof1 = fem.dof.partition(self.field, bounds)
+        self.pull_x = 3 * np.flatnonzero(np.isclose(points[:, 0], 1.0))
+        self.n_free = int(self.dof1.size)
+        self.umat = make_felupe_material(material)
+        self.solid = fem.SolidBody(self.umat, self.field)
+        self.threads = threads
+        self.solver_name = solver
+        self.s = 0.0
+        self.extra_times: dict = {"partition": []}
+        self.material_path = material + (" (parallel assembly)" if threads else "")
+        self.linear_solver = solver
+
+    def _prescribed(self, s: float) -> np.ndarray:
+        full = np.zeros(self.field[0].values.size)
+        full[self.pull_x] = s * U_END
+        return full[self.dof0]
+
+    def warm_up(self):
+        r1, K = self.assemble()
+        self.solve(K, -r1, {"factorization": [], "back_substitution": []})
+        self.extra_times["partition"].clear()
+
+    def assemble(self):
+        r = self.solid.assemble.vector(self.field, parallel=self.threads)
+        K = self.solid.assemble.matrix(parallel=self.threads)
+        t0 = time.perf_counter()
+        self._r = np.asarray(r.toarray()).ravel()
+        _, self._u0, K11, self._K10, _, _, r1 = self.fem.solve.partition(
+            self.field, K, self.dof1, self.dof0, self._r)
+        if self.solver_name != "pypardiso-spsolve":
+            K11 = sp.triu(K11, format="csr")
+        self.extra_times["partition"].append(time.perf_counter() - t0)
+        return r1, K11
+
+    def predictor_rhs(self, s_new: float) -> np.ndarray:
+        self._du0 = self._prescribed(s_new) - self._u0
+        return -(self._r[self.dof1] + self._K10 @ self._du0)
+
+    def apply(self, dx: np.ndarray, s_new: float | None = None):
+        values = self.field[0].values.reshape(-1)  # node-major dofs, a view
+        if s_new is not None:
+            values[self.dof0] += self._du0
+            self.s = s_new
+        values[self.dof1] += dx
+
+    def solve(self, K, b, times: dict) -> np.ndarray:
+        mtype = 11 if self.solver_name == "pypardiso-spsolve" else 2
+        return pardiso_solve(sp.csr_matrix(K), b, mtype,
+                             self.solver_name == "pardiso-spd-hydrofold", times)
+
+    def reaction(self) -> float:
+        return float(self._r[self.pull_x].sum())
+
+
+def make_felupe_material(name: str):
+    """FElupe's material object for W (one of ``FELUPE_MATERIALS``)."""
+    import felupe as fem
+
+    if name == "neohooke-compressible":
+        return fem.NeoHookeCompressible(mu=MU, lmbda=LMBDA)
+    if name == "neohooke-compressible-threads":
+        return fem.NeoHookeCompressible(mu=MU, lmbda=LMBDA, parallel=True)
+    if name == "hyperelastic-tensortrax":  # needs the optional package tensortrax
+        import tensortrax.math as tm
+
+        def neo_hooke_tt(C, mu, lmbda):
+            lnJ = tm.log(tm.sqrt(tm.linalg.det(C)))
+            return mu / 2 * (tm.trace(C) - 3 - 2 * lnJ) + lmbda / 2 * lnJ**2
+
+        return fem.Hyperelastic(neo_hooke_tt, mu=MU, lmbda=LMBDA)
+    if name == "hyperelastic-jax":
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        import jax.numpy as jnp
+        # felupe.constitution.jax's package import needs tensortrax; the class does not
+        from felupe.constitution.jax._hyperelastic import Hyperelastic
+
+        def neo_hooke_jax(C, mu, lmbda):
+            lnJ = jnp.log(jnp.sqrt(jnp.linalg.det(C)))
+            return mu / 2 * (jnp.trace(C) - 3 - 2 * lnJ) + lmbda / 2 * lnJ**2
+
+        return Hyperelastic(neo_hooke_jax, mu=MU, lmbda=LMBDA)
+    raise ValueError(f"unknown FElupe material {name!r}; allowed: {', '.join(FELUPE_MATERIALS)}")
+
+
+# --------------------------------------------------------------------------- one run
+def incremental_newton(cube) -> dict:
+    """The 5 load steps with the same Newton for either code; returns the result record."""
+    times: dict = {"assembly": [], "solve": [], "factorization": [], "back_substitution": []}
+
+    def timed_assemble():
+        t0 = time.perf_counter()
+        out = cube.assemble()
+        times["assembly"].append(time.perf_counter() - t0)
+        return out
+
+    def timed_solve(K, b):
+        t0 = time.perf_counter()
+        x = cube.solve(K, b, times)
+        times["solve"].append(time.perf_counter() - t0)
+        return x
+
+    iterations = 0
+    t_start = time.perf_counter()
+    r_f, K = timed_assemble()  # the (trivial) equilibrium at load 0
+    for k in range(1, N_STEPS + 1):
+        s_new = k / N_STEPS
+        # the predictor reuses the residual and tangent of the last equilibrium
+        cube.apply(timed_solve(K, cube.predictor_rhs(s_new)), s_new)
+        iterations += 1
+        reference = None
+        for _ in range(MAX_ITERATIONS + 1):
+            r_f, K = timed_assemble()
+            norm = float(np.linalg.norm(r_f))
+            reference = norm if reference is None else reference
+            if norm <= RTOL * reference:
+                break
+            cube.apply(timed_solve(K, -r_f))
+            iterations += 1
+        else:
+            raise RuntimeError(f"{cube.code}: load step {k} did not converge in "
+                               f"{MAX_ITERATIONS} iterations")
+    wall = time.perf_counter() - t_start
+    return {"code": cube.code, "n": None, "newton_iterations": iterations,
+            "assembly_s_per_iter": float(np.median(times["assembly"])),
+            "solve_s_per_iter": float(np.median(times["solve"])),
+            "factorization_s": float(np.median(times["factorization"])),
+            "peak_memory_mb": peak_rss_mb(), "reaction_x": cube.reaction(),
+            "n_free_dofs": cube.n_free, "wall_s": wall,
+            "extra_s_per_iter": {k: float(np.median(v)) for k, v in cube.extra_times.items()
+                                 if v},
+            "material_path": cube.material_path, "linear_solver": cube.linear_solver}
+
+
+def run_worker(args) -> dict:
+    """One (code, n) run in this process: build, warm up, solve, report."""
+    rss_imports = None
+    if args.worker == "hydrofold":
+        cube = HydrofoldCube(args.n[0], args.mesh)
+    else:
+        cube = FelupeCube(args.n[0], args.mesh, args.felupe_material, args.felupe_solver,
+                          args.felupe_threads)
+    rss_imports = peak_rss_mb()
+    cube.warm_up()
+    result = incremental_newton(cube)
+    result["n"] = args.n[0]
+    result["setup_rss_mb"] = rss_imports
+    return result
+
+
+def run_in_subprocess(code: str, n: int, mesh_file: str, args) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", code, "--n", str(n),
+           "--mesh", mesh_file, "--felupe-material", args.felupe_material,
+           "--felupe-solver", args.felupe_solver]
+    if args.felupe_threads:
+        cmd.append("--felupe-threads")
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{code} at n = {n} failed:\n{proc.stderr[-4000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def check_agreement(results: list[dict]) -> list[str]:
+    """Failures: hydrofold and FElupe reactions differ by more than AGREEMENT (relative) at
+    some n, or n = 10 misses the reference value."""
+    failures = []
+    by_n: dict = {}
+    for r in results:
+        by_n.setdefault(r["n"], {})[r["code"]] = r["reaction_x"]
+    for n, pair in sorted(by_n.items()):
+        if len(pair) == 2:
+            h, f = pair["hydrofold"], pair["felupe"]
+            rel = abs(h - f) / abs(f)
+            if not rel <= AGREEMENT:
+                failures.append(f"n = {n}: hydrofold reaction {h:.10f} and FElupe {f:.10f} "
+                                f"differ by {rel:.2e} relative (> {AGREEMENT:g})")
+        if n == 10:
+            for code, val in pair.items():
+                rel = abs(val - REACTION_N10) / REACTION_N10
+                if not rel <= AGREEMENT:
+                    failures.append(f"n = 10: {code} reaction {val:.10f} differs from the "
+                                    f"reference {REACTION_N10} by {rel:.2e} relative")
+    return failures
+
+
+def print_table(results: list[dict]):
+    cols = ("code", "n", "n_free_dofs", "newton_iterations", "assembly_s_per_iter",
+            "solve_s_per_iter", "factorization_s", "peak_memory_mb", "reaction_x", "wall_s")
+    heads = ("code", "n", "free dofs", "iters", "assembly/it s", "solve/it s", "factor s",
+             "peak MiB", "reaction_x", "wall s")
+    fmt = "{:<10}{:>4}{:>10}{:>7}{:>15}{:>12}{:>10}{:>10}{:>14}{:>9}"
+    print(fmt.format(*heads))
+    for r in results:
+        print(fmt.format(r["code"], r["n"], r["n_free_dofs"], r["newton_iterations"],
+                         f"{r['assembly_s_per_iter']:.4f}", f"{r['solve_s_per_iter']:.4f}",
+                         f"{r['factorization_s']:.4f}", f"{r['peak_memory_mb']:.0f}",
+                         f"{r['reaction_x']:.8f}", f"{r['wall_s']:.1f}"))
+    print()
+    for r in results:
+        print(f"{r['code']:<10} n={r['n']}: {r['material_path']}; {r['linear_solver']}; "
+              f"extra per iteration {r['extra_s_per_iter']}")
+    print("\nratios (medians per iteration):")
+    by_n: dict = {}
+    for r in results:
+        by_n.setdefault(r["n"], {})[r["code"]] = r
+    for n, pair in sorted(by_n.items()):
+        h, f = pair.get("hydrofold"), pair.get("felupe")
+        line = f"  n = {n}:"
+        if h:
+            line += f" hydrofold assembly / solve = {h['assembly_s_per_iter'] / h['solve_s_per_iter']:.3f}"
+        if h and f:
+            ht = h["assembly_s_per_iter"] + h["solve_s_per_iter"]
+            ft = f["assembly_s_per_iter"] + f["solve_s_per_iter"]
+            line += (f"; felupe / hydrofold total per iteration = {ft / ht:.3f}"
+                     f" (assembly only {f['assembly_s_per_iter'] / h['assembly_s_per_iter']:.3f},"
+                     f" solve only {f['solve_s_per_iter'] / h['solve_s_per_iter']:.3f})")
+        print(line)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--n", type=int, nargs="+", default=[10], help="cells per edge")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--codes", nargs="+", default=["hydrofold", "felupe"],
+                        choices=["hydrofold", "felupe"])
+    parser.add_argument("--felupe-material", default=DEFAULT_FELUPE_MATERIAL,
+                        choices=FELUPE_MATERIALS)
+    parser.add_argument("--felupe-solver", default=DEFAULT_FELUPE_SOLVER, choices=FELUPE_SOLVERS)
+    parser.add_argument("--felupe-threads", action="store_true",
+                        help="FElupe's threaded assembly (parallel=True)")
+    parser.add_argument("--compare-felupe", action="store_true",
+                        help="time FElupe's material paths and solvers at the first --n")
+    parser.add_argument("--profile", action="store_true",
+                        help="break hydrofold's and FElupe's assembly down at the first --n")
+    parser.add_argument("--worker", choices=["hydrofold", "felupe"], help=argparse.SUPPRESS)
+    parser.add_argument("--mesh", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if any(n < 1 for n in args.n):
+        parser.error("--n: cells per edge must be >= 1")
+    if args.worker:
+        print(json.dumps(run_worker(args)))
+        return 0
+    if args.compare_felupe or args.profile:
+        from cube_profile import compare_felupe, profile  # noqa: PLC0415
+
+        (compare_felupe if args.compare_felupe else profile)(args.n[0])
+        return 0
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.n:
+            mesh_file = os.path.join(tmp, f"cube{n}.npz")
+            if "felupe" in args.codes and "hydrofold" not in args.codes:
+                run_in_subprocess_mesh_only(n, mesh_file)
+            for code in ("hydrofold", "felupe"):
+                if code in args.codes:
+                    results.append(run_in_subprocess(code, n, mesh_file, args))
+                    print(f"done: {code} n = {n}", file=sys.stderr)
+    failures = check_agreement(results)
+    if args.json:
+        print(json.dumps({"results": results}))
+    else:
+        print_table(results)
+    for f in failures:
+        print(f"FAILURE: {f}", file=sys.stderr)
+    if failures:
+        return 1
+    if not args.json:
+        print("\nreactions agree (hydrofold vs FElupe to 1e-7 relative"
+              + (", n = 10 against 1.12847357" if 10 in args.n else "") + ")")
+    return 0
+
+
+def run_in_subprocess_mesh_only(n: int, mesh_file: str):
+    """Write hydrofold's mesh for a FElupe-only run (so that both always share one mesh)."""
+    code = ("import sys, numpy as np; from hydrofold.mesh import box; "
+            f"m = box(1.0, 1.0, 1.0, {n}, {n}, {n}, 'hexahedron'); "
+            f"np.savez({mesh_file!r}, points=m.points, cells=m.cells)")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
