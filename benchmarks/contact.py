@@ -188,12 +188,24 @@ def run_sheets(nx: int, ny: int, cell_type: str, repeat: int) -> dict:
             alpha[key] = term.max_step(u, move.ravel())
         return f
 
+    elastic.gradient_and_tangent(u, 300.0, 1.0, True, "full")  # compile outside the timing
+    tight = term.ccd
+    additive = ipctk.AdditiveCCD()
+
+    def ccd_additive():
+        term.ccd = additive
+        try:
+            alpha["approach, additive"] = term.max_step(u, approach.ravel())
+        finally:
+            term.ccd = tight
+
     rows = {"elastic assembly": best_of(
                 lambda: elastic.gradient_and_tangent(u, 300.0, 1.0, True, "full"), repeat),
             "collisions build": best_of(build, repeat),
             "barrier value+grad+hess": best_of(barrier, repeat),
             "CCD step (approach)": best_of(ccd(approach, "approach"), repeat),
-            "CCD step (slide)": best_of(ccd(slide, "slide"), repeat)}
+            "CCD step (slide)": best_of(ccd(slide, "slide"), repeat),
+            "CCD step (approach, additive)": best_of(ccd_additive, repeat)}
     return {"mesh": {"cell_type": cell_type, "nx": nx, "ny": ny, "n_dofs": system.n_dofs,
                      "surface_triangles": int(term.surface.faces.shape[0]),
                      "surface_vertices": int(term.mesh.num_vertices)},
@@ -224,7 +236,8 @@ def table(res: dict) -> str:
         ref = sh["per_iteration_s"]["elastic assembly"] or 1.0
         lines += ["", f"two stacked sheets {sh['mesh']['nx']}x{sh['mesh']['ny']}x2 each, gap "
                   f"dhat/2: {sh['mesh']['n_dofs']} dofs, {sh['active_pairs']} active pairs; "
-                  f"CCD steps approach {sh['ccd_alpha']['approach']:.3g}, slide "
+                  f"CCD steps: approach {sh['ccd_alpha']['approach']:.3g} (additive "
+                  f"{sh['ccd_alpha']['approach, additive']:.3g}), slide "
                   f"{sh['ccd_alpha']['slide']:.3g}",
                   f"{'part':<26}{'ms / iteration':>16}{'x elastic':>12}"]
         for k, v in sh["per_iteration_s"].items():

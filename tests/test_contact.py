@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from hydrofold.assembly import build_system
-from hydrofold.contact import contact_surface, make_contact_term
+from hydrofold.contact import ContactTerm, contact_surface, make_contact_term
 from hydrofold.contact.floor import (FloorPlane, floor_gradient, floor_hessian_blocks,
                                      floor_max_step, floor_value)
 from hydrofold.errors import ConfigError, ConvergenceError
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
 from hydrofold.mesh import Mesh, box, grid, rectangle
-from hydrofold.model import Clamp, ContactOptions, Model, Prescribed
+from hydrofold.model import Clamp, ContactOptions, Gravity, Model, Prescribed
 from hydrofold.solvers import ContinuationOptions, Schedule, simulate
 
 
@@ -210,10 +210,34 @@ def test_floor_term_derivatives_and_ccd():
     assert term.min_distance(u + alpha * down.ravel()) > 0.0
 
 
+def test_block_resting_on_the_floor_carries_its_weight():
+    """Gravity presses a free block onto the floor: the floor's barrier force is its weight."""
+    mesh = grid([[0, 1.0], [0.01, 0.51]], [4, 2], "quad9")
+    rho, g = 2.0, 0.1
+    model = Model(mesh, {"all": NeoHookean(1.0, 0.3)}, [Clamp("left", (0,))],
+                  gravity=Gravity((0.0, -g), {"all": rho}),
+                  contact=ContactOptions(floor=((0.0, 0.0), (0.0, 1.0))))
+    system = build_system(model)
+    term = system.extra_terms[0]
+    exact_contact_tangent_near_convergence(system)
+    result = simulate(system, Schedule("load", 0.0, 1.0, temperature=300.0,
+                                       steps=ContinuationOptions(initial_step=0.5)),
+                      linear_solver="superlu")
+    u = result.steps[-1].displacement.ravel()
+    weight = rho * g * 1.0 * 0.5
+    assert term.n_active(u) > 0 and 0.0 < term.min_distance(u) < term.dhat
+    assert u.reshape(-1, 2)[:, 1].min() < -0.5 * (0.01 - term.dhat)  # it sank onto the floor
+    floor_force = term.gradient(u).reshape(-1, 2).sum(axis=0)
+    assert floor_force[1] == pytest.approx(-weight, rel=1e-6)
+    assert abs(floor_force[0]) < 1e-12
+
+
 # ----------------------------------------------------------------------------- CCD
-def test_ccd_step_caps_a_move_that_would_interpenetrate():
+@pytest.mark.parametrize("method", ["tight_inclusion", "additive"])
+def test_ccd_step_caps_a_move_that_would_interpenetrate(method):
     mesh = two_blocks(0.05, "quad9")
-    term = make_contact_term(block_model(mesh))
+    term = ContactTerm(mesh.points, contact_surface(mesh), 0.01, 1e-4, 100_000,
+                       stiffness=1.0, ccd_method=method)
     u = np.zeros(term.n_dofs)
     move = np.zeros((mesh.n_nodes, 2))
     move[mesh.nodes_of("upper_nodes"), 1] = -0.3  # 0.25 into the lower block

@@ -44,6 +44,9 @@ class ContactTerm:
     surface : the linear contact primitives (full-mesh node numbers).
     dhat : barrier activation distance (length).
     ccd_tolerance, ccd_max_iterations : tight-inclusion CCD settings.
+    ccd_method : "tight_inclusion" (``ipctk.TightInclusionCCD(ccd_tolerance,
+        ccd_max_iterations)``) or "additive" (``ipctk.AdditiveCCD()``: about 50x faster on
+        nearly parallel sheets, slightly more conservative steps).
     stiffness : fixed barrier stiffness kappa, or None for the adaptive choice (see
         :meth:`begin_solve`).
     floor : optional rigid plane.
@@ -62,7 +65,8 @@ class ContactTerm:
     def __init__(self, points: np.ndarray, surface: ContactSurface, dhat: float,
                  ccd_tolerance: float, ccd_max_iterations: int,
                  stiffness: float | None = None, floor: FloorPlane | None = None,
-                 stiffness_scale: float = 1.0, free_dofs: np.ndarray | None = None):
+                 stiffness_scale: float = 1.0, free_dofs: np.ndarray | None = None,
+                 ccd_method: str = "tight_inclusion"):
         self.points = np.ascontiguousarray(points, dtype=float)
         self.surface = surface
         self.dim = surface.dim
@@ -81,7 +85,8 @@ class ContactTerm:
                                       for i in range(self.mesh.num_vertices)], dtype=np.int64)
         self.vertex_dofs = (self.vertex_nodes[:, None] * self.dim
                             + np.arange(self.dim)).ravel()
-        self.ccd = ipctk.TightInclusionCCD(float(ccd_tolerance), int(ccd_max_iterations))
+        self.ccd = (ipctk.AdditiveCCD() if ccd_method == "additive" else
+                    ipctk.TightInclusionCCD(float(ccd_tolerance), int(ccd_max_iterations)))
         self.potential = ipctk.BarrierPotential(self.dhat, 1.0)  # kappa applied here
         self.bbox_diagonal = float(ipctk.world_bbox_diagonal_length(self.rest_vertices))
         self.stiffness = float(stiffness) if stiffness is not None else self._minimum_stiffness()
@@ -198,8 +203,8 @@ class ContactTerm:
 
     def max_step(self, u: np.ndarray, du: np.ndarray) -> float:
         """Largest fraction in [0, 1] of the straight move ``u -> u + du`` that keeps the
-        surface intersection free: tight-inclusion CCD (with its 0.8 conservative rescaling)
-        combined with the analytic floor step."""
+        surface intersection free: the CCD of ``ccd_method`` (ipctk's 0.8 conservative
+        rescaling) combined with the analytic floor step."""
         V0 = self.vertices(u)
         V1 = self.vertices(np.asarray(u) + np.asarray(du))
         alpha = float(ipctk.compute_collision_free_stepsize(

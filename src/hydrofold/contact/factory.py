@@ -16,9 +16,19 @@ from .barrier import ContactTerm
 from .floor import FloorPlane, floor_min_distance
 from .surface import contact_surface
 
+#: CCD methods: ``ContactOptions.ccd`` (when the field exists) picks one.
+CCD_METHODS = ("tight_inclusion", "additive")
+
 #: Temperature (K) at which the elastic stiffness scale is evaluated when a material has no
 #: ``reference_temperature`` of its own.
 SCALE_TEMPERATURE = 300.0
+
+
+def _ccd_method(options: ContactOptions) -> str:
+    method = getattr(options, "ccd", "tight_inclusion")
+    if method not in CCD_METHODS:
+        raise ConfigError("contact.ccd", f"{method!r} is not one of {', '.join(CCD_METHODS)}")
+    return method
 
 
 def _check_options(options: ContactOptions) -> None:
@@ -92,7 +102,8 @@ def make_contact_term(model: Model) -> ContactTerm:
     - ``dhat``: ``options.dhat`` or ``dhat_relative`` times the mean surface edge length;
     - stiffness: ``options.stiffness`` or adaptive (:meth:`ContactTerm.begin_solve`), with
       :func:`elastic_stiffness_scale` as ipctk's average mass;
-    - CCD: ``ipctk.TightInclusionCCD(ccd_tolerance, ccd_max_iterations)``.
+    - CCD: ``ipctk.TightInclusionCCD(ccd_tolerance, ccd_max_iterations)``, or
+      ``ipctk.AdditiveCCD()`` where the options carry ``ccd="additive"``.
 
     Raises ConfigError for options out of range, a floor of the wrong dimension or one the
     body does not lie strictly in front of, and a reference configuration whose surfaces
@@ -116,7 +127,8 @@ def make_contact_term(model: Model) -> ContactTerm:
     prescribed, _ = model.prescribed()
     free = np.setdiff1d(np.arange(mesh.n_nodes * mesh.dim), prescribed)
     term = ContactTerm(mesh.points, surface, dhat, options.ccd_tolerance,
-                       int(options.ccd_max_iterations), options.stiffness, floor, scale, free)
+                       int(options.ccd_max_iterations), options.stiffness, floor, scale, free,
+                       _ccd_method(options))
     u0 = np.zeros(term.n_dofs)
     if term.has_intersections(u0) or not term.min_distance(u0) > 0.0:
         raise ConfigError("mesh", "surfaces touch or intersect in the reference "
