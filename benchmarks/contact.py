@@ -227,10 +227,10 @@ def table(res: dict) -> str:
              f"active pairs, min distance {res['run']['min_distance_final']:.3g}",
              f"median of {res['samples']} contact iterates "
              f"({res['median_active_pairs']:.0f} active pairs)",
-             f"{'part':<26}{'ms / iteration':>16}{'x elastic':>12}"]
+             f"{'part':<32}{'ms / iteration':>16}{'x elastic':>12}"]
     for k, v in per.items():
-        lines.append(f"{k:<26}{1e3 * v:>16.3f}{v / ref:>12.2f}" if v is not None
-                     else f"{k:<26}{'-':>16}")
+        lines.append(f"{k:<32}{1e3 * v:>16.3f}{v / ref:>12.2f}" if v is not None
+                     else f"{k:<32}{'-':>16}")
     sh = res.get("sheets")
     if sh:
         ref = sh["per_iteration_s"]["elastic assembly"] or 1.0
@@ -239,9 +239,9 @@ def table(res: dict) -> str:
                   f"CCD steps: approach {sh['ccd_alpha']['approach']:.3g} (additive "
                   f"{sh['ccd_alpha']['approach, additive']:.3g}), slide "
                   f"{sh['ccd_alpha']['slide']:.3g}",
-                  f"{'part':<26}{'ms / iteration':>16}{'x elastic':>12}"]
+                  f"{'part':<32}{'ms / iteration':>16}{'x elastic':>12}"]
         for k, v in sh["per_iteration_s"].items():
-            lines.append(f"{k:<26}{1e3 * v:>16.3f}{v / ref:>12.2f}")
+            lines.append(f"{k:<32}{1e3 * v:>16.3f}{v / ref:>12.2f}")
     return "\n".join(lines)
 
 

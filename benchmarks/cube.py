@@ -70,27 +70,37 @@ def young_poisson(mu: float, lmbda: float) -> tuple[float, float]:
     return mu * (3 * lmbda + 2 * mu) / (lmbda + mu), lmbda / (2 * (lmbda + mu))
 
 
-def pardiso_solve(K_csr, b, mtype: int, hydrofold_settings: bool, times: dict) -> np.ndarray:
-    """Factorise and solve with MKL PARDISO (pypardiso); records both times in ``times``.
+class Pardiso:
+    """MKL PARDISO through pypardiso, timing factorisation and back substitution.
 
-    mtype 2 expects the upper triangle (SPD Cholesky), 11 the full matrix (general LU, what
-    ``pypardiso.spsolve`` does). ``hydrofold_settings`` copies hydrofold's ``PardisoSolver``
-    (``set_iparm(1, 2)``), otherwise MKL's defaults are used."""
-    import pypardiso
+    mtype 2: SPD Cholesky of the upper triangle; 11: general LU of the full matrix (what
+    ``pypardiso.spsolve`` does). ``as_hydrofold`` copies hydrofold's ``PardisoSolver``
+    exactly: a new ``PyPardisoSolver`` per solve and ``set_iparm(1, 2)``; otherwise one
+    instance is reused (as ``pypardiso.spsolve`` does) with MKL's default parameters."""
 
-    ps = pypardiso.PyPardisoSolver(mtype=mtype)
-    if hydrofold_settings:
-        ps.set_iparm(1, 2)
-    K_csr.sort_indices()
-    t0 = time.perf_counter()
-    ps.factorize(K_csr)
-    t1 = time.perf_counter()
-    x = ps.solve(K_csr, b)
-    t2 = time.perf_counter()
-    ps.free_memory(everything=True)
-    times["factorization"].append(t1 - t0)
-    times["back_substitution"].append(t2 - t1)
-    return np.ravel(x)
+    def __init__(self, mtype: int, as_hydrofold: bool = False):
+        import pypardiso
+
+        self.pypardiso = pypardiso
+        self.mtype = mtype
+        self.as_hydrofold = as_hydrofold
+        self.instance = None if as_hydrofold else pypardiso.PyPardisoSolver(mtype=mtype)
+
+    def solve(self, K_csr, b, times: dict) -> np.ndarray:
+        ps = self.instance
+        if ps is None:
+            ps = self.pypardiso.PyPardisoSolver(mtype=self.mtype)
+            ps.set_iparm(1, 2)
+        K_csr.sort_indices()
+        t0 = time.perf_counter()
+        ps.factorize(K_csr)
+        t1 = time.perf_counter()
+        x = ps.solve(K_csr, b)
+        t2 = time.perf_counter()
+        ps.free_memory(everything=True)
+        times["factorization"].append(t1 - t0)
+        times["back_substitution"].append(t2 - t1)
+        return np.ravel(x)
 
 
 # --------------------------------------------------------------------------- the two codes
@@ -131,6 +141,7 @@ class HydrofoldCube:
         self.system.energy(u, TEMPERATURE)
         self.solver.linear.solve(K, -g[self.free])
         self.solver.linear.stats.factorization_s.clear()
+        self.solver.linear.stats.solve_s.clear()
 
     def assemble(self):
         """(r_f, K_ff upper CSR, r over all dofs) at the current state."""
@@ -159,6 +170,7 @@ class HydrofoldCube:
         k = len(stats.factorization_s)
         x = self.solver.linear.solve(K, b)
         times["factorization"].append(stats.factorization_s[k])
+        times["back_substitution"].append(stats.solve_s[k] - stats.factorization_s[k])
         return x
 
     def reaction(self) -> float:
@@ -184,6 +196,7 @@ class FelupeCube:
             m = box(1.0, 1.0, 1.0, n, n, n, "hexahedron")
             points, cells = m.points, m.cells
         self.fem = fem
+        self.points = np.array(points, float)
         mesh = fem.Mesh(np.array(points, float), np.array(cells, np.int64), "hexahedron")
         region = fem.RegionHexahedron(mesh)  # 2x2x2 Gauss
         self.field = fem.FieldContainer([fem.Field(region, dim=3)])
@@ -198,6 +211,8 @@ class FelupeCube:
         self.solid = fem.SolidBody(self.umat, self.field)
         self.threads = threads
         self.solver_name = solver
+        self.pardiso = Pardiso(11 if solver == "pypardiso-spsolve" else 2,
+                               as_hydrofold=solver == "pardiso-spd-hydrofold")
         self.s = 0.0
         self.extra_times: dict = {"partition": []}
         self.material_path = material + (" (parallel assembly)" if threads else "")
@@ -237,9 +252,7 @@ class FelupeCube:
         values[self.dof1] += dx
 
     def solve(self, K, b, times: dict) -> np.ndarray:
-        mtype = 11 if self.solver_name == "pypardiso-spsolve" else 2
-        return pardiso_solve(sp.csr_matrix(K), b, mtype,
-                             self.solver_name == "pardiso-spd-hydrofold", times)
+        return self.pardiso.solve(sp.csr_matrix(K), b, times)
 
     def reaction(self) -> float:
         return float(self._r[self.pull_x].sum())
@@ -319,11 +332,159 @@ def incremental_newton(cube) -> dict:
             "assembly_s_per_iter": float(np.median(times["assembly"])),
             "solve_s_per_iter": float(np.median(times["solve"])),
             "factorization_s": float(np.median(times["factorization"])),
+            "back_substitution_s": float(np.median(times["back_substitution"])),
+            "solver_overhead_s": float(np.median(np.subtract(np.subtract(
+                times["solve"], times["factorization"]), times["back_substitution"]))),
             "peak_memory_mb": peak_rss_mb(), "reaction_x": cube.reaction(),
             "n_free_dofs": cube.n_free, "wall_s": wall,
             "extra_s_per_iter": {k: float(np.median(v)) for k, v in cube.extra_times.items()
                                  if v},
             "material_path": cube.material_path, "linear_solver": cube.linear_solver}
+
+
+# --------------------------------------------------------------------------- studies
+def _median_time(fn, repeats: int) -> float:
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return float(np.median(samples))
+
+
+def _stretched(points: np.ndarray) -> np.ndarray:
+    """A smooth admissible test displacement (n_nodes, 3): 20 % stretch along x with a
+    lateral contraction and a twist, so that F varies between quadrature points."""
+    x, y, z = points.T
+    return np.stack([0.2 * x, -0.05 * y + 0.05 * x * (z - 0.5),
+                     -0.05 * z - 0.05 * x * (y - 0.5)], axis=1)
+
+
+def compare_felupe(n: int, repeats: int = 5):
+    """Median assembly time of FElupe's material paths, and its PARDISO variants, at n."""
+    print(f"FElupe at n = {n}: assembly (vector + matrix + partition) at a deformed state")
+    ref = None
+    for material in FELUPE_MATERIALS:
+        for threads in (False, True):
+            try:
+                cube = FelupeCube(n, None, material, "pardiso-spd", threads)
+            except ImportError as exc:
+                print(f"  {material:<32} unavailable here ({exc})")
+                break
+            cube.field[0].values[:] = _stretched(cube.points)
+            r1, K = cube.assemble()  # compiles the JAX variant
+            t = _median_time(cube.assemble, repeats)
+            ref = ref or (r1, K)
+            diff = max(np.abs(r1 - ref[0]).max(), abs(K - ref[1]).max())
+            print(f"  {material:<32} threads={threads!s:<5} {t:8.4f} s   "
+                  f"max |difference| to the first {diff:.1e}")
+    print(f"FElupe at n = {n}: linear solvers on the free-free tangent (factorisation, "
+          "back substitution, total)")
+    for solver in FELUPE_SOLVERS:
+        cube = FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL, solver)
+        cube.field[0].values[:] = _stretched(cube.points)
+        r1, K = cube.assemble()
+        times: dict = {"factorization": [], "back_substitution": []}
+        total = _median_time(lambda: cube.solve(K, -r1, times), repeats)
+        print(f"  {solver:<24} {np.median(times['factorization']):8.4f} "
+              f"{np.median(times['back_substitution']):8.4f} {total:8.4f} s")
+
+
+def profile(n: int, repeats: int = 5):
+    """Where the time of one hydrofold ``gradient_and_tangent`` goes (and FElupe's, by
+    stage), at a deformed state of the n x n x n cube."""
+    from hydrofold._jax import jax
+    from hydrofold.assembly import cpu
+
+    cube = HydrofoldCube(n)
+    system = cube.system
+    u = _stretched(cube.mesh.points).ravel()
+    cube.u = u
+    cube.warm_up()
+    grp = system.groups[0]
+    pat = system.pattern("upper")
+    pos_a, pos_b = grp.pos["upper"]
+    F = system._F(grp, u)
+    F_dev = jax.device_put(F)
+    P, A = grp.kernels.stress_tangent(F_dev, TEMPERATURE, grp.params)
+    P_np, A_np = np.asarray(P), np.asarray(A)
+    r = np.zeros(system.n_dofs)
+    data = np.zeros(pat.nnz)
+    stages = [
+        ("F (numba deformation_gradient + allocation)", lambda: system._F(grp, u)),
+        ("F numpy -> JAX (device_put)",
+         lambda: jax.device_put(F).block_until_ready()),
+        ("JAX P and A (jit, F already on device)",
+         lambda: jax.block_until_ready(grp.kernels.stress_tangent(F_dev, TEMPERATURE,
+                                                                  grp.params))),
+        ("JAX P only (jit)",
+         lambda: grp.kernels.stress(F_dev, TEMPERATURE, grp.params).block_until_ready()),
+        ("P, A JAX -> numpy (np.asarray)", lambda: (np.asarray(P), np.asarray(A))),
+        ("residual_into (numba)",
+         lambda: cpu.residual_into(grp.dNdX, grp.dV, P_np, grp.cell_dofs, r)),
+        ("tangent_into (numba, parallel colours)",
+         lambda: cpu.tangent_into(grp.dNdX, grp.dV, A_np, pos_a, pos_b, grp.color_order,
+                                  grp.color_ptr, data)),
+        ("np.zeros(nnz) + CSR wrapper", lambda: pat.matrix(np.zeros(pat.nnz))),
+        ("whole gradient_and_tangent",
+         lambda: system.gradient_and_tangent(u, TEMPERATURE, 1.0, False, "upper")),
+        ("energy (the line search's evaluation)", lambda: system.energy(u, TEMPERATURE)),
+        ("tangent_action (the Dirichlet predictor's K du)",
+         lambda: system.tangent_action(u, TEMPERATURE, u)),
+    ]
+    print(f"hydrofold at n = {n} ({system.mesh.n_cells} cells, {system.n_free} free dofs, "
+          f"A {A_np.nbytes / 2**20:.0f} MiB, {grp.color_ptr.size - 1} colours), medians of "
+          f"{repeats}:")
+    for label, fn in stages:
+        print(f"  {label:<50} {_median_time(fn, repeats):8.4f} s")
+    fe = FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL, DEFAULT_FELUPE_SOLVER)
+    fe.field[0].values[:] = _stretched(fe.points)
+    fe.assemble()
+    solid = fe.solid
+    print(f"FElupe ({DEFAULT_FELUPE_MATERIAL}) at n = {n}:")
+    fe_stages = [
+        ("assemble.vector (F, P, integral form, COO -> CSR)",
+         lambda: solid.assemble.vector(fe.field)),
+        ("  of which F (field.extract)", lambda: fe.field.extract()),
+        ("assemble.matrix (A, integral form, COO -> CSR)", lambda: solid.assemble.matrix()),
+        ("whole assembly (vector + matrix + partition)", fe.assemble),
+    ]
+    for label, fn in fe_stages:
+        print(f"  {label:<50} {_median_time(fn, repeats):8.4f} s")
+    print(f"  {'  of which partition K11, K10 + triu':<50} "
+          f"{np.median(fe.extra_times['partition']):8.4f} s")
+
+
+def cross_check(n: int):
+    """The benchmark through each code's own driver: hydrofold's ``simulate`` and FElupe's
+    ``newtonraphson`` (its own convergence test, tol=1e-10), against the loop used here."""
+    import felupe as fem
+    from hydrofold.solvers import ContinuationOptions, NewtonOptions, Schedule, simulate
+
+    h = HydrofoldCube(n)
+    schedule = Schedule("load", 0.0, 1.0, outputs=[k / N_STEPS for k in range(1, N_STEPS)],
+                        steps=ContinuationOptions(initial_step=1 / N_STEPS,
+                                                  max_step=1 / N_STEPS))
+    res = simulate(h.system.model, schedule, NewtonOptions(tangent="exact", rtol=RTOL))
+    h.u, h.s = res.displacement.ravel(), 1.0
+    print(f"hydrofold simulate:      reaction {h.reaction():.10f}, iterations "
+          f"{sum(st.record.iterations for st in res.steps)}")
+    f = FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL, "pypardiso-spsolve")
+    import pypardiso
+
+    iterations = 0
+    for k in range(1, N_STEPS + 1):
+        out = fem.newtonraphson(items=[f.solid], dof1=f.dof1, dof0=f.dof0,
+                                ext0=f._prescribed(k / N_STEPS), solver=pypardiso.spsolve,
+                                tol=1e-10, verbose=0)
+        f.field, iterations = out.x, iterations + out.iterations
+    f._r = np.asarray(f.solid.assemble.vector(f.field).toarray()).ravel()
+    print(f"FElupe newtonraphson:    reaction {f.reaction():.10f}, iterations {iterations}")
+    for cube in (HydrofoldCube(n), FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL,
+                                              DEFAULT_FELUPE_SOLVER)):
+        r = incremental_newton(cube)
+        print(f"{cube.code + ' (this loop):':<24} reaction {r['reaction_x']:.10f}, "
+              f"iterations {r['newton_iterations']}")
 
 
 def run_worker(args) -> dict:
@@ -378,12 +539,9 @@ def check_agreement(results: list[dict]) -> list[str]:
 
 
 def print_table(results: list[dict]):
-    cols = ("code", "n", "n_free_dofs", "newton_iterations", "assembly_s_per_iter",
-            "solve_s_per_iter", "factorization_s", "peak_memory_mb", "reaction_x", "wall_s")
-    heads = ("code", "n", "free dofs", "iters", "assembly/it s", "solve/it s", "factor s",
-             "peak MiB", "reaction_x", "wall s")
-    fmt = "{:<10}{:>4}{:>10}{:>7}{:>15}{:>12}{:>10}{:>10}{:>14}{:>9}"
-    print(fmt.format(*heads))
+    fmt = "{:<10}{:>4}{:>10}{:>7}{:>14}{:>12}{:>10}{:>10}{:>14}{:>9}"
+    print(fmt.format("code", "n", "free dofs", "iters", "assembly/it s", "solve/it s",
+                     "factor s", "peak MiB", "reaction_x", "wall s"))
     for r in results:
         print(fmt.format(r["code"], r["n"], r["n_free_dofs"], r["newton_iterations"],
                          f"{r['assembly_s_per_iter']:.4f}", f"{r['solve_s_per_iter']:.4f}",
@@ -391,32 +549,27 @@ def print_table(results: list[dict]):
                          f"{r['reaction_x']:.8f}", f"{r['wall_s']:.1f}"))
     print()
     for r in results:
-        print(f"{r['code']:<10} n={r['n']}: {r['material_path']}; {r['linear_solver']}; "
-              f"extra per iteration {r['extra_s_per_iter']}")
-    print("\nratios (medians per iteration):")
-    by_n: dict = {}
+        extra = ", ".join(f"{k} {v:.4f} s" for k, v in r["extra_s_per_iter"].items())
+        print(f"{r['code']:<10} n = {r['n']}: {r['material_path']}; {r['linear_solver']}; "
+              f"back substitution {r['back_substitution_s']:.4f} s, other solver overhead "
+              f"{r['solver_overhead_s']:.4f} s, {extra}")
+    print("\nratios of the medians per iteration (total = assembly + solve):")
+    pairs: dict = {}
     for r in results:
-        by_n.setdefault(r["n"], {})[r["code"]] = r
-    for n, pair in sorted(by_n.items()):
-        h, f = pair.get("hydrofold"), pair.get("felupe")
-        line = f"  n = {n}:"
-        if h:
-            line += f" hydrofold assembly / solve = {h['assembly_s_per_iter'] / h['solve_s_per_iter']:.3f}"
-        if h and f:
-            ht = h["assembly_s_per_iter"] + h["solve_s_per_iter"]
-            ft = f["assembly_s_per_iter"] + f["solve_s_per_iter"]
-            line += (f"; felupe / hydrofold total per iteration = {ft / ht:.3f}"
-                     f" (assembly only {f['assembly_s_per_iter'] / h['assembly_s_per_iter']:.3f},"
-                     f" solve only {f['solve_s_per_iter'] / h['solve_s_per_iter']:.3f})")
-        print(line)
+        pairs.setdefault(r["n"], {})[r["code"]] = r
+    for n, pair in sorted(pairs.items()):
+        h, f = pair["hydrofold"], pair["felupe"]
+        a_h, s_h, a_f, s_f = (h["assembly_s_per_iter"], h["solve_s_per_iter"],
+                              f["assembly_s_per_iter"], f["solve_s_per_iter"])
+        print(f"  n = {n}: hydrofold assembly / hydrofold solve = {a_h / s_h:.3f}; "
+              f"felupe total / hydrofold total = {(a_f + s_f) / (a_h + s_h):.3f} "
+              f"(assembly {a_f / a_h:.2f}, solve {s_f / s_h:.2f})")
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--n", type=int, nargs="+", default=[10], help="cells per edge")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--codes", nargs="+", default=["hydrofold", "felupe"],
-                        choices=["hydrofold", "felupe"])
     parser.add_argument("--felupe-material", default=DEFAULT_FELUPE_MATERIAL,
                         choices=FELUPE_MATERIALS)
     parser.add_argument("--felupe-solver", default=DEFAULT_FELUPE_SOLVER, choices=FELUPE_SOLVERS)
@@ -426,6 +579,8 @@ def main(argv=None) -> int:
                         help="time FElupe's material paths and solvers at the first --n")
     parser.add_argument("--profile", action="store_true",
                         help="break hydrofold's and FElupe's assembly down at the first --n")
+    parser.add_argument("--cross-check", action="store_true",
+                        help="also solve with hydrofold's simulate and FElupe's newtonraphson")
     parser.add_argument("--worker", choices=["hydrofold", "felupe"], help=argparse.SUPPRESS)
     parser.add_argument("--mesh", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -434,42 +589,29 @@ def main(argv=None) -> int:
     if args.worker:
         print(json.dumps(run_worker(args)))
         return 0
-    if args.compare_felupe or args.profile:
-        from cube_profile import compare_felupe, profile  # noqa: PLC0415
-
-        (compare_felupe if args.compare_felupe else profile)(args.n[0])
+    if args.compare_felupe or args.profile or args.cross_check:
+        study = (compare_felupe if args.compare_felupe else profile if args.profile
+                 else cross_check)
+        study(args.n[0])
         return 0
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.n:
-            mesh_file = os.path.join(tmp, f"cube{n}.npz")
-            if "felupe" in args.codes and "hydrofold" not in args.codes:
-                run_in_subprocess_mesh_only(n, mesh_file)
+            mesh_file = os.path.join(tmp, f"cube{n}.npz")  # written by the hydrofold run
             for code in ("hydrofold", "felupe"):
-                if code in args.codes:
-                    results.append(run_in_subprocess(code, n, mesh_file, args))
-                    print(f"done: {code} n = {n}", file=sys.stderr)
+                results.append(run_in_subprocess(code, n, mesh_file, args))
+                print(f"done: {code} n = {n}", file=sys.stderr)
     failures = check_agreement(results)
     if args.json:
         print(json.dumps({"results": results}))
     else:
         print_table(results)
-    for f in failures:
-        print(f"FAILURE: {f}", file=sys.stderr)
-    if failures:
-        return 1
-    if not args.json:
-        print("\nreactions agree (hydrofold vs FElupe to 1e-7 relative"
-              + (", n = 10 against 1.12847357" if 10 in args.n else "") + ")")
-    return 0
-
-
-def run_in_subprocess_mesh_only(n: int, mesh_file: str):
-    """Write hydrofold's mesh for a FElupe-only run (so that both always share one mesh)."""
-    code = ("import sys, numpy as np; from hydrofold.mesh import box; "
-            f"m = box(1.0, 1.0, 1.0, {n}, {n}, {n}, 'hexahedron'); "
-            f"np.savez({mesh_file!r}, points=m.points, cells=m.cells)")
-    subprocess.run([sys.executable, "-c", code], check=True)
+    for failure in failures:
+        print(f"FAILURE: {failure}", file=sys.stderr)
+    if not failures and not args.json:
+        print(f"\nOK: the reactions agree to {AGREEMENT:g} relative at every n"
+              + (f", and at n = 10 with {REACTION_N10}" if 10 in args.n else ""))
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

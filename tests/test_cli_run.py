@@ -127,6 +127,11 @@ def test_failed_solve_keeps_converged_steps(capsys, tmp_path):
     assert [s["temperature"] for s in data["steps"]] == [300.0]
     times, _, _ = series(out)
     assert times == [0.0]
+    # the researcher relaxes the solver options (not the physics) and goes on
+    relaxed = write(tmp_path, RUN.replace("initial_step = 0.25", "initial_step = 0.25\n"
+                                          "min_step = 0.01"))
+    assert main(["run", str(relaxed), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert summary(out)["status"] == "completed" and series(out)[0] == [0.0, 0.5, 1.0]
 
 
 # ------------------------------------------------------------------ interrupt + resume
@@ -154,9 +159,13 @@ def test_interrupt_and_resume_end_like_an_uninterrupted_run(capsys, tmp_path, mo
     assert data["status"] == "interrupted" and len(data["steps"]) == 2
     assert series(out)[0] == [0.0]
 
+    with monkeypatch.context() as m:  # a second interrupt, after the resumed part began
+        interrupt_at(m, 3)
+        assert main(["run", str(path), "--out", str(out), "--quiet", "--resume"]) == 130
+    assert summary(out)["status"] == "interrupted" and len(summary(out)["steps"]) == 4
     assert main(["run", str(path), "--out", str(out), "--quiet", "--resume"]) == 0
     data, ref = summary(out), summary(ref_out)
-    assert data["status"] == "completed" and data["resumed"] == 1
+    assert data["status"] == "completed" and data["resumed"] == 2
     assert [s["index"] for s in data["steps"]] == list(range(len(data["steps"])))
     assert data["steps"][-1]["temperature"] == 299.0
     assert [s["temperature"] for s in data["steps"]] == [s["temperature"] for s in ref["steps"]]

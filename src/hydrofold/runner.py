@@ -265,7 +265,7 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", f"{str(out)!r} exists and is not a directory")
-    state = _read_resume(out, cfg, model) if resume else None
+    state = _read_resume(out, cfg, model, smoke) if resume else None
     if state is not None and state["summary"].get("status") == "completed":
         data = state["summary"]
         return RunSummary("completed", "already completed; nothing to resume", out,
@@ -277,7 +277,7 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         return _Run(cfg, model, sched, newton, solver_name, out, progress, smoke).go(state)
 
 
-def _read_resume(out: Path, cfg: RunConfig, model: Model) -> dict | None:
+def _read_resume(out: Path, cfg: RunConfig, model: Model, smoke: bool) -> dict | None:
     """The saved state of the run in ``out`` (None: nothing converged yet, start over)."""
     if not (out / SUMMARY).is_file():
         raise ConfigError("--resume", f"nothing to resume in {str(out)!r}: no {SUMMARY}")
@@ -285,7 +285,8 @@ def _read_resume(out: Path, cfg: RunConfig, model: Model) -> dict | None:
         summary = json.loads((out / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ConfigError("--resume", f"cannot read {out / SUMMARY}: {exc}") from None
-    if summary.get("config_hash") != config_hash(cfg):
+    if summary.get("config_hash") != config_hash(cfg) or \
+            bool(summary.get("smoke")) != bool(smoke):
         raise ConfigError("--resume", f"{str(out)!r} holds a run of different settings "
                           f"({summary.get('run_file')}); use a new --out folder")
     if summary.get("status") == "completed":
@@ -312,12 +313,14 @@ class _Run:
         self.t0 = time.perf_counter()
         self.wall_before = 0.0
         self.writer = None
-        self.previous: tuple[float, np.ndarray] | None = None
+        self.last: tuple[float, np.ndarray] | None = None  # latest converged (value, u)
         self.step_size = _StepSize(sched.steps, abs(sched.stop - sched.start))
 
     # ------------------------------------------------------------- summary
-    def _new_summary(self, system) -> dict[str, Any]:
+    def _new_summary(self) -> dict[str, Any]:
         mesh, sched = self.mesh, self.schedule
+        n_dofs = mesh.n_nodes * mesh.dim
+        n_free = n_dofs - len(self.model.prescribed()[0])
         regions = {"cell": {k: int(len(v)) for k, v in mesh.cell_regions.items()},
                    "facet": {k: int(len(v)) for k, v in mesh.facet_regions.items()},
                    "node": {k: int(len(v)) for k, v in mesh.node_regions.items()}}
@@ -335,8 +338,8 @@ class _Run:
                              "temperature": sched.temperature,
                              "steps": dataclasses.asdict(sched.steps)},
                 "wall_time_s": 0.0, "dim": mesh.dim, "cell_type": mesh.cell_type,
-                "n_nodes": mesh.n_nodes, "n_cells": mesh.n_cells, "n_dofs": system.n_dofs,
-                "n_free_dofs": system.n_free, "materials": materials, "regions": regions,
+                "n_nodes": mesh.n_nodes, "n_cells": mesh.n_cells, "n_dofs": n_dofs,
+                "n_free_dofs": n_free, "materials": materials, "regions": regions,
                 "linear_solver": _resolved_solver(self.solver_name),
                 "steps": [], "outputs": [], "frames": [], "measures": [],
                 "final_measures": None, "files": {}, "resumed": 0}
@@ -355,7 +358,7 @@ class _Run:
                 else f"load factor {value:g}")
 
     def _checkpoint(self, st) -> None:
-        prev_v, prev_u = self.previous if self.previous is not None else (math.nan, None)
+        prev_v, prev_u = self.last if self.last is not None else (math.nan, None)
         with atomic_path(self.out / CHECKPOINT) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, displacement=st.displacement, value=st.record.value,
@@ -419,7 +422,7 @@ class _Run:
             "energy": st.record.energy, "residual_norm": st.record.residual_norm,
             "cuts": st.record.cuts, "output": bool(st.record.output)})
         self._checkpoint(st)
-        self.previous = (st.record.value, np.array(st.displacement))
+        self.last = (st.record.value, np.array(st.displacement))
         if st.record.output:
             self._write_series_step(st, index)
             self._record_output(st, index)
@@ -433,68 +436,77 @@ class _Run:
             self.progress.on_attempt(value, size)
 
     # ------------------------------------------------------------- driving
+    def _resume(self, state: dict):
+        """Restore the run from its checkpoint; returns (initial, previous) StepStates."""
+        from .io.xdmf import XdmfSeriesWriter
+        from .solvers import StepRecord, StepState
+
+        sched = self.schedule
+        self.summary = state["summary"]
+        self.summary["resumed"] = int(self.summary.get("resumed", 0)) + 1
+        self.wall_before = float(self.summary.get("wall_time_s", 0.0))
+        self.writer = XdmfSeriesWriter.resume(self.out, self.mesh, SERIES)
+        value, index = float(state["value"]), int(state["index"])
+        initial = StepState(StepRecord(index, value, 0, math.nan, math.nan, False),
+                            float(state["temperature"]), float(state["load_factor"]),
+                            np.array(state["displacement"]))
+        self.index_offset = index
+        self.last = (value, initial.displacement)
+        self.step_size = _StepSize(sched.steps, abs(sched.stop - sched.start),
+                                   float(state["next_step"]))
+        previous = None
+        if not math.isnan(float(state["previous_value"])):
+            v = float(state["previous_value"])
+            T, s = sched.state(v)
+            previous = StepState(StepRecord(index - 1, v, 0, math.nan, math.nan, False), T, s,
+                                 np.array(state["previous_displacement"]))
+        last = self.summary["steps"][-1]
+        if last["output"] and not any(o["index"] == index for o in self.summary["outputs"]):
+            # a kill came between the checkpoint and the summary of an output step
+            if not any(abs(t - self._time(value)) <= 1e-12 * (1.0 + abs(value))
+                       for t in self.writer.times):
+                self._write_series_step(initial, index)
+            self._record_output(initial, index)
+        log.info("resuming %s from step %d (%s)", self.cfg.source, index, self._where(value))
+        return initial, previous
+
     def go(self, state: dict | None) -> RunSummary:
         from .assembly import build_system
         from .io.xdmf import XdmfSeriesWriter
-        from .solvers import StepRecord, StepState, simulate
+        from .solvers import simulate
 
-        self.system = build_system(self.model)
-        initial, sched = None, self.schedule
+        sched = self.schedule
+        initial = previous = None
         self.index_offset = 0
-        if state is None:
-            self.summary = self._new_summary(self.system)
-            self.writer = XdmfSeriesWriter(self.out, self.mesh, SERIES,
-                                           {"material": self.material_ids})
-        else:
-            self.summary = state["summary"]
-            self.summary["resumed"] = int(self.summary.get("resumed", 0)) + 1
-            self.wall_before = float(self.summary.get("wall_time_s", 0.0))
-            self.writer = XdmfSeriesWriter.resume(self.out, self.mesh, SERIES)
-            value = float(state["value"])
-            rec = StepRecord(int(state["index"]), value, 0, math.nan, math.nan, False)
-            initial = StepState(rec, float(state["temperature"]), float(state["load_factor"]),
-                                np.array(state["displacement"]))
-            self.index_offset = int(state["index"])
-            self.step_size = _StepSize(sched.steps, abs(sched.stop - sched.start),
-                                       float(state["next_step"]))
-            sched = dataclasses.replace(sched, steps=self.step_size.options())
-            if not math.isnan(float(state["previous_value"])):
-                self.previous = (float(state["previous_value"]),
-                                 np.array(state["previous_displacement"]))
-            last = self.summary["steps"][-1]
-            if last["output"] and not any(o["index"] == last["index"]
-                                          for o in self.summary["outputs"]):
-                # a kill came between the checkpoint and the summary of an output step
-                if not any(abs(t - self._time(value)) <= 1e-12 * (1.0 + abs(value))
-                           for t in self.writer.times):
-                    self._write_series_step(initial, last["index"])
-                self._record_output(initial, last["index"])
-            log.info("resuming %s from step %d (%s)", self.cfg.source, self.index_offset,
-                     self._where(value))
-        self.summary.update(status="running", message="")
-        self._write_summary()
-        kwargs = {}
-        if initial is not None and self.previous is not None and \
-                "previous" in inspect.signature(simulate).parameters:
-            prev_T, prev_s = sched.state(self.previous[0])
-            kwargs["previous"] = StepState(StepRecord(self.index_offset - 1, self.previous[0],
-                                                      0, math.nan, math.nan, False),
-                                           prev_T, prev_s, self.previous[1])
-        if self.progress is not None:
-            self.progress.begin(sched, None if initial is None else initial.record.value,
-                                self.index_offset)
-        log.info("run %s: %d cells, %d dofs, %s from %g to %g", self.cfg.source,
-                 self.mesh.n_cells, self.system.n_dofs, sched.parameter, sched.start,
-                 sched.stop)
         status, message = "completed", ""
+        self.summary = self._new_summary() if state is None else state["summary"]
         try:
+            self.system = build_system(self.model)
+            if state is None:
+                self.writer = XdmfSeriesWriter(self.out, self.mesh, SERIES,
+                                               {"material": self.material_ids})
+            else:
+                initial, previous = self._resume(state)
+                # absolute step sizes, starting from the nominal step at the checkpoint
+                sched = dataclasses.replace(sched, steps=self.step_size.options())
+            self.summary.update(status="running", message="")
+            self._write_summary()
+            kwargs = {}
+            if previous is not None and "previous" in inspect.signature(simulate).parameters:
+                kwargs["previous"] = previous
+            if self.progress is not None:
+                self.progress.begin(sched, None if initial is None else initial.record.value,
+                                    self.index_offset)
+            log.info("run %s: %d cells, %d dofs, %s from %g to %g", self.cfg.source,
+                     self.mesh.n_cells, self.system.n_dofs, sched.parameter,
+                     sched.start if initial is None else initial.record.value, sched.stop)
             result = simulate(self.system, sched, self.newton, self.solver_name,
                               on_step=self.on_step,
                               on_iteration=None if self.progress is None else
                               self.progress.on_iteration,
                               on_attempt=self.on_attempt, initial=initial, **kwargs)
             self.summary["linear_solver"] = result.linear_solver
-            self._finish()
+            self._finish(gif=self.cfg.output.gif)
             message = f"completed {len(self.summary['steps'])} steps"
         except ConvergenceError as exc:
             status = "failed"
@@ -502,6 +514,7 @@ class _Run:
             if exc.value is not None:
                 where.append(self._where(exc.value))
             message = f"solve failed at {', '.join(where) or 'an unknown step'}: {exc.reason}"
+            self._finish(gif=self.cfg.output.gif, vtu=False)
         except KeyboardInterrupt:
             status = "interrupted"
             message = f"interrupted after {self._last()}; continue with --resume"
@@ -528,19 +541,19 @@ class _Run:
             return "no converged step"
         return f"step {steps[-1]['index']} ({self._where(steps[-1]['value'])})"
 
-    def _finish(self) -> None:
+    def _finish(self, gif: bool = True, vtu: bool = True) -> None:
         out = self.out
         files = {"summary": SUMMARY, "series": f"{SERIES}.xdmf", "log": LOG_FILE,
                  "checkpoint": CHECKPOINT}
         frames = [out / f for f in self.summary["frames"]]
-        if self.cfg.output.gif and frames:
+        if gif and frames:
             from .viz import make_gif
             make_gif(frames, out / "folding.gif")
             files["gif"] = "folding.gif"
-        last = self.previous
+        last = self.last
         if last is not None:
             self.summary["final_measures"] = _measures(self.model, last[1])
-            if self.cfg.output.vtu:
+            if vtu and self.cfg.output.vtu:
                 from .io.fields import cell_fields
                 from .io.xdmf import write_vtu
                 T, _ = self.schedule.state(last[0])

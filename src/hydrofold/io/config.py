@@ -84,48 +84,31 @@ def _kind(value: Any) -> str:
         type(value), type(value).__name__)
 
 
-def _number_check(low=None, high=None, low_incl=False, high_incl=False, integer=False):
+def _number_check(low=None, high=None, low_incl=False, high_incl=False, integer=False,
+                  array=False, scalar_ok=False, length=None):
+    """A pydantic validator of a number (or an array of numbers) in a range."""
     allowed = _range_text(low, high, low_incl, high_incl)
     what = "an integer" if integer else "a number"
 
-    def check(value):
+    def one(value):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (
                 integer and not isinstance(value, int)):
             raise PydanticCustomError("type", "expected {what} in {allowed}, got {got}",
                                       {"what": what, "allowed": allowed,
                                        "got": f"{value!r} ({_kind(value)})"})
         v = int(value) if integer else float(value)
-        ok = math.isfinite(v)
-        if low is not None:
-            ok = ok and (v >= low if low_incl else v > low)
-        if high is not None:
-            ok = ok and (v <= high if high_incl else v < high)
+        ok = math.isfinite(v) and (low is None or (v >= low if low_incl else v > low)) and \
+            (high is None or (v <= high if high_incl else v < high))
         if not ok:
             raise PydanticCustomError("range", "{value} is outside the allowed range {allowed}",
                                       {"value": f"{v:g}", "allowed": allowed})
         return v
-    return check
 
-
-def Number(low=None, high=None, low_incl=False, high_incl=False):  # noqa: N802 (a type)
-    """A finite float (TOML int or float, not bool) in the given range."""
-    return Annotated[float, PlainValidator(_number_check(low, high, low_incl, high_incl))]
-
-
-def Integer(low=None, high=None):  # noqa: N802
-    return Annotated[int, PlainValidator(_number_check(low, high, True, True, integer=True))]
-
-
-def _numbers_check(low=None, high=None, low_incl=False, high_incl=False, length=None,
-                   scalar_ok=False):
-    one = _number_check(low, high, low_incl, high_incl)
-
-    def check(value):
+    def many(value):
         if scalar_ok and not isinstance(value, list):
             return one(value)
-        if not isinstance(value, list) or (length is not None and len(value) != length) \
-                or not value:
-            n = "an array of numbers" if length is None else f"an array of {length} numbers"
+        if not isinstance(value, list) or not value or len(value) != (length or len(value)):
+            n = f"an array of {length or ''} numbers".replace("  ", " ")
             raise PydanticCustomError("type", "expected {n}{alt}, got {got}",
                                       {"n": n, "alt": " or a number" if scalar_ok else "",
                                        "got": f"{value!r} ({_kind(value)})"})
@@ -137,13 +120,22 @@ def _numbers_check(low=None, high=None, low_incl=False, high_incl=False, length=
                 raise PydanticCustomError("item", "entry {i}: {msg}",
                                           {"i": i, "msg": exc.message()}) from None
         return out
-    return check
+    return many if array else one
 
 
-def Numbers(low=None, high=None, low_incl=False, high_incl=False, length=None,  # noqa: N802
-            scalar_ok=False):
-    return Annotated[Any, PlainValidator(_numbers_check(low, high, low_incl, high_incl,
-                                                        length, scalar_ok))]
+def Number(low=None, high=None, low_incl=False, high_incl=False):  # noqa: N802 (a type)
+    """A finite float (TOML int or float, not bool) in the given range."""
+    return Annotated[float, PlainValidator(_number_check(low, high, low_incl, high_incl))]
+
+
+def Integer(low=None, high=None):  # noqa: N802
+    return Annotated[int, PlainValidator(_number_check(low, high, True, True, integer=True))]
+
+
+def Numbers(low=None, high=None, length=None, scalar_ok=False):  # noqa: N802
+    """A non-empty array of finite floats in (low, high) (or one float if ``scalar_ok``)."""
+    return Annotated[Any, PlainValidator(_number_check(low, high, array=True, length=length,
+                                                       scalar_ok=scalar_ok))]
 
 
 Positive = Number(0.0)
@@ -487,40 +479,35 @@ def _check_builder(cfg: RunConfig) -> None:
         if key not in accepted:
             raise cfg.error(f"structure.{key}", f"unknown parameter of builder {name!r}"
                             f"{_did_you_mean(key, accepted)}; allowed: {_listing(accepted)}")
-        default = sig.parameters[key].default
-        if default is inspect.Parameter.empty or default is None:
-            continue
-        if not _same_kind(value, default):
-            raise cfg.error(f"structure.{key}", f"expected {_kind_of_default(default)} (the "
-                            f"default is {default!r}), got {value!r} ({_kind(value)})")
+        kind = _simple_kind(sig.parameters[key])
+        if kind is not None and not _KINDS[kind][0](value):
+            raise cfg.error(f"structure.{key}", f"expected {_KINDS[kind][1]}, got {value!r} "
+                            f"({_kind(value)})")
     for key in accepted:
         if sig.parameters[key].default is inspect.Parameter.empty and key not in params:
             raise cfg.error(f"structure.{key}", f"required parameter of builder {name!r} "
                             "is missing")
 
 
-def _same_kind(value, default) -> bool:
-    if isinstance(default, bool):
-        return isinstance(value, bool)
-    if isinstance(default, (int, float)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return False
-        return isinstance(value, int) or not isinstance(default, int)
-    if isinstance(default, str):
-        return isinstance(value, str)
-    if isinstance(default, (list, tuple)):
-        return isinstance(value, list)
-    return True
+_KINDS = {"bool": (lambda v: isinstance(v, bool), "true or false"),
+          "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+          "float": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+                    "a number"),
+          "str": (lambda v: isinstance(v, str), "a string")}
 
 
-def _kind_of_default(default) -> str:
-    if isinstance(default, bool):
-        return "true or false"
-    if isinstance(default, int):
-        return "an integer"
-    if isinstance(default, float):
-        return "a number"
-    return _kind(default)
+def _simple_kind(param: inspect.Parameter) -> str | None:
+    """``bool``, ``int``, ``float`` or ``str`` when a builder parameter is annotated with
+    exactly that type (or, unannotated, has such a default); None: the builder checks."""
+    ann = param.annotation
+    if ann is not inspect.Parameter.empty:
+        name = ann if isinstance(ann, str) else getattr(ann, "__name__", None)
+        return name if name in _KINDS else None
+    default = param.default
+    for name in _KINDS:  # bool before int: True is an int
+        if type(default).__name__ == name:
+            return name
+    return None
 
 
 def _load_user_energy(cfg: RunConfig, region: str, mat: UserSection):
@@ -572,10 +559,17 @@ def _first_line(exc: BaseException) -> str:
 
 
 def config_hash(cfg: RunConfig) -> str:
-    """A fingerprint of the validated settings (what ``--resume`` checks)."""
-    text = json.dumps(cfg.model_dump(mode="json", exclude_unset=True), sort_keys=True)
+    """A fingerprint of the settings that define the results: everything but ``[output]``,
+    the Newton and linear-solver options and the step control (which ``--resume`` may
+    change, e.g. to get past a failed step)."""
+    data = cfg.model_dump(mode="json", exclude_unset=True)
+    data.pop("output", None)
+    data["solver"] = {k: v for k, v in data.get("solver", {}).items()
+                      if k == "volumetric_integration"}
+    data["schedule"] = {k: v for k, v in data.get("schedule", {}).items()
+                        if k not in _STEP_KEYS}
+    text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
 
 
 # --------------------------------------------------------------------------- building
@@ -600,6 +594,16 @@ def _material(cfg: RunConfig, region: str, sec):
     except ConfigError as exc:
         field = exc.field if exc.field.startswith("materials.") else f"materials.{exc.field}"
         raise cfg.error(field, exc.message) from None
+
+
+def _label(material, region: str) -> str:
+    """A legend label: ``PNIPAM gel``, ``polymer E = 3`` or the region name."""
+    E = getattr(material, "E", None)
+    if hasattr(material, "lambda0"):
+        return "PNIPAM gel"
+    if E is not None and getattr(E, "ndim", 0) == 0:
+        return f"polymer E = {float(E):g}"
+    return region
 
 
 def _call_builder(cfg: RunConfig, smoke: bool):
@@ -645,6 +649,7 @@ def build_model(cfg: RunConfig, smoke: bool = False):
             raise cfg.error("mesh.file", exc.message) from None
         materials, constraints, gravity, contact, volumetric = {}, (), None, None, "full"
         meta = {"structure": f"mesh:{cfg.mesh.file}", "schedule": {}}
+    overridden = []
     for region, sec in cfg.materials.items():
         field = f"materials.{region}"
         if region not in materials:
@@ -659,6 +664,7 @@ def build_model(cfg: RunConfig, smoke: bool = False):
                 raise cfg.error(field, f"region {region!r}{owned}; regions with materials: "
                                 f"{_listing(materials)}")
         materials[region] = _material(cfg, region, sec)
+        overridden.append(region)
 
     known = set(mesh.region_names()) | {"all"}
     if cfg.constraints is not None:
@@ -696,7 +702,11 @@ def build_model(cfg: RunConfig, smoke: bool = False):
                                 f"{mesh.dim} numbers, got {floor!r}")
             given["floor"] = (tuple(floor[0]), tuple(floor[1]))
         contact = ContactOptions(**given) if contact is None else replace(contact, **given)
-    meta.setdefault("material_names", {r: r for r in materials})
+    names = dict(meta.get("material_names") or {})
+    for region in materials:
+        if region in overridden or region not in names:
+            names[region] = _label(materials[region], region)
+    meta["material_names"] = names
     meta["run_file"] = cfg.source
     integration = cfg.solver.volumetric_integration or volumetric
     try:

@@ -51,7 +51,11 @@ def pardiso_available() -> bool:
 
 
 class PardisoSolver:
-    """MKL PARDISO Cholesky of a symmetric positive definite matrix (upper triangle CSR)."""
+    """MKL PARDISO Cholesky of a symmetric positive definite matrix (upper triangle CSR).
+
+    One PARDISO handle is kept for the solver's lifetime (creating one locates the MKL library,
+    which costs most of a second); the symbolic analysis (METIS ordering) is redone only when
+    the sparsity pattern changes, otherwise only the numerical factorization (phase 22)."""
 
     name = "pardiso"
     storage = "upper"
@@ -59,32 +63,52 @@ class PardisoSolver:
     def __init__(self):
         import pypardiso
 
-        self._pypardiso = pypardiso
+        self._errors = pypardiso.pardiso_wrapper.PyPardisoError
+        self._ps = pypardiso.PyPardisoSolver(mtype=2)
+        self._ps.set_iparm(1, 2)  # nested-dissection ordering (METIS)
+        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self.stats = SolveStats()
 
+    def _same_pattern(self, K) -> bool:
+        if self._pattern is None:
+            return False
+        indptr, indices = self._pattern
+        return (indptr.shape == K.indptr.shape and indices.shape == K.indices.shape
+                and np.array_equal(indptr, K.indptr) and np.array_equal(indices, K.indices))
+
     def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-        ps = self._pypardiso.PyPardisoSolver(mtype=2)
-        ps.set_iparm(1, 2)  # nested-dissection ordering (METIS)
+        ps = self._ps
         K = sp.csr_matrix(K)
         K.sort_indices()
+        ps._check_A(K)
+        rhs = ps._check_b(K, np.asarray(b, dtype=float))
         t0 = time.perf_counter()
         try:
-            ps.factorize(K)
-        except self._pypardiso.pardiso_wrapper.PyPardisoError as exc:
+            ps.set_phase(22 if self._same_pattern(K) else 12)
+            ps._call_pardiso(K, np.zeros_like(rhs))
+        except self._errors as exc:
+            self._pattern = None
             ps.free_memory(everything=True)
             if "-4" in str(exc) or "zero pivot" in str(exc).lower():
                 raise NotPositiveDefinite(str(exc)) from None
             raise
+        self._pattern = (K.indptr.copy(), K.indices.copy())
         t1 = time.perf_counter()
-        x = ps.solve(K, b)
+        ps.set_phase(33)
+        x = ps._call_pardiso(K, rhs)
         t2 = time.perf_counter()
-        ps.free_memory(everything=True)
         self.stats.factorizations += 1
         self.stats.factorization_s.append(t1 - t0)
         self.stats.solve_s.append(t2 - t0)
         if not np.all(np.isfinite(x)):
             raise NotPositiveDefinite("PARDISO returned a non-finite solution")
         return x
+
+    def __del__(self):
+        try:
+            self._ps.free_memory(everything=True)
+        except Exception:  # noqa: BLE001  (interpreter shutdown)
+            pass
 
 
 class SuperLUSolver:
