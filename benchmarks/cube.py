@@ -489,7 +489,6 @@ def cross_check(n: int):
 
 def run_worker(args) -> dict:
     """One (code, n) run in this process: build, warm up, solve, report."""
-    rss_imports = None
     if args.worker == "hydrofold":
         cube = HydrofoldCube(args.n[0], args.mesh)
     else:

@@ -358,3 +358,23 @@ def test_run_file_error_keeps_field_and_message():
 
 def test_example_description(tmp_path):
     assert config.example_description(write(tmp_path, BASE)) == "a small bilayer"
+
+
+def test_the_documented_example_is_valid(monkeypatch):
+    """The annotated run file of docs/runfiles.md passes validation and builds."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[1] / "docs" / "runfiles.md").read_text()
+    data = tomllib.loads(re.search(r"```toml\n(.*?)```", doc, re.S).group(1))
+    if data["structure"]["builder"] not in config.builders():
+        try:
+            from hydrofold.structures.beams import layered_beam
+        except ImportError:
+            pytest.skip("layered_beam is not written yet")
+        monkeypatch.setitem(runner.BUILTIN_BUILDERS, "layered_beam", layered_beam)
+    cfg = config_from_dict(data, source="runfiles.md")
+    model = build_model(cfg)
+    assert model.materials["polymer"].E == 0.05 and model.contact.enabled
+    assert schedule(cfg, model).outputs == (296.0, 292.0, 288.0)

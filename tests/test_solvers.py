@@ -123,3 +123,24 @@ def test_energy_decreases_over_accepted_newton_steps():
         if e <= accepted[-1]:
             accepted.append(e)
     assert len(accepted) >= 3 and np.all(np.diff(accepted) <= 1e-12 * abs(accepted[0]))
+
+
+@pytest.mark.parametrize("name", ["pardiso", "superlu"])
+def test_linear_solvers_solve_spd_and_detect_indefinite(name):
+    import scipy.sparse as sp
+
+    from hydrofold.solvers import NotPositiveDefinite, make_linear_solver
+    solver = make_linear_solver(name)
+    rng = np.random.default_rng(0)
+    M = rng.normal(size=(30, 30))
+    spd = sp.csr_matrix(M @ M.T + 30 * np.eye(30))
+    indef = sp.csr_matrix(M + M.T)
+    b = rng.normal(size=30)
+
+    def fmt(A):
+        return sp.triu(A, format="csr") if solver.storage == "upper" else A
+
+    assert np.allclose(spd @ solver.solve(fmt(spd), b), b)
+    with pytest.raises(NotPositiveDefinite):
+        solver.solve(fmt(indef), b)
+    assert np.allclose(spd @ solver.solve(fmt(spd), b), b)  # usable after a failure
