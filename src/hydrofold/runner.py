@@ -272,6 +272,8 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
                           len(data["steps"]), len(data["outputs"]), data["wall_time_s"], data)
     out.mkdir(parents=True, exist_ok=True)
     if state is None:
+        if (out / SUMMARY).is_file():
+            log.warning("replacing the earlier run in %s (use --resume to continue it)", out)
         _clear_outputs(out)
     with _run_log(out / LOG_FILE):
         return _Run(cfg, model, sched, newton, solver_name, out, progress, smoke).go(state)

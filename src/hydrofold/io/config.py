@@ -768,5 +768,12 @@ def newton_options(cfg: RunConfig):
 
 
 def linear_solver(cfg: RunConfig) -> str:
-    """The linear solver name of ``[solver]`` (``auto``, ``pardiso``, ``superlu``, ``amg``)."""
-    return cfg.solver.linear_solver
+    """The linear solver name of ``[solver]`` (``auto``, ``pardiso``, ``superlu``, ``amg``);
+    ``pardiso`` needs pypardiso installed."""
+    from ..solvers.linear import pardiso_available
+
+    name = cfg.solver.linear_solver
+    if name == "pardiso" and not pardiso_available():
+        raise cfg.error("solver.linear_solver", "'pardiso' needs pypardiso (x86-64 only), "
+                        "which is not installed; allowed here: 'auto', 'superlu', 'amg'")
+    return name

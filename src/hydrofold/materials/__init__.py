@@ -1,8 +1,9 @@
 """Materials: energy densities W(F, T, params) as pure JAX functions."""
 
 from .base import Material, UserMaterial, broadcast_parameters, positive_jacobian
+from .eigenstrain import EigenstrainNeoHookean
 from .gel import PNIPAMGel
 from .neohookean import NeoHookean, lame_from_young, neo_hookean_energy
 
-__all__ = ["Material", "NeoHookean", "PNIPAMGel", "UserMaterial", "broadcast_parameters",
+__all__ = ["EigenstrainNeoHookean", "Material", "NeoHookean", "PNIPAMGel", "UserMaterial", "broadcast_parameters",
            "lame_from_young", "neo_hookean_energy", "positive_jacobian"]

@@ -112,8 +112,9 @@ class PardisoSolver:
 
 
 class SuperLUSolver:
-    """scipy's SuperLU on the full matrix; indefiniteness is detected from the result's
-    energy (x^T K x <= 0)."""
+    """scipy's SuperLU on the full matrix, in symmetric mode (symmetric ordering, diagonal
+    pivots), so that the signs of the pivots give the inertia: a non-positive pivot means the
+    matrix is not positive definite."""
 
     name = "superlu"
     storage = "full"
@@ -124,18 +125,19 @@ class SuperLUSolver:
     def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         try:
-            lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
+            lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
         except RuntimeError as exc:  # exactly singular
             raise NotPositiveDefinite(str(exc)) from None
         t1 = time.perf_counter()
+        pivots = lu.U.diagonal()
+        if np.any(pivots <= 0.0) or not np.all(np.isfinite(pivots)):
+            raise NotPositiveDefinite(f"{int(np.sum(pivots <= 0))} non-positive pivots")
         x = lu.solve(b)
         t2 = time.perf_counter()
         self.stats.factorizations += 1
         self.stats.factorization_s.append(t1 - t0)
         self.stats.solve_s.append(t2 - t0)
-        # an indefinite matrix gives a direction of non-positive curvature
-        if not np.all(np.isfinite(x)) or float(x @ (K @ x)) <= 0.0:
-            raise NotPositiveDefinite("matrix is not positive definite")
         return x
 
 
