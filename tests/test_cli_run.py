@@ -259,14 +259,20 @@ def test_progress_live_line_on_a_terminal():
     rep = progress.ProgressReporter(stream, clock=clock, min_interval_s=0.0)
     assert rep.live
     rep.begin(schedule())
-    clock.t = 10.0
-    rep.on_attempt(292.0, 0.5)
+    clock.t = 5.0  # start-up (compilation, initial solve) is not a rate of progress
+    rep.on_step(fake_step(0, 300.0))
+    rep.on_attempt(296.0, 4.0)
+    assert "remaining ~?" in stream.getvalue().split("\r")[-1]
+    clock.t = 15.0
+    rep.on_step(fake_step(1, 296.0))  # a quarter of the schedule in 10 s
+    rep.on_attempt(292.0, 4.0)
+    clock.t = 16.0
     rep.on_iteration(3, 2.5e-4)
     line = stream.getvalue().split("\r")[-1]
-    assert "T = 292 K" in line and "step 1" in line and "Newton 3" in line
-    assert "|r| 2.50e-04" in line and "elapsed 10s" in line
-    assert "remaining ~10s" in line  # half the schedule in 10 s: 10 s to go
-    rep.on_step(fake_step(1, 292.0))
+    assert "T = 292 K" in line and "step 2" in line and "Newton 3" in line
+    assert "|r| 2.50e-04" in line and "elapsed 16s" in line
+    assert "remaining ~33s" in line  # (16 - 5) s per quarter, three quarters to go
+    rep.on_step(fake_step(2, 292.0))
     rep.end("completed")
     assert "\n" not in stream.getvalue()[:-1] and stream.getvalue().endswith("\n")
 

@@ -5,8 +5,9 @@ Fed by the callbacks of :func:`hydrofold.solvers.simulate` (``on_attempt``, ``on
 
 - on a terminal (``stream.isatty()``): one live line, rewritten with a carriage return, with
   the parameter value being attempted, the step number, the Newton iteration and residual, the
-  elapsed time and an estimate of the remaining time (elapsed time scaled by the fraction of
-  the schedule still to cover);
+  elapsed time and an estimate of the remaining time: the time per fraction of the schedule
+  covered since the first converged step (which excludes the start-up: compilation and the
+  initial solve), times the fraction still to cover;
 - otherwise (a log file, a pipe): one line per converged step;
 - ``quiet``: nothing.
 """
@@ -57,6 +58,8 @@ class ProgressReporter:
         self._symbol, self._unit = "T", " K"
         self._start = self._stop = self._from = 0.0
         self._value = None
+        self._done = None  # parameter value of the last converged step
+        self._first: tuple[float, float] | None = None  # (time, fraction) of the first step
         self._step = 0
         self._iteration = 0
         self._residual = float("nan")
@@ -69,7 +72,8 @@ class ProgressReporter:
         self._symbol, self._unit = ("T", " K") if temp else ("load", "")
         self._start, self._stop = float(schedule.start), float(schedule.stop)
         self._from = self._start if resumed_from is None else float(resumed_from)
-        self._value = self._from
+        self._value = self._done = self._from
+        self._first = None
         self._t0 = self.clock()
 
     def on_attempt(self, value: float, step: float) -> None:
@@ -85,11 +89,10 @@ class ProgressReporter:
         """A converged step; ``index`` overrides ``state.record.index`` (resumed runs)."""
         rec = state.record
         self._step = int(rec.index if index is None else index)
-        self._value = float(rec.value)
-        if self.quiet:
-            return
-        if self.live:
-            self._draw(force=True)
+        self._value = self._done = float(rec.value)
+        if self._first is None:
+            self._first = (self.clock(), self.fraction())
+        if self.quiet or self.live:  # the live line is redrawn at the next attempt
             return
         self._write(f"step {self._step:4d}  {self._value_text(rec.value)}  "
                     f"{rec.iterations:2d} Newton iterations  |r| = {rec.residual_norm:.2e}"
@@ -109,16 +112,22 @@ class ProgressReporter:
         return self.clock() - self._t0
 
     def fraction(self) -> float:
-        """Fraction of this run's part of the schedule that is covered, in [0, 1]."""
+        """Fraction of this run's part of the schedule covered by converged steps, [0, 1]."""
         span = self._stop - self._from
-        if span == 0 or self._value is None:
+        if span == 0 or self._done is None:
             return 0.0
-        return min(1.0, max(0.0, (self._value - self._from) / span))
+        return min(1.0, max(0.0, (self._done - self._from) / span))
 
     def remaining(self) -> float:
-        """Estimated seconds left: elapsed * (1 - f) / f (inf before any progress)."""
+        """Estimated seconds left: the time per fraction covered since the first converged
+        step times the fraction left (inf until two steps converged)."""
+        if self._first is None:
+            return float("inf")
+        t1, f1 = self._first
         f = self.fraction()
-        return float("inf") if f <= 0 else self.elapsed() * (1.0 - f) / f
+        if f <= f1:
+            return float("inf")
+        return (self.clock() - t1) * (1.0 - f) / (f - f1)
 
     def line(self) -> str:
         """The live line's text."""

@@ -192,10 +192,18 @@ def _starfish_measures(model, u: np.ndarray) -> dict[str, Any]:
     mesh, md = model.mesh, model.metadata
     x = mesh.points + u
     centre = x[mesh.nodes_of("centre_axis")][:, 2].min()
-    heights = [float(x[mesh.nodes_of(f"tip{k}")][:, 2].mean() - centre)
-               for k in range(int(md["n_arms"]))]
+    n_arms = int(md["n_arms"])
+    heights, angles = [], []
+    for k in range(n_arms):
+        tip = x[mesh.nodes_of(f"tip{k}")].mean(axis=0)
+        base = x[mesh.nodes_of(f"tip_base{k}")].mean(axis=0)
+        heights.append(float(tip[2] - centre))
+        phi = 2.0 * np.pi * k / n_arms
+        d = tip - base
+        radial = d[0] * np.cos(phi) + d[1] * np.sin(phi)
+        angles.append(float(np.degrees(np.arctan2(d[2], radial))))
     mean = float(np.mean(heights))
-    return {"tip_heights": heights, "tip_height_mean": mean,
+    return {"tip_heights": heights, "tip_height_mean": mean, "tip_angles_deg": angles,
             "tip_height_spread_relative": float(np.ptp(heights) / max(abs(mean), 1e-12)),
             "tip_height_relative": mean / float(md["arm_length"])}
 

@@ -149,7 +149,7 @@ def starfish(n_arms: int = 5, arm_length: float = 10.0, arm_width: float = 4.0,
     rigid modes only, at the centre (node regions ``support_pin``, ``support_top``,
     ``support_roller``). Cell regions: ``gel``, ``centre``, ``tips`` (the materials),
     ``arm0`` ... (each arm, both layers); node regions ``tip0`` ... (each arm's end face),
-    ``centre_axis``. ``smoke``: 2 cells across, 3 + 2 along (a coarse check).
+    ``tip_base0`` ... (the section where its stiff tip begins), ``centre_axis``. ``smoke``: 2 cells across, 3 + 2 along (a coarse check).
     """
     n_arms = positive_int("n_arms", n_arms, 3)
     arm_length, arm_width = positive("arm_length", arm_length), positive("arm_width", arm_width)
@@ -188,6 +188,9 @@ def starfish(n_arms: int = 5, arm_length: float = 10.0, arm_width: float = 4.0,
         arm_nodes = np.unique(mesh.cells[regions[f"arm{k}"]])
         nodes[f"tip{k}"] = arm_nodes[np.abs(radial[arm_nodes] - r_in - arm_length)
                                      < 1e-9 * arm_length]
+        r_split = r_in + (1.0 - float(tip_fraction)) * arm_length
+        nodes[f"tip_base{k}"] = arm_nodes[np.abs(radial[arm_nodes] - r_split)
+                                          < 1e-9 * arm_length]
     top = a_gel + a_pol
     nodes["centre_axis"] = np.flatnonzero(np.hypot(P[:, 0], P[:, 1]) < 1e-9 * arm_length)
     nodes["support_pin"] = [nearest_node(mesh, (0.0, 0.0, 0.0))]
