@@ -71,33 +71,43 @@ def young_poisson(mu: float, lmbda: float) -> tuple[float, float]:
 
 
 class Pardiso:
-    """MKL PARDISO through pypardiso, timing factorisation and back substitution.
+    """MKL PARDISO through pypardiso (one handle), timing factorisation and back substitution.
 
-    mtype 2: SPD Cholesky of the upper triangle; 11: general LU of the full matrix (what
-    ``pypardiso.spsolve`` does). ``as_hydrofold`` copies hydrofold's ``PardisoSolver``
-    exactly: a new ``PyPardisoSolver`` per solve and ``set_iparm(1, 2)``; otherwise one
-    instance is reused (as ``pypardiso.spsolve`` does) with MKL's default parameters."""
+    mtype 2: SPD Cholesky of the upper triangle; 11: general LU of the full matrix, analysed
+    and factorised afresh at every call (what ``solver=pypardiso.spsolve`` does).
+    ``reuse``: the symbolic analysis (fill-reducing ordering) is done once and only the
+    numerical factorisation is repeated while the pattern is unchanged, as hydrofold's
+    ``PardisoSolver`` does. ``hydrofold_iparm``: its ``set_iparm(1, 2)``; otherwise MKL's
+    defaults (iparm(1) = 0)."""
 
-    def __init__(self, mtype: int, as_hydrofold: bool = False):
+    def __init__(self, mtype: int, reuse: bool, hydrofold_iparm: bool = False):
         import pypardiso
 
-        self.pypardiso = pypardiso
-        self.mtype = mtype
-        self.as_hydrofold = as_hydrofold
-        self.instance = None if as_hydrofold else pypardiso.PyPardisoSolver(mtype=mtype)
+        self.ps = pypardiso.PyPardisoSolver(mtype=mtype)  # costs ~0.5 s: create once
+        if hydrofold_iparm:
+            self.ps.set_iparm(1, 2)
+        self.reuse = reuse
+        self.pattern = None
 
     def solve(self, K_csr, b, times: dict) -> np.ndarray:
-        ps = self.instance
-        if ps is None:
-            ps = self.pypardiso.PyPardisoSolver(mtype=self.mtype)
-            ps.set_iparm(1, 2)
+        ps = self.ps
         K_csr.sort_indices()
+        ps._check_A(K_csr)
+        rhs = ps._check_b(K_csr, np.asarray(b, dtype=float))
+        same = (self.reuse and self.pattern is not None
+                and np.array_equal(self.pattern[0], K_csr.indptr)
+                and np.array_equal(self.pattern[1], K_csr.indices))
         t0 = time.perf_counter()
-        ps.factorize(K_csr)
+        ps.set_phase(22 if same else 12)
+        ps._call_pardiso(K_csr, np.zeros_like(rhs))
         t1 = time.perf_counter()
-        x = ps.solve(K_csr, b)
+        ps.set_phase(33)
+        x = ps._call_pardiso(K_csr, rhs)
         t2 = time.perf_counter()
-        ps.free_memory(everything=True)
+        if self.reuse:
+            self.pattern = (K_csr.indptr.copy(), K_csr.indices.copy())
+        else:
+            ps.free_memory(everything=True)
         times["factorization"].append(t1 - t0)
         times["back_substitution"].append(t2 - t1)
         return np.ravel(x)
@@ -105,11 +115,13 @@ class Pardiso:
 
 # --------------------------------------------------------------------------- the two codes
 class HydrofoldCube:
-    """The benchmark on hydrofold's ``System`` and its default linear solver (PARDISO SPD)."""
+    """The benchmark on hydrofold's ``System`` and its linear solver ``PardisoSolver``, or
+    (``solver="pardiso-spd"``, to measure what a fix of that solver would give) the
+    ``Pardiso`` above with MKL's defaults, the one FElupe gets here."""
 
     code = "hydrofold"
 
-    def __init__(self, n: int, mesh_out: str | None = None):
+    def __init__(self, n: int, mesh_out: str | None = None, solver: str = "hydrofold"):
         from hydrofold.materials import NeoHookean
         from hydrofold.mesh import box
         from hydrofold.model import Clamp, Model, Prescribed
@@ -131,6 +143,10 @@ class HydrofoldCube:
         self.extra_times: dict = {"predictor": []}
         self.material_path = "NeoHookean (JAX AD P, A) + numba contraction"
         self.linear_solver = "hydrofold PardisoSolver (pypardiso mtype=2, upper CSR)"
+        self.pardiso = None
+        if solver == "pardiso-spd":
+            self.pardiso = Pardiso(2, reuse=True)
+            self.linear_solver = "pardiso-spd (the benchmark's, not hydrofold's)"
 
     def warm_up(self):
         """Compile the JAX and numba kernels and load MKL on this mesh (not timed)."""
@@ -139,7 +155,7 @@ class HydrofoldCube:
         g, K = self.system.gradient_and_tangent(u, TEMPERATURE, 0.0, False, "upper")
         self.system.tangent_action(u, TEMPERATURE, u)
         self.system.energy(u, TEMPERATURE)
-        self.solver.linear.solve(K, -g[self.free])
+        self.solve(K, -g[self.free], {"factorization": [], "back_substitution": []})
         self.solver.linear.stats.factorization_s.clear()
         self.solver.linear.stats.solve_s.clear()
 
@@ -166,6 +182,8 @@ class HydrofoldCube:
         self.u[self.free] += dx
 
     def solve(self, K, b, times: dict) -> np.ndarray:
+        if self.pardiso is not None:
+            return self.pardiso.solve(K, b, times)
         stats = self.solver.linear.stats
         k = len(stats.factorization_s)
         x = self.solver.linear.solve(K, b)
@@ -212,7 +230,8 @@ class FelupeCube:
         self.threads = threads
         self.solver_name = solver
         self.pardiso = Pardiso(11 if solver == "pypardiso-spsolve" else 2,
-                               as_hydrofold=solver == "pardiso-spd-hydrofold")
+                               reuse=solver != "pypardiso-spsolve",
+                               hydrofold_iparm=solver == "pardiso-spd-hydrofold")
         self.s = 0.0
         self.extra_times: dict = {"partition": []}
         self.material_path = material + (" (parallel assembly)" if threads else "")
@@ -490,7 +509,7 @@ def cross_check(n: int):
 def run_worker(args) -> dict:
     """One (code, n) run in this process: build, warm up, solve, report."""
     if args.worker == "hydrofold":
-        cube = HydrofoldCube(args.n[0], args.mesh)
+        cube = HydrofoldCube(args.n[0], args.mesh, args.hydrofold_solver)
     else:
         cube = FelupeCube(args.n[0], args.mesh, args.felupe_material, args.felupe_solver,
                           args.felupe_threads)
@@ -505,7 +524,7 @@ def run_worker(args) -> dict:
 def run_in_subprocess(code: str, n: int, mesh_file: str, args) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", code, "--n", str(n),
            "--mesh", mesh_file, "--felupe-material", args.felupe_material,
-           "--felupe-solver", args.felupe_solver]
+           "--felupe-solver", args.felupe_solver, "--hydrofold-solver", args.hydrofold_solver]
     if args.felupe_threads:
         cmd.append("--felupe-threads")
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -572,6 +591,9 @@ def main(argv=None) -> int:
     parser.add_argument("--felupe-material", default=DEFAULT_FELUPE_MATERIAL,
                         choices=FELUPE_MATERIALS)
     parser.add_argument("--felupe-solver", default=DEFAULT_FELUPE_SOLVER, choices=FELUPE_SOLVERS)
+    parser.add_argument("--hydrofold-solver", default="hydrofold",
+                        choices=["hydrofold", "pardiso-spd"],
+                        help="hydrofold's PardisoSolver, or FElupe's pardiso-spd (a what-if)")
     parser.add_argument("--felupe-threads", action="store_true",
                         help="FElupe's threaded assembly (parallel=True)")
     parser.add_argument("--compare-felupe", action="store_true",

@@ -380,3 +380,19 @@ def test_step_size_mirror_follows_the_continuation():
 
     continuation(solve, np.zeros(1), 0.0, 20.0, outputs[:2], opts, on_step, on_attempt)
     assert state["t"] == 20.0 and state["failures"] > 1 and state["checked"] > 10
+
+
+def test_a_failing_picture_does_not_stop_the_run(tmp_path, monkeypatch, reference):
+    import hydrofold.viz
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no renderer")
+
+    monkeypatch.setattr(hydrofold.viz, "plot_deformed_2d", broken)
+    out = tmp_path / "out"
+    text = RUN.replace("stop = 299.0", "stop = 299.5").replace("outputs = [299.5]", "")
+    assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 0
+    data = summary(out)
+    assert data["status"] == "completed" and data["frames"] == []
+    assert len(data["warnings"]) == 2 and "no renderer" in data["warnings"][0]
+    assert series(out)[0] == [0.0, 0.5] and not (out / "folding.gif").exists()

@@ -26,12 +26,11 @@ def stacked(lower: Mesh, upper: Mesh) -> Mesh:
     """One mesh holding two disconnected bodies, with regions ``lower``/``upper`` (cells),
     ``lower_bottom``/``upper_top`` and ``upper_nodes`` (nodes)."""
     n = lower.n_nodes
-    bottom, top = ("bottom", "top")
     return Mesh(np.concatenate([lower.points, upper.points]),
                 np.concatenate([lower.cells, upper.cells + n]), lower.cell_type,
                 {"lower": np.arange(lower.n_cells),
                  "upper": np.arange(lower.n_cells, lower.n_cells + upper.n_cells)}, {},
-                {"lower_bottom": lower.nodes_of(bottom), "upper_top": upper.nodes_of(top) + n,
+                {"lower_bottom": lower.nodes_of("bottom"), "upper_top": upper.nodes_of("top") + n,
                  "upper_nodes": np.arange(n, n + upper.n_nodes)})
 
 
@@ -56,7 +55,7 @@ def central_difference(f, u, v, h):
     return (f(u + h * v) - f(u - h * v)) / (2.0 * h)
 
 
-def active_state(term, mesh, shift, seed=0):
+def active_state(mesh, shift, seed=0):
     """A displacement that moves the upper body by ``shift`` along the last axis plus a small
     random perturbation (so that point-edge/face and edge-edge pairs are all generic)."""
     rng = np.random.default_rng(seed)
@@ -130,7 +129,7 @@ def test_surface_3d_triangles_cover_the_box(cell_type, n_tri):
 def test_barrier_value_gradient_hessian_vs_finite_differences(cell_type):
     mesh = two_blocks(0.05, cell_type, n=2 if cell_type == "hexahedron" else 4)
     term = make_contact_term(block_model(mesh, dhat=0.02, stiffness=10.0))
-    u = active_state(term, mesh, -0.04)  # gap 0.01 < dhat
+    u = active_state(mesh, -0.04)  # gap 0.01 < dhat
     assert term.n_active(u) > 0
     assert 0.0 < term.min_distance(u) < term.dhat and not term.has_intersections(u)
     g = term.gradient(u)
@@ -156,7 +155,7 @@ def test_barrier_value_gradient_hessian_vs_finite_differences(cell_type):
 def test_gradient_and_hessian_map_like_ipctk_to_full_dof():
     mesh = two_blocks(0.05, "quad9")
     term = make_contact_term(block_model(mesh, dhat=0.02, stiffness=10.0))
-    u = active_state(term, mesh, -0.04)
+    u = active_state(mesh, -0.04)
     V, collisions = term._state(u)
     g_surface = term.potential.gradient(collisions, term.mesh, V)
     assert np.allclose(term.gradient(u), 10.0 * term.mesh.to_full_dof(g_surface))
@@ -272,23 +271,49 @@ def test_intersecting_start_is_refused_before_newton():
 
 
 # ---------------------------------------------------------------- adaptive stiffness
-def test_adaptive_stiffness_balances_elastic_forces_at_first_contact():
+def test_adaptive_stiffness_balances_elastic_forces_on_the_first_solve():
     mesh = two_blocks(0.05, "quad9")
-    term = make_contact_term(block_model(mesh, dhat=0.02))
+    model = block_model(mesh, dhat=0.02)
+    term = make_contact_term(model)
     kappa_min = term.stiffness
     assert term.max_stiffness == pytest.approx(100 * kappa_min)
-    term.begin_solve(np.zeros(term.n_dofs), np.ones(term.n_dofs))  # no contact: unchanged
-    assert term.stiffness == kappa_min
-    u = active_state(term, mesh, -0.04)
+    u = active_state(mesh, -0.04)
     g_unit = term.gradient(u) / term.stiffness
     target = 7.0 * kappa_min  # elastic forces that kappa = target balances exactly
     term.begin_solve(u, -target * g_unit)
     assert term.stiffness == pytest.approx(target, rel=1e-12)
-    term.begin_solve(u, -1e6 * target * g_unit)  # already balanced: only updates now
+    term.begin_solve(u, -1e6 * target * g_unit)  # later solves only update
     assert term.stiffness == pytest.approx(target, rel=1e-12)
+    flat = make_contact_term(model)  # first solve without contact: kappa_min, and it stays
+    flat.begin_solve(np.zeros(flat.n_dofs), np.ones(flat.n_dofs))
+    flat.begin_solve(u, -target * g_unit)
+    assert flat.stiffness == kappa_min
     fixed = make_contact_term(block_model(mesh, dhat=0.02, stiffness=3.0))
     fixed.begin_solve(u, -target * g_unit)
     assert fixed.stiffness == 3.0
+
+
+def test_adaptive_stiffness_doubles_while_the_gap_keeps_closing():
+    """ipctk.update_barrier_stiffness: below 1e-9 of the bounding-box diagonal and shrinking."""
+    mesh = two_blocks(0.05, "quad")
+    term = make_contact_term(block_model(mesh, dhat=0.02))
+    kappa_min, eps = term.stiffness, 1e-9 * term.bbox_diagonal
+
+    def closed_to(gap):
+        u = np.zeros((mesh.n_nodes, 2))
+        u[mesh.nodes_of("upper_nodes"), 1] = gap - 0.05
+        return u.ravel()
+
+    zero = np.zeros(term.n_dofs)
+    term.begin_solve(zero, zero)
+    term.begin_solve(closed_to(0.5 * eps), zero)  # first time below: no doubling yet
+    assert term.stiffness == kappa_min
+    term.begin_solve(closed_to(0.25 * eps), zero)
+    assert term.stiffness == 2 * kappa_min
+    term.begin_solve(closed_to(0.25 * eps), zero)  # not shrinking: unchanged
+    assert term.stiffness == 2 * kappa_min
+    term.begin_solve(closed_to(0.4 * eps), zero)  # opening: unchanged
+    assert term.stiffness == 2 * kappa_min
 
 
 # ------------------------------------------------------------------------- validation

@@ -60,6 +60,7 @@ class ProgressReporter:
         self._value = None
         self._done = None  # parameter value of the last converged step
         self._first: tuple[float, float] | None = None  # (time, fraction) of the first step
+        self._resumed = False
         self._step = 0
         self._iteration = 0
         self._residual = float("nan")
@@ -74,6 +75,7 @@ class ProgressReporter:
         self._from = self._start if resumed_from is None else float(resumed_from)
         self._value = self._done = self._from
         self._first = None
+        self._resumed = resumed_from is not None
         self._t0 = self.clock()
 
     def on_attempt(self, value: float, step: float) -> None:
@@ -132,7 +134,8 @@ class ProgressReporter:
     def line(self) -> str:
         """The live line's text."""
         r = "" if self._residual != self._residual else f"  |r| {self._residual:.2e}"
-        return (f"{self._value_text(self._value)}  step {self._step + 1}  "
+        started = self._first is not None or self._resumed
+        return (f"{self._value_text(self._value)}  step {self._step + 1 if started else 0}  "
                 f"Newton {self._iteration}{r}  elapsed {format_duration(self.elapsed())}"
                 f"  remaining ~{format_duration(self.remaining())}")
 

@@ -344,7 +344,7 @@ class _Run:
                 "n_free_dofs": n_free, "materials": materials, "regions": regions,
                 "linear_solver": _resolved_solver(self.solver_name),
                 "steps": [], "outputs": [], "frames": [], "measures": [],
-                "final_measures": None, "files": {}, "resumed": 0}
+                "final_measures": None, "files": {}, "warnings": [], "resumed": 0}
 
     def _write_summary(self) -> None:
         self.summary["wall_time_s"] = self.wall_before + time.perf_counter() - self.t0
@@ -378,7 +378,11 @@ class _Run:
         mesh = self.mesh
         u3 = np.zeros((mesh.n_nodes, 3))
         u3[:, :mesh.dim] = st.displacement
-        fields = cell_fields(self.system, st.displacement, st.temperature)
+        try:
+            fields = cell_fields(self.system, st.displacement, st.temperature)
+        except Exception as exc:  # noqa: BLE001 (derived fields must not stop a run)
+            self._warn(f"derived cell fields at step {index} failed: {exc}")
+            fields = {}
         self.writer.write_step(self._time(st.record.value), {"displacement": u3}, fields,
                                {"temperature": st.temperature, "load_factor": st.load_factor,
                                 "index": index})
@@ -388,12 +392,19 @@ class _Run:
         value = st.record.value
         entry = {"index": index, "value": value, "time": self._time(value)}
         if self.cfg.output.frames:
-            entry["frame"] = self._frame(st, len(self.summary["outputs"]))
-            self.summary["frames"].append(entry["frame"])
+            try:
+                entry["frame"] = self._frame(st, len(self.summary["outputs"]))
+                self.summary["frames"].append(entry["frame"])
+            except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
+                self._warn(f"frame of step {index} failed: {type(exc).__name__}: {exc}")
         self.summary["outputs"].append(entry)
         measures = _measures(self.model, st.displacement)
         if measures is not None:
             self.summary["measures"].append({"index": index, "value": value, **measures})
+
+    def _warn(self, text: str) -> None:
+        log.warning("%s", text)
+        self.summary.setdefault("warnings", []).append(text)
 
     def _time(self, value: float) -> float:
         """The series time of a parameter value: its distance from the start (increasing)."""
@@ -415,8 +426,7 @@ class _Run:
         return name
 
     def on_step(self, st) -> None:
-        resumed_index = self.index_offset
-        index = st.record.index + resumed_index
+        index = st.record.index + self.index_offset  # continuation counts from a resume
         self.step_size.converged(st.record.iterations)
         self.summary["steps"].append({
             "index": index, "temperature": st.temperature, "load_factor": st.load_factor,
@@ -446,6 +456,7 @@ class _Run:
         sched = self.schedule
         self.summary = state["summary"]
         self.summary["resumed"] = int(self.summary.get("resumed", 0)) + 1
+        self.summary["config"] = self.cfg.model_dump(mode="json", exclude_unset=True)
         self.wall_before = float(self.summary.get("wall_time_s", 0.0))
         self.writer = XdmfSeriesWriter.resume(self.out, self.mesh, SERIES)
         value, index = float(state["value"]), int(state["index"])

@@ -45,6 +45,15 @@ class EnergyTerm(Protocol):
     def max_step(self, u: np.ndarray, du: np.ndarray) -> float: ...
 
 
+def padded_size(n: int) -> int:
+    """Cell count rounded up to a coarse bucket (at most 1/8 more): the jitted kernels then
+    compile once for many meshes of similar size (design sweeps, refinement studies)."""
+    if n <= 64:
+        return 64
+    step = 1 << max(0, int(np.log2(n)) - 3)
+    return -(-n // step) * step
+
+
 @dataclass
 class _Group:
     kernels: Any
@@ -57,6 +66,8 @@ class _Group:
     color_order: np.ndarray
     color_ptr: np.ndarray
     pos: dict  # storage -> (pos_a, pos_b) restricted to this group
+    padded_params: dict | None = None
+    F_buffer: np.ndarray | None = None
 
 
 class System:
@@ -165,20 +176,40 @@ class System:
         return u
 
     def _F(self, grp: _Group, u: np.ndarray) -> np.ndarray:
+        """Deformation gradients ``(n_cells_group, n_qp, dim, dim)``."""
         n_cells, n_qp, _, dim = grp.dNdX.shape
         F = np.empty((n_cells, n_qp, dim, dim))
         cpu.deformation_gradient(u.reshape(-1, dim), grp.conn, grp.dNdX, F)
         return F
+
+    def _F_padded(self, grp: _Group, u: np.ndarray) -> tuple[np.ndarray, dict]:
+        """F and parameters padded to the bucket size (identity / repeated values)."""
+        n_cells, n_qp, _, dim = grp.dNdX.shape
+        if grp.F_buffer is None:
+            n_pad = padded_size(n_cells)
+            grp.F_buffer = np.empty((n_pad, n_qp, dim, dim))
+            grp.F_buffer[n_cells:] = np.eye(dim)
+            grp.padded_params = {k: jnp.asarray(np.pad(np.asarray(v), (0, n_pad - n_cells),
+                                                       mode="edge"))
+                                 for k, v in grp.params.items()}
+        cpu.deformation_gradient(u.reshape(-1, dim), grp.conn, grp.dNdX, grp.F_buffer)
+        return grp.F_buffer, grp.padded_params
+
+    def _call_args(self, grp: _Group, u: np.ndarray, T: float):
+        F, params = self._F_padded(grp, u)
+        return F, float(T), params
 
     # ------------------------------------------------------------- energies
     def strain_energy(self, u: np.ndarray, T: float) -> float:
         """Total strain energy (inf where any quadrature point is inadmissible)."""
         total = 0.0
         for grp in self.groups:
-            W, ok = grp.kernels.density(self._F(grp, u), T, grp.params)
-            if not bool(jnp.all(ok)):
+            n = grp.cells.size
+            W, ok = grp.kernels.density(*self._call_args(grp, u, T))
+            W, ok = np.asarray(W)[:n], np.asarray(ok)[:n]
+            if not ok.all():
                 return np.inf
-            total += float(jnp.sum(W * grp.dV))
+            total += float(np.sum(W * grp.dV))
         return total
 
     def energy(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> float:
@@ -195,7 +226,7 @@ class System:
         """Gradient of the strain energy over all dofs ``(n_dofs,)``."""
         r = np.zeros(self.n_dofs)
         for grp in self.groups:
-            P = np.asarray(grp.kernels.stress(self._F(grp, u), T, grp.params))
+            P = np.asarray(grp.kernels.stress(*self._call_args(grp, u, T)))[: grp.cells.size]
             cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
         return r
 
@@ -217,12 +248,12 @@ class System:
         data = np.zeros(pat.nnz)
         r = np.zeros(self.n_dofs)
         for grp in self.groups:
-            F = self._F(grp, u)
             fn = (grp.kernels.stress_tangent_projected if projected
                   else grp.kernels.stress_tangent)
-            P, A = fn(F, T, grp.params)
-            P = np.asarray(P)
-            A = np.asarray(A)
+            P, A = fn(*self._call_args(grp, u, T))
+            n = grp.cells.size
+            P = np.asarray(P)[:n]
+            A = np.asarray(A)[:n]
             cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
             pos_a, pos_b = grp.pos[storage]
             cpu.tangent_into(grp.dNdX, grp.dV, A, pos_a, pos_b, grp.color_order,
@@ -245,7 +276,8 @@ class System:
         out = np.zeros(self.n_dofs)
         dim = self.dim
         for grp in self.groups:
-            P, A = grp.kernels.stress_tangent(self._F(grp, u), T, grp.params)
+            P, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
+            A = np.asarray(A)[: grp.cells.size]
             dF = np.einsum("cai,cqaj->cqij", du.reshape(-1, dim)[grp.conn], grp.dNdX)
             dP = np.einsum("cqijkl,cqkl->cqij", np.asarray(A), dF)
             cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out)

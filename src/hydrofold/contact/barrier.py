@@ -91,7 +91,7 @@ class ContactTerm:
         self.bbox_diagonal = float(ipctk.world_bbox_diagonal_length(self.rest_vertices))
         self.stiffness = float(stiffness) if stiffness is not None else self._minimum_stiffness()
         self.max_stiffness = 100.0 * self.stiffness if stiffness is None else self.stiffness
-        self._adapted = False  # the adaptive kappa was balanced against an active contact
+        self._initialized = False  # begin_solve has chosen the initial adaptive kappa
         self._previous_min_distance: float | None = None
         self._cache_u: np.ndarray | None = None
         self._cache: tuple | None = None
@@ -230,13 +230,18 @@ class ContactTerm:
         1. Refuses a start whose surfaces intersect (a predictor that overshot through a
            contact): raises :class:`~hydrofold.errors.ConvergenceError`, so the continuation
            tries its next guess or cuts the step.
-        2. With an adaptive stiffness: the first time a contact is active at the start of a
-           solve, kappa is balanced against the elastic forces, ``kappa = -g_B . g_E /
-           |g_B|^2`` over the free dofs, clamped to ``[kappa_min, 100 kappa_min]``
-           (``ipctk.initial_barrier_stiffness``); afterwards kappa doubles when the minimum
-           distance keeps shrinking below ``1e-9`` of the bounding-box diagonal
-           (``ipctk.update_barrier_stiffness``). Until the first contact kappa is
-           ``kappa_min``.
+        2. With an adaptive stiffness, on the first call: ``ipctk.initial_barrier_stiffness``,
+           i.e. kappa balances the elastic forces, ``kappa = -g_B . g_E / |g_B|^2`` over the
+           free dofs, clamped to ``[kappa_min, 100 kappa_min]``, or ``kappa_min`` when no
+           contact is active yet (the usual case: the structure starts flat).
+           On later calls: ``ipctk.update_barrier_stiffness``, which doubles kappa (up to
+           ``100 kappa_min``) when the minimum distance was and still is below ``1e-9`` of the
+           bounding-box diagonal and keeps shrinking.
+
+        Balancing again at the first contact of a folding structure was tried and rejected:
+        a contact that has just become active sits at ``d ~ dhat`` where ``g_B`` vanishes,
+        so the balance clamps kappa at its maximum, and Newton then needed 50% more
+        iterations on the rolling bilayer (the barrier's curvature vanishes at ``dhat`` too).
         """
         if self.has_intersections(u):
             raise ConvergenceError("the starting state of the solve has surfaces passing "
@@ -246,16 +251,18 @@ class ContactTerm:
         d_min = self.min_distance(u)
         d2 = d_min * d_min if np.isfinite(d_min) else np.inf
         old = self.stiffness
-        if not self._adapted and np.isfinite(d_min):
+        if not self._initialized:
             g_barrier = self._gradient(u, 1.0)[self.free_dofs]
-            g_elastic = np.asarray(elastic_gradient)[self.free_dofs]
-            if float(g_barrier @ g_barrier) > 0.0:
-                kappa, kappa_max = ipctk.initial_barrier_stiffness(
-                    self.bbox_diagonal, self.potential.barrier, self.dhat,
-                    self.stiffness_scale, g_elastic, g_barrier, MIN_STIFFNESS_SCALE)
-                self.stiffness, self.max_stiffness = float(kappa), float(kappa_max)
-                self._adapted = True
-        elif self._adapted and self._previous_min_distance is not None and np.isfinite(d2):
+            g_elastic = np.asarray(elastic_gradient, dtype=float)[self.free_dofs]
+            kappa, kappa_max = ipctk.initial_barrier_stiffness(
+                self.bbox_diagonal, self.potential.barrier, self.dhat, self.stiffness_scale,
+                g_elastic, g_barrier, MIN_STIFFNESS_SCALE)
+            # with no active contact ipctk returns clamp(1, kappa_min, kappa_max)
+            self.stiffness = (float(kappa) if float(g_barrier @ g_barrier) > 0.0
+                              else float(kappa_max) / 100.0)
+            self.max_stiffness = float(kappa_max)
+            self._initialized = True
+        elif self._previous_min_distance is not None and np.isfinite(d2):
             self.stiffness = float(ipctk.update_barrier_stiffness(
                 self._previous_min_distance, d2, self.max_stiffness, self.stiffness,
                 self.bbox_diagonal))

@@ -65,7 +65,8 @@ SolveFn = Callable[[float, float, np.ndarray, np.ndarray], NewtonResult]
 def continuation(solve: SolveFn, x0: np.ndarray, start: float, stop: float,
                  outputs: Sequence[float] = (), options: ContinuationOptions = ContinuationOptions(),
                  on_step: Callable[[StepRecord, np.ndarray], None] | None = None,
-                 on_attempt: Callable[[float, float], None] | None = None) -> ContinuationResult:
+                 on_attempt: Callable[[float, float], None] | None = None,
+                 previous: tuple[float, np.ndarray] | None = None) -> ContinuationResult:
     """Follow the solution from ``start`` to ``stop``.
 
     Parameters
@@ -77,6 +78,8 @@ def continuation(solve: SolveFn, x0: np.ndarray, start: float, stop: float,
         land; ``stop`` is always an output.
     on_step : called with (record, state) after every converged step.
     on_attempt : called with (value, step size) before every attempt (progress reporting).
+    previous : (value, state) converged before ``start`` (resuming a run): the predictor's
+        second point for the first step.
     """
     span = stop - start
     if span == 0:
@@ -93,7 +96,8 @@ def continuation(solve: SolveFn, x0: np.ndarray, start: float, stop: float,
     dt_max = options.max_step or length / 4.0
     dt = min(dt, dt_max)
     t, x = float(start), np.array(x0, dtype=float)
-    t_prev, x_prev = None, None
+    t_prev, x_prev = (None, None) if previous is None else (float(previous[0]),
+                                                            np.asarray(previous[1], float))
     result = ContinuationResult(x)
     index = 0
     cuts = 0

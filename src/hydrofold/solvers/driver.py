@@ -161,12 +161,15 @@ def simulate(model: Model | System, schedule: Schedule,
              on_step: Callable[[StepState], None] | None = None,
              on_iteration: Callable[[int, float], None] | None = None,
              on_attempt: Callable[[float, float], None] | None = None,
-             initial: StepState | None = None) -> SimulationResult:
+             initial: StepState | None = None,
+             previous: StepState | None = None) -> SimulationResult:
     """Follow ``model`` along ``schedule``.
 
     The state at ``schedule.start`` is the undeformed reference (or ``initial``, to resume)
     and is solved for first (it need not be stress free). ``on_step`` receives every
-    converged step, in order, before the next step begins.
+    converged step, in order, before the next step begins. ``previous`` (with ``initial``)
+    is the converged step before it, so that a resumed run's first predictor extrapolates
+    as the uninterrupted run's did.
 
     Raises ConvergenceError (with the step and value) when the step size falls below the
     minimum; every step converged before stays delivered through ``on_step``.
@@ -201,6 +204,9 @@ def simulate(model: Model | System, schedule: Schedule,
     else:
         x_start = initial.displacement.ravel()[free]
         v_start = initial.record.value
+    prior = None
+    if initial is not None and previous is not None:
+        prior = (float(previous.record.value), previous.displacement.ravel()[free])
 
     def step(value, value_old, x_old, guess):
         T, s = schedule.state(value)
@@ -216,7 +222,7 @@ def simulate(model: Model | System, schedule: Schedule,
         continuation(step, x_start, v_start, schedule.stop,
                      [v for v in schedule.outputs
                       if (v - v_start) * (schedule.stop - v_start) > 0],
-                     schedule.steps, record, on_attempt)
+                     schedule.steps, record, on_attempt, previous=prior)
     result.wall_time_s = time.perf_counter() - t0
     return result
 

@@ -214,3 +214,137 @@ def starfish(n_arms: int = 5, arm_length: float = 10.0, arm_width: float = 4.0,
     }
     return Model(mesh, materials, constraints, contact=contact_options(contact, None),
                  metadata=metadata)
+
+
+# ----------------------------------------------------------------------------- box net
+def _divisions(breaks: Sequence[float], size: float, minimum: Mapping[int, int]) -> list[int]:
+    """Cells per interval: about ``size`` long, at least ``minimum.get(k, 1)``."""
+    return [max(minimum.get(k, 1), int(round((b - a) / size)))
+            for k, (a, b) in enumerate(zip(breaks[:-1], breaks[1:]))]
+
+
+def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2,
+            hinge_depth: float = 0.75, lid_hinge_width: float = 2.2,
+            lid_hinge_depth: float = 0.75, wall_overhang: float = 1.0,
+            lid_length: float | None = None, polymer: Any = 1.0, gel: Any = "gel",
+            cell_size: float = 1.0, cells_per_hinge: int = 4, cells_through: int = 2,
+            cell_type: str = "hexahedron27",
+            contact: bool | ContactOptions | Mapping | None = True,
+            structure: str = "box_net", schedule: Mapping | None = None) -> Model:
+    """A box net (the paper's Fig. 4, 3D): six polymer squares in a cross (front wall, base,
+    back wall and lid in a column along y; left and right walls beside the base) joined by gel
+    fold lines, cooled until the walls stand up and the lid closes.
+
+    The four wall fold lines are a gel membrane of depth ``hinge_depth`` under the polymer
+    (a bilayer strip of width ``hinge_width``); the lid's fold line is a gel hinge of depth
+    ``lid_hinge_depth`` and width ``lid_hinge_width``. The gel is on the bottom (outside the
+    box), so every fold turns the panels up. The walls and the lid are wider than the base by
+    ``wall_overhang`` on each side (the folds move the walls outward by about their bend radius,
+    and the overhang lets the vertical edges meet); ``lid_length`` (default ``side + 2 *
+    wall_overhang``) spans the folded box.
+
+    Mesh: hexahedra of about ``cell_size``, ``cells_per_hinge`` across each fold line,
+    ``cells_through`` through the thickness. The base's bottom face is clamped. Regions:
+    ``polymer``, ``gel`` (materials), panels ``base``, ``front``, ``back``, ``left``,
+    ``right``, ``lid``, the fold lines ``membrane_front`` ... ``lid_hinge``; node regions
+    ``<panel>_top`` (top face of each panel) and the edges that meet when the box is closed.
+    """
+    s, t = positive("side", side), positive("thickness", thickness)
+    w, wl = positive("hinge_width", hinge_width), positive("lid_hinge_width", lid_hinge_width)
+    d, dl = positive("hinge_depth", hinge_depth), positive("lid_hinge_depth", lid_hinge_depth)
+    for name, v in (("hinge_depth", d), ("lid_hinge_depth", dl)):
+        if v >= t:
+            raise ConfigError(name, f"{v:g} is outside the allowed range (0, {t:g}) "
+                              "(below the thickness)")
+    e = float(wall_overhang)
+    if not 0.0 <= e < w:
+        raise ConfigError("wall_overhang", f"{e:g} is outside the allowed range [0, {w:g}) "
+                          "(less than the hinge width, so that walls do not touch in the net)")
+    check_cell_type(cell_type, PLATE_CELL_TYPES)
+    lid = positive("lid_length", lid_length) if lid_length is not None else s + 2 * e
+    x_br = sorted({-(w + s), -w, -e, 0.0, s, s + e, s + w, 2 * s + w})
+    y_lid0 = 2 * s + w + wl
+    y_br = sorted({-(w + s), -w, -e, 0.0, s, s + e, s + w, 2 * s + w, y_lid0, y_lid0 + lid})
+    z_br = sorted({0.0, d, dl, t})
+    hinge_x = {k for k, (a, b) in enumerate(zip(x_br[:-1], x_br[1:]))
+               if (a, b) in ((-w, -e), (-e, 0.0), (s, s + e), (s + e, s + w))}
+    hinge_y = {k for k, (a, b) in enumerate(zip(y_br[:-1], y_br[1:]))
+               if (a, b) in ((-w, -e), (-e, 0.0), (s, s + e), (s + e, s + w),
+                             (2 * s + w, y_lid0))}
+    n_min = max(1, positive_int("cells_per_hinge", cells_per_hinge) // 2)
+    divs = [_divisions(x_br, cell_size, {k: n_min for k in hinge_x}),
+            _divisions(y_br, cell_size, {k: n_min for k in hinge_y}),
+            _divisions(z_br, t / positive_int("cells_through", cells_through), {})]
+    base = grid([x_br, y_br, z_br], divs, cell_type)
+    c = base.cell_centroids()
+    X, Y, Z = c[:, 0], c[:, 1], c[:, 2]
+
+    def inside(v, a, b):
+        return (v > a) & (v < b)
+
+    col = inside(X, 0.0, s)
+    wide = inside(X, -e, s + e)
+    row = inside(Y, 0.0, s)
+    tall = inside(Y, -e, s + e)
+    pieces = {
+        "base": col & row,
+        "front": wide & inside(Y, -(w + s), -w), "back": wide & inside(Y, s + w, 2 * s + w),
+        "left": tall & inside(X, -(w + s), -w), "right": tall & inside(X, s + w, 2 * s + w),
+        "lid": wide & inside(Y, y_lid0, y_lid0 + lid),
+        "membrane_front": col & inside(Y, -w, 0.0), "membrane_back": col & inside(Y, s, s + w),
+        "membrane_left": row & inside(X, -w, 0.0), "membrane_right": row & inside(X, s, s + w),
+        "lid_hinge": wide & inside(Y, 2 * s + w, y_lid0),
+    }
+    keep = np.zeros(base.n_cells, bool)
+    for mask in pieces.values():
+        keep |= mask
+    gel_mask = np.zeros(base.n_cells, bool)
+    regions = {}
+    for name, mask in pieces.items():
+        if name.startswith("membrane"):
+            gel_mask |= mask & (Z < d)
+        elif name == "lid_hinge":
+            gel_mask |= mask & (Z < dl)
+        regions[name] = np.flatnonzero(mask)
+    regions["gel"] = np.flatnonzero(gel_mask)
+    regions["polymer"] = np.flatnonzero(keep & ~gel_mask)
+    mesh = Mesh(base.points, base.cells, cell_type, regions).submesh(keep)
+    P = mesh.points
+    tol = 1e-9 * s
+    nodes = {}
+    panels = ("base", "front", "back", "left", "right", "lid")
+    for name in panels:
+        pn = np.unique(mesh.cells[mesh.cells_of(name)])
+        nodes[f"{name}_top"] = pn[np.abs(P[pn, 2] - t) < tol]
+        if name == "base":
+            nodes["base_bottom"] = pn[np.abs(P[pn, 2]) < tol]
+        nodes[f"{name}_nodes"] = pn
+    def face(panel, axis, value):
+        pn = nodes[f"{panel}_nodes"]
+        return pn[np.abs(P[pn, axis] - value) < tol]
+
+    edges = {"front_left_edge": face("front", 0, -e), "left_front_edge": face("left", 1, -e),
+             "front_right_edge": face("front", 0, s + e), "right_front_edge": face("right", 1, -e),
+             "back_left_edge": face("back", 0, -e), "left_back_edge": face("left", 1, s + e),
+             "back_right_edge": face("back", 0, s + e), "right_back_edge": face("right", 1, s + e),
+             "lid_free_edge": face("lid", 1, y_lid0 + lid),
+             "front_top_edge": face("front", 1, -(w + s))}
+    for k in [k for k in nodes if k.endswith("_nodes")]:
+        del nodes[k]
+    nodes.update(edges)
+    mesh = with_box_boundary_regions(mesh.with_regions(node_regions=nodes))
+    materials = {"polymer": make_material(polymer, "polymer", "polymer"),
+                 "gel": make_material(gel, "gel", "gel")}
+    pairs = [("front_left_edge", "left_front_edge"), ("front_right_edge", "right_front_edge"),
+             ("back_left_edge", "left_back_edge"), ("back_right_edge", "right_back_edge"),
+             ("lid_free_edge", "front_top_edge")]
+    metadata = {
+        "structure": structure,
+        "description": "box net: six squares in a cross with gel fold lines (Fig. 4)",
+        "schedule": dict(schedule or schedule_dict(273.0, (290.0, 280.0), 0.5)),
+        "material_names": {r: label_of(m) for r, m in materials.items()},
+        "gel_regions": ["gel"], "panels": list(panels), "side": s, "thickness": t,
+        "closure_pairs": [list(p) for p in pairs],
+    }
+    return Model(mesh, materials, [Clamp("base_bottom")],
+                 contact=contact_options(contact, ContactOptions()), metadata=metadata)
