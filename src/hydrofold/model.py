@@ -53,6 +53,8 @@ class ContactOptions:
     stiffness : barrier stiffness kappa (None: chosen adaptively as ipctk recommends).
     floor : optional rigid plane ``(point, normal)`` the body cannot pass.
     ccd_tolerance, ccd_max_iterations : tight-inclusion CCD settings.
+    ccd : "tight_inclusion" or "additive" (ipctk.AdditiveCCD: ~40x faster on nearly
+        parallel sheets, slightly more conservative steps).
     """
 
     enabled: bool = True
@@ -62,6 +64,7 @@ class ContactOptions:
     ccd_tolerance: float = 1e-4
     ccd_max_iterations: int = 100_000
     dhat_relative: float = 0.05
+    ccd: str = "tight_inclusion"
 
 
 @dataclass(frozen=True)

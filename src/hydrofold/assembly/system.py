@@ -8,6 +8,7 @@ Unknowns are the nodal displacements ``u`` ``(n_nodes, dim)``, flattened node-ma
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Callable, Protocol, Sequence
 
@@ -264,7 +265,10 @@ class System:
             f = self.free_dofs
             for term in self.extra_terms:
                 r += term.gradient(u)
-                H = term.hessian(u)
+                # the exact tangent takes a term's exact Hessian where it offers one (contact:
+                # with only the PSD projection a sliding contact converges linearly)
+                H = (term.hessian(u, project=projected) if _has_project(term)
+                     else term.hessian(u))
                 if H is not None and H.nnz:
                     H = sp.csr_matrix(H)[f][:, f]
                     K = K + (sp.triu(H, format="csr") if storage == "upper" else H)
@@ -296,6 +300,14 @@ class System:
         out = np.zeros(self.n_dofs)
         out[self.prescribed_dofs] = g[self.prescribed_dofs]
         return out.reshape(-1, self.dim)
+
+
+def _has_project(term: EnergyTerm) -> bool:
+    """Whether ``term.hessian`` takes ``project`` (PSD projection on/off)."""
+    try:
+        return "project" in inspect.signature(term.hessian).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def build_system(model: Model, extra_terms: Sequence[EnergyTerm] = ()) -> System:

@@ -156,6 +156,23 @@ class Solver:
         return x_old + dx, 1
 
 
+def _collision_free_guess(system: System, x_old: np.ndarray, s_old: float,
+                          guess: np.ndarray, s: float) -> np.ndarray:
+    """The predictor's guess, shortened so that the straight path from the last converged
+    state to it is collision free (CCD through ``System.max_step``). With a change of the
+    prescribed values the guess is taken whole or not at all (falling back to the old free
+    values); if even that path collides the step fails and the continuation cuts it."""
+    u_old = system.full_vector(x_old, s_old)
+    if s == s_old or not np.any(system.prescribed_values):
+        alpha = system.max_step(u_old, system.full_vector(guess, s) - u_old)
+        return x_old + alpha * (guess - x_old)
+    for x in (guess, x_old):
+        if system.max_step(u_old, system.full_vector(x, s) - u_old) >= 1.0:
+            return x
+    raise ConvergenceError("the prescribed displacements of this step move surfaces "
+                           "through each other")
+
+
 def simulate(model: Model | System, schedule: Schedule,
              newton_options: NewtonOptions = NewtonOptions(), linear_solver: str = "auto",
              on_step: Callable[[StepState], None] | None = None,
@@ -214,6 +231,8 @@ def simulate(model: Model | System, schedule: Schedule,
         extra = 0
         if s != s_old and np.any(system.prescribed_values):
             guess, extra = solver.dirichlet_predictor(T, s_old, s, x_old)
+        if system.extra_terms:
+            guess = _collision_free_guess(system, x_old, s_old, guess, s)
         res = solver.solve(T, s, guess)
         res.iterations += extra
         return res

@@ -128,8 +128,8 @@ def _star_blocks(n_arms: int, arm_length: float, arm_width: float, tip_width: fl
     return blocks, np.array(kind), np.array(arm), r_in
 
 
-def starfish(n_arms: int = 5, arm_length: float = 10.0, arm_width: float = 4.0,
-             tip_width: float = 2.0, gel_thickness: float = 0.5,
+def starfish(n_arms: int = 5, arm_length: float = 6.0, arm_width: float = 2.0,
+             tip_width: float = 1.0, gel_thickness: float = 0.5,
              polymer_thickness: float = 0.5, tip_fraction: float = 0.4,
              E_centre: float = 0.05, E_tips: float = 1.0, gel: Any = "gel",
              cells_across: int = 4, cells_inner: int = 6, cells_outer: int = 4,
@@ -227,7 +227,7 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2
             hinge_depth: float = 0.75, lid_hinge_width: float = 2.2,
             lid_hinge_depth: float = 0.75, wall_overhang: float = 1.0,
             lid_length: float | None = None, polymer: Any = 1.0, gel: Any = "gel",
-            cell_size: float = 1.0, cells_per_hinge: int = 4, cells_through: int = 2,
+            cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
             cell_type: str = "hexahedron27",
             contact: bool | ContactOptions | Mapping | None = True,
             structure: str = "box_net", schedule: Mapping | None = None) -> Model:

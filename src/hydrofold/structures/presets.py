@@ -1,0 +1,171 @@
+"""The paper's structures (Guo, Li & Zhou 2013) as named presets with chosen dimensions.
+
+The paper gives no dimensions; those below were chosen so that the shapes come out like its
+figures at the paper's temperatures (see ``docs/structures.md`` for the reasoning and the
+measured results). Lengths are in units of the bilayer thickness (h = 1: gel 0.5 under
+polymer 0.5); moduli in kT/v (the swollen gel's small-strain Young's modulus is about 0.02).
+Every preset takes ``smoke=True`` for a coarse, fast version (the CI check); the full size is
+the mesh the documented results were computed on.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from ..errors import ConfigError
+from ..model import ContactOptions, Gravity, Model
+from . import beams, plates
+from ._common import positive, schedule_dict
+
+
+def _bilayer_ends_centre(length, end_length, gel_thickness, polymer_thickness, E_centre,
+                         E_ends):
+    length = positive("length", length)
+    end = positive("end_length", end_length)
+    if not 2 * end < length:
+        raise ConfigError("end_length", f"{end:g} is outside the allowed range (0, "
+                          f"{length / 2:g}) (half the length)")
+    layers = [("gel", gel_thickness, "gel"),
+              ("polymer", polymer_thickness,
+               [("ends", E_ends), ("centre", E_centre), ("ends", E_ends)])]
+    return length, [end, length - end], layers
+
+
+def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 0.5,
+          polymer_thickness: float = 0.5, E_centre: float = 3.0, E_ends: float = 0.05,
+          cells_along: int = 50, cells_per_layer: int = 1, cell_type: str = "quad9",
+          contact: bool | ContactOptions | Mapping | None = None, smoke: bool = False
+          ) -> Model:
+    """Fig. 1b: a straight bilayer (gel under a patterned polymer: ``E_centre`` over the
+    middle, ``E_ends`` over ``end_length`` at both ends) cooled from 300 to 284 K folds into a
+    heart: the soft ends roll up by about 270 deg while the stiff centre bends gently. Free
+    beam, supported minimally at mid-span (mirror symmetric). Regions ``gel``, ``centre``,
+    ``ends``, ``polymer``. ``smoke``: about one cell per unit length (26 cells)."""
+    length, segments, layers = _bilayer_ends_centre(length, end_length, gel_thickness,
+                                                    polymer_thickness, E_centre, E_ends)
+    if smoke:
+        cells_along = max(6, int(round(length)) + 1)
+    return beams.layered_beam(
+        length, layers, segments, cells_along, cells_per_layer, cell_type, clamp=None,
+        contact=contact, structure="heart",
+        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        description="heart (Guo et al. 2013, Fig. 1b): stiff centre, soft ends")
+
+
+def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 0.5,
+                  polymer_thickness: float = 0.5, E_centre: float = 3.0, E_ends: float = 0.05,
+                  gravity: float = 3e-5, density: float = 1.0, support: str = "mid",
+                  floor_gap: float = 0.05, cells_along: int = 50, cells_per_layer: int = 1,
+                  cell_type: str = "quad9",
+                  contact: bool | ContactOptions | Mapping | None = None,
+                  smoke: bool = False) -> Model:
+    """Fig. 1c: the heart beam of :func:`heart` under its own weight (acceleration
+    ``gravity`` along -y, every material of mass ``density`` per reference volume).
+
+    ``support="mid"`` hangs the beam from its mid-span section (the same minimal supports as
+    the heart); ``"floor"`` lets it rest on a rigid floor ``floor_gap`` below it (contact
+    with the floor plane; only the horizontal rigid modes are removed at mid-span)."""
+    length, segments, layers = _bilayer_ends_centre(length, end_length, gel_thickness,
+                                                    polymer_thickness, E_centre, E_ends)
+    g = positive("gravity", gravity)
+    rho = positive("density", density)
+    if support not in ("mid", "floor"):
+        raise ConfigError("support", f"{support!r} is not one of 'mid', 'floor'")
+    if smoke:
+        cells_along = max(6, int(round(length)) + 1)
+    model = beams.layered_beam(
+        length, layers, segments, cells_along, cells_per_layer, cell_type, clamp=None,
+        gravity=Gravity((0.0, -g), {"gel": rho, "ends": rho, "centre": rho}),
+        contact=contact, structure="heart_gravity",
+        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        description=f"heart under gravity (Fig. 1c), support {support}")
+    if support == "mid":
+        return model
+    from dataclasses import replace  # noqa: PLC0415
+
+    from ..model import Clamp  # noqa: PLC0415
+
+    gap = positive("floor_gap", floor_gap)
+    floor = ((0.0, -gap), (0.0, 1.0))
+    options = model.contact or ContactOptions()
+    meta = {**model.metadata, "support": "floor", "floor": [list(floor[0]), list(floor[1])]}
+    return replace(model, constraints=(Clamp("support_pin", (0,)),
+                                       Clamp("support_roller", (0,))),
+                   contact=replace(options, enabled=True, floor=floor), metadata=meta)
+
+
+def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float = 0.5,
+                 joint_length: float = 1.0, E_upper: float = 0.02, E_lower: float = 0.05,
+                 E_joint: float = 1.0, cells_along: int = 21, cells_per_layer: int = 1,
+                 cell_type: str = "quad9",
+                 contact: bool | ContactOptions | Mapping | None = None,
+                 smoke: bool = False) -> Model:
+    """Fig. 1d-e: two parallel bilayer beams joined by a block at the clamped left end. The
+    gels face the gap (upper beam: gel under polymer ``E_upper``; lower: gel over polymer
+    ``E_lower``), so on cooling to 284 K the upper beam curls up and the lower one down into
+    the two loops of an 8 (about 330 deg each; their tips stay clear of the joint).
+    ``smoke``: one cell per unit length."""
+    t = positive("layer_thickness", layer_thickness)
+    lower = [("lower_polymer", t, E_lower), ("lower_gel", t, "gel")]
+    upper = [("upper_gel", t, "gel"), ("upper_polymer", t, E_upper)]
+    if smoke:
+        cells_along = max(4, int(round(length)))
+    return beams.parallel_beams(
+        length, lower, upper, gap, joint_length, E_joint, cells_along, cells_per_layer,
+        cell_type, contact=contact, structure="figure_eight",
+        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        description="figure eight (Fig. 1d-e): parallel bilayers curling in opposite senses")
+
+
+def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.9,
+                  hinge_depth: float = 0.75, E_polymer: float = 1.0,
+                  clamp_length: float = 4.0, free_end: float | None = None,
+                  cells_per_unit: int = 4, cells_through: int = 4, cell_type: str = "quad9",
+                  contact: bool | ContactOptions | Mapping | None = True,
+                  smoke: bool = False) -> Model:
+    """Fig. 3: a polymer beam (``E_polymer``) with three gel hinges (width ``hinge_width``,
+    gel depth ``hinge_depth`` from the bottom face) ``side`` apart; the first ``clamp_length``
+    is clamped. At 284 K each hinge has folded by 90 deg and the free end lands on the
+    clamped portion, closing a square of side ``side``.
+
+    The first hinge is ``side`` from the middle of the clamped portion (where the free end
+    lands); ``free_end`` (default ``side + 0.3``) is the length after the last hinge's
+    centre, tuned so that the end just meets the clamped portion (contact keeps it there).
+    ``smoke``: 2 cells per unit length and 2 through the thickness."""
+    s, t = positive("side", side), positive("thickness", thickness)
+    c = positive("clamp_length", clamp_length)
+    free = positive("free_end", free_end) if free_end is not None else s + 0.3
+    if smoke:
+        cells_per_unit, cells_through = 2, 2
+    first = 0.5 * c + s
+    hinges = [(first + k * s, hinge_width, hinge_depth) for k in range(3)]
+    length = first + 2 * s + free
+    return beams.hinged_beam(
+        length, t, hinges, E_polymer, "gel", "bottom", c,
+        cells_along=int(round(cells_per_unit * length)), cells_through=cells_through,
+        cell_type=cell_type, contact=contact, structure="hinged_square",
+        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        description="hinged square (Fig. 3): three gel hinges fold a clamped beam shut")
+
+
+def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2,
+        hinge_depth: float = 0.75, lid_hinge_width: float = 2.2, lid_hinge_depth: float = 0.75,
+        wall_overhang: float = 1.0, lid_length: float | None = None, E_polymer: float = 1.0,
+        cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
+        cell_type: str = "hexahedron27",
+        contact: bool | ContactOptions | Mapping | None = True, smoke: bool = False) -> Model:
+    """Fig. 4: the box net of :func:`~hydrofold.structures.plates.box_net` cooled from 300 to
+    273 K (frames at 290 and 280 K) folds into a closed box. ``smoke``: cells of size 5 and two
+    across each fold line."""
+    if smoke:
+        cell_size, cells_per_hinge = 5.0, 2
+    return plates.box_net(
+        side, thickness, hinge_width, hinge_depth, lid_hinge_width, lid_hinge_depth,
+        wall_overhang, lid_length, E_polymer, "gel", cell_size, cells_per_hinge, cells_through,
+        cell_type, contact, structure="box",
+        schedule=schedule_dict(273.0, (290.0, 280.0), 0.5))
+
+
+PRESETS: dict[str, Any] = {"heart": heart, "heart_gravity": heart_gravity,
+                           "figure_eight": figure_eight, "starfish": plates.starfish,
+                           "hinged_square": hinged_square, "box": box}
