@@ -38,7 +38,8 @@ def block_mesh_2d(blocks: Sequence[tuple[np.ndarray, int, int]], degree: int
     coords, quads, owner, offset = [], [], [], 0
     for b, (corners, n_i, n_j) in enumerate(blocks):
         c = np.asarray(corners, dtype=float)
-        if np.cross(c[1] - c[0], c[3] - c[0]) <= 0:
+        e_i, e_j = c[1] - c[0], c[3] - c[0]
+        if e_i[0] * e_j[1] - e_i[1] * e_j[0] <= 0:
             raise ValueError(f"block {b} is not counter-clockwise")
         s = np.linspace(0.0, 1.0, degree * n_i + 1)
         t = np.linspace(0.0, 1.0, degree * n_j + 1)
@@ -223,9 +224,9 @@ def _divisions(breaks: Sequence[float], size: float, minimum: Mapping[int, int])
             for k, (a, b) in enumerate(zip(breaks[:-1], breaks[1:]))]
 
 
-def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2,
-            hinge_depth: float = 0.75, lid_hinge_width: float = 2.2,
-            lid_hinge_depth: float = 0.75, wall_overhang: float = 1.0,
+def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
+            hinge_depth: float = 0.75, lid_hinge_width: float = 2.3,
+            lid_hinge_depth: float = 0.75, wall_overhang: float = 1.0, lid_offset: float = 1.0,
             lid_length: float | None = None, polymer: Any = 1.0, gel: Any = "gel",
             cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
             cell_type: str = "hexahedron27",
@@ -241,7 +242,9 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2
     box), so every fold turns the panels up. The walls and the lid are wider than the base by
     ``wall_overhang`` on each side (the folds move the walls outward by about their bend radius,
     and the overhang lets the vertical edges meet); ``lid_length`` (default ``side + 2 *
-    wall_overhang``) spans the folded box.
+    wall_overhang``) spans the folded box. The back wall is ``lid_offset`` shorter than the
+    others: the lid's own fold lifts it by about its bend radius minus half the thickness,
+    so that it comes down onto the tops of the other walls.
 
     Mesh: hexahedra of about ``cell_size``, ``cells_per_hinge`` across each fold line,
     ``cells_through`` through the thickness. The base's bottom face is clamped. Regions:
@@ -262,15 +265,19 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2
                           "(less than the hinge width, so that walls do not touch in the net)")
     check_cell_type(cell_type, PLATE_CELL_TYPES)
     lid = positive("lid_length", lid_length) if lid_length is not None else s + 2 * e
+    delta = float(lid_offset)
+    if not 0.0 <= delta < s / 2:
+        raise ConfigError("lid_offset", f"{delta:g} is outside the allowed range [0, {s / 2:g})")
+    y_back = 2 * s + w - delta  # top of the back wall
     x_br = sorted({-(w + s), -w, -e, 0.0, s, s + e, s + w, 2 * s + w})
-    y_lid0 = 2 * s + w + wl
-    y_br = sorted({-(w + s), -w, -e, 0.0, s, s + e, s + w, 2 * s + w, y_lid0, y_lid0 + lid})
+    y_lid0 = y_back + wl
+    y_br = sorted({-(w + s), -w, -e, 0.0, s, s + e, s + w, y_back, y_lid0, y_lid0 + lid})
     z_br = sorted({0.0, d, dl, t})
     hinge_x = {k for k, (a, b) in enumerate(zip(x_br[:-1], x_br[1:]))
                if (a, b) in ((-w, -e), (-e, 0.0), (s, s + e), (s + e, s + w))}
     hinge_y = {k for k, (a, b) in enumerate(zip(y_br[:-1], y_br[1:]))
                if (a, b) in ((-w, -e), (-e, 0.0), (s, s + e), (s + e, s + w),
-                             (2 * s + w, y_lid0))}
+                             (y_back, y_lid0))}
     n_min = max(1, positive_int("cells_per_hinge", cells_per_hinge) // 2)
     divs = [_divisions(x_br, cell_size, {k: n_min for k in hinge_x}),
             _divisions(y_br, cell_size, {k: n_min for k in hinge_y}),
@@ -288,12 +295,12 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2
     tall = inside(Y, -e, s + e)
     pieces = {
         "base": col & row,
-        "front": wide & inside(Y, -(w + s), -w), "back": wide & inside(Y, s + w, 2 * s + w),
+        "front": wide & inside(Y, -(w + s), -w), "back": wide & inside(Y, s + w, y_back),
         "left": tall & inside(X, -(w + s), -w), "right": tall & inside(X, s + w, 2 * s + w),
         "lid": wide & inside(Y, y_lid0, y_lid0 + lid),
         "membrane_front": col & inside(Y, -w, 0.0), "membrane_back": col & inside(Y, s, s + w),
         "membrane_left": row & inside(X, -w, 0.0), "membrane_right": row & inside(X, s, s + w),
-        "lid_hinge": wide & inside(Y, 2 * s + w, y_lid0),
+        "lid_hinge": wide & inside(Y, y_back, y_lid0),
     }
     keep = np.zeros(base.n_cells, bool)
     for mask in pieces.values():

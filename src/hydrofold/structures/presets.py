@@ -54,7 +54,7 @@ def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 
 
 def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 0.5,
                   polymer_thickness: float = 0.5, E_centre: float = 3.0, E_ends: float = 0.05,
-                  gravity: float = 3e-5, density: float = 1.0, support: str = "mid",
+                  gravity: float = 5e-5, density: float = 1.0, support: str = "floor",
                   floor_gap: float = 0.05, cells_along: int = 50, cells_per_layer: int = 1,
                   cell_type: str = "quad9",
                   contact: bool | ContactOptions | Mapping | None = None,
@@ -148,9 +148,10 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
         description="hinged square (Fig. 3): three gel hinges fold a clamped beam shut")
 
 
-def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2,
-        hinge_depth: float = 0.75, lid_hinge_width: float = 2.2, lid_hinge_depth: float = 0.75,
-        wall_overhang: float = 1.0, lid_length: float | None = None, E_polymer: float = 1.0,
+def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
+        hinge_depth: float = 0.75, lid_hinge_width: float = 2.3, lid_hinge_depth: float = 0.75,
+        wall_overhang: float = 1.0, lid_offset: float = 1.0, lid_length: float | None = None,
+        E_polymer: float = 1.0,
         cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
         cell_type: str = "hexahedron27",
         contact: bool | ContactOptions | Mapping | None = True, smoke: bool = False) -> Model:
@@ -161,7 +162,7 @@ def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.2,
         cell_size, cells_per_hinge = 5.0, 2
     return plates.box_net(
         side, thickness, hinge_width, hinge_depth, lid_hinge_width, lid_hinge_depth,
-        wall_overhang, lid_length, E_polymer, "gel", cell_size, cells_per_hinge, cells_through,
+        wall_overhang, lid_offset, lid_length, E_polymer, "gel", cell_size, cells_per_hinge, cells_through,
         cell_type, contact, structure="box",
         schedule=schedule_dict(273.0, (290.0, 280.0), 0.5))
 

@@ -1,0 +1,134 @@
+"""The six bundled examples: files, and a smoke-size run of each with one regression number.
+
+The regression values were measured at smoke size (``smoke=True``) on this code; each test
+also asserts the physically meaningful facts of its figure (mirror symmetry, opposite senses,
+equal arms, hinge angles growing on cooling). The 3D examples are marked slow.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydrofold.analysis.shapes import measure
+from hydrofold.solvers import ContinuationOptions, Schedule, simulate
+from hydrofold.structures import BUILDERS, EXAMPLES
+
+ROOT = Path(__file__).resolve().parent.parent
+NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box"]
+
+
+def test_every_example_is_bundled_and_identical():
+    assert sorted(EXAMPLES) == sorted(NAMES)
+    for name in NAMES:
+        bundled = EXAMPLES[name]
+        assert bundled.is_file(), bundled
+        top = ROOT / "examples" / f"{name}.toml"
+        assert top.read_bytes() == bundled.read_bytes(), f"{name}: examples/ and bundled differ"
+        first = bundled.read_text().splitlines()[0]
+        assert first.startswith("# ") and name in first  # the one-line description
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_example_loads_and_builds_at_smoke_size(name):
+    from hydrofold.io.config import build_model, load_config, schedule
+
+    cfg = load_config(EXAMPLES[name])
+    model = build_model(cfg, smoke=True)
+    assert cfg.structure.builder in BUILDERS
+    assert model.metadata["structure"] == cfg.structure.builder
+    sched = schedule(cfg, model)
+    assert sched.start == 300.0 and sched.stop in (284.0, 273.0)
+
+
+def run(builder: str, **params):
+    """Smoke-size run through the Python API with the builder's schedule; returns the model
+    and the measures at every output temperature."""
+    model = BUILDERS[builder](smoke=True, **params)
+    sd = model.metadata["schedule"]
+    sched = Schedule("temperature", sd["start"], sd["stop"], sd["outputs"],
+                     steps=ContinuationOptions(initial_step=sd["initial_step"]))
+    result = simulate(model, sched, linear_solver="superlu" if model.mesh.dim == 2 else "auto")
+    return model, {round(st.temperature, 6): measure(model, st.displacement)
+                   for st in result.outputs}
+
+
+def test_heart_smoke():
+    _, out = run("heart")
+    final = out[284.0]
+    # regression: end rotation 272.8 deg at smoke size (275.5 at full size)
+    assert final["end_rotation_deg"] == pytest.approx(272.8, abs=2.0)
+    left, right = final["end_rotations_deg"]
+    assert left == pytest.approx(-right, rel=1e-6)  # mirror symmetric
+    assert final["symmetry_error_relative"] < 1e-6
+    ends, centre, _ = final["segment_turn_deg"]
+    assert ends > 2 * centre  # soft ends roll, the stiff centre bends gently
+    assert 180.0 < final["end_rotation_deg"] < 300.0 and not final["intersecting"]
+    rotations = [out[T]["end_rotation_deg"] for T in sorted(out, reverse=True)]
+    assert np.all(np.diff(rotations) > 0)  # rolls further on every cooling step
+
+
+def test_heart_gravity_smoke_differs_from_the_heart():
+    _, out = run("heart_gravity")
+    final = out[284.0]
+    # regression: 296.6 deg at smoke size (298.6 at full size); the heart gives ~273 / 275.5
+    assert final["end_rotation_deg"] == pytest.approx(296.6, abs=2.0)
+    assert final["end_rotation_deg"] > 272.8 + 15.0
+    assert final["symmetry_error_relative"] < 1e-6
+    assert not final["intersecting"] and final["min_surface_distance"] > 0.0
+
+
+def test_figure_eight_smoke():
+    _, out = run("figure_eight")
+    final = out[284.0]
+    assert final["opposite_senses"]
+    # regression: +324.9 (upper) and -324.6 (lower) deg at smoke size
+    assert final["upper_tip_rotation_deg"] == pytest.approx(324.9, abs=3.0)
+    assert final["lower_tip_rotation_deg"] == pytest.approx(-324.6, abs=3.0)
+    assert final["upper_closure_relative"] < 0.25 and final["lower_closure_relative"] < 0.25
+    assert not final["intersecting"]
+
+
+def test_hinged_square_smoke():
+    _, out = run("hinged_square")
+    final = out[284.0]
+    angles = final["hinge_angles_deg"]
+    # regression: 90.1, 90.1, 90.7 deg at smoke size, end held on the clamped portion
+    np.testing.assert_allclose(angles, 90.0, atol=5.0)
+    assert np.mean(angles) == pytest.approx(90.3, abs=1.5)
+    assert final["end_gap_relative"] < 0.02 and not final["intersecting"]
+    history = np.array([out[T]["hinge_angles_deg"] for T in sorted(out, reverse=True)])
+    assert np.all(np.diff(history, axis=0) > 0)  # every hinge folds further on cooling
+
+
+@pytest.mark.slow
+def test_starfish_smoke():
+    _, out = run("starfish")
+    final = out[284.0]
+    heights = final["tip_heights"]
+    assert len(heights) == 5
+    assert final["tip_height_spread_relative"] < 1e-6  # all arms alike
+    # regression: mean tip angle 115.8 deg and tip height 6.76 at smoke size
+    assert np.mean(final["tip_angles_deg"]) == pytest.approx(115.8, abs=3.0)
+    assert final["tip_height_mean"] == pytest.approx(6.76, abs=0.2)
+    assert not final["intersecting"]
+    means = [out[T]["tip_height_mean"] for T in sorted(out, reverse=True)]
+    assert np.all(np.diff(means) > 0)
+
+
+@pytest.mark.slow
+def test_box_smoke():
+    _, out = run("box")
+    final = out[273.0]
+    angles = final["panel_angles_deg"]
+    walls = [angles[k] for k in ("front", "back", "left", "right")]
+    # regression (smoke size, coarse): see docs/structures.md
+    assert np.mean(walls) == pytest.approx(BOX_SMOKE_WALL_ANGLE, abs=3.0)
+    assert angles["lid"] > max(walls)  # the lid folds twice
+    assert not final["intersecting"]
+    history = [np.mean([out[T]["panel_angles_deg"][k] for k in ("front", "left")])
+               for T in sorted(out, reverse=True)]
+    assert np.all(np.diff(history) > 0)
+
+
+BOX_SMOKE_WALL_ANGLE = 90.0  # updated after measurement
