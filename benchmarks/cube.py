@@ -16,19 +16,30 @@ The same Newton for both codes (written here around each code's own assembly cal
 - then full Newton steps until ||r_f|| <= 1e-8 ||r_f at the first residual evaluation after
   the predictor|| (the reference hydrofold's own ``newton`` takes inside ``simulate``);
 - ``newton_iterations`` counts linear solves (the predictor included), over the 5 steps.
+  ``--cross-check`` runs hydrofold's ``simulate`` and FElupe's ``newtonraphson`` as well:
+  at n = 10 all four give 20 iterations and the same reaction to 10 digits.
 
 Timed per iteration: assembly (hydrofold: ``System.gradient_and_tangent``, which returns the
 free-free upper-triangle CSR; FElupe: ``SolidBody.assemble.vector`` + ``.matrix`` + the
 partition to the free-free block + ``scipy.sparse.triu`` when the solver takes the upper
-triangle) and solve (factorisation + back substitution). Medians over the iterations; JIT
-compilation and first MKL calls are excluded by a warm-up on the same mesh. Each (code, n)
-runs in its own subprocess so that the peak resident memory (``ru_maxrss``) is per run.
+triangle) and solve (numerical factorisation + back substitution; both codes keep one
+PARDISO handle and redo the symbolic analysis only when the pattern changes, so only the
+first solve, in the warm-up, analyses). Medians over the iterations; JIT compilation and
+first MKL calls are excluded by that warm-up on the same mesh. hydrofold's Dirichlet
+predictor (``tangent_action``) is reported apart, as ``extra_s_per_iter.predictor``. Each
+(code, n) runs in its own subprocess, so the peak resident memory (``ru_maxrss``, imports
+included) is per run; the mesh is hydrofold's ``box``, handed to FElupe through a file.
 
 Usage::
 
     python benchmarks/cube.py --n 10 20 30 [--json]
     python benchmarks/cube.py --compare-felupe --n 10     # FElupe material paths and solvers
-    python benchmarks/cube.py --profile --n 30            # where hydrofold's assembly time goes
+    python benchmarks/cube.py --profile --n 30            # where the assembly time goes
+    python benchmarks/cube.py --cross-check --n 10        # against each code's own driver
+    python benchmarks/cube.py --n 30 --hydrofold-solver pardiso-spd   # solver what-if
+
+Exit status 1, with a ``FAILURE:`` line on stderr, when the reactions of the two codes differ
+by more than 1e-7 relative at some n (or miss 1.12847357 at n = 10). See README.md.
 """
 
 from __future__ import annotations
@@ -423,22 +434,29 @@ def profile(n: int, repeats: int = 5):
     grp = system.groups[0]
     pat = system.pattern("upper")
     pos_a, pos_b = grp.pos["upper"]
-    F = system._F(grp, u)
+    n_cells = grp.cells.size
+
+    def kernel_args():  # as gradient_and_tangent calls the kernels (cells padded to a bucket)
+        if hasattr(system, "_call_args"):
+            return system._call_args(grp, u, TEMPERATURE)
+        return system._F(grp, u), TEMPERATURE, grp.params
+
+    F, _, params = kernel_args()
     F_dev = jax.device_put(F)
-    P, A = grp.kernels.stress_tangent(F_dev, TEMPERATURE, grp.params)
-    P_np, A_np = np.asarray(P), np.asarray(A)
+    P, A = grp.kernels.stress_tangent(F_dev, TEMPERATURE, params)
+    P_np, A_np = np.asarray(P)[:n_cells], np.asarray(A)[:n_cells]
     r = np.zeros(system.n_dofs)
     data = np.zeros(pat.nnz)
     stages = [
-        ("F (numba deformation_gradient + allocation)", lambda: system._F(grp, u)),
+        ("F (numba deformation_gradient)", kernel_args),
         ("F numpy -> JAX (device_put)",
          lambda: jax.device_put(F).block_until_ready()),
         ("JAX P and A (jit, F already on device)",
-         lambda: jax.block_until_ready(grp.kernels.stress_tangent(F_dev, TEMPERATURE,
-                                                                  grp.params))),
+         lambda: jax.block_until_ready(grp.kernels.stress_tangent(F_dev, TEMPERATURE, params))),
         ("JAX P only (jit)",
-         lambda: grp.kernels.stress(F_dev, TEMPERATURE, grp.params).block_until_ready()),
-        ("P, A JAX -> numpy (np.asarray)", lambda: (np.asarray(P), np.asarray(A))),
+         lambda: grp.kernels.stress(F_dev, TEMPERATURE, params).block_until_ready()),
+        ("P, A JAX -> numpy (np.asarray)",
+         lambda: (np.asarray(P)[:n_cells], np.asarray(A)[:n_cells])),
         ("residual_into (numba)",
          lambda: cpu.residual_into(grp.dNdX, grp.dV, P_np, grp.cell_dofs, r)),
         ("tangent_into (numba, parallel colours)",
@@ -451,7 +469,8 @@ def profile(n: int, repeats: int = 5):
         ("tangent_action (the Dirichlet predictor's K du)",
          lambda: system.tangent_action(u, TEMPERATURE, u)),
     ]
-    print(f"hydrofold at n = {n} ({system.mesh.n_cells} cells, {system.n_free} free dofs, "
+    print(f"hydrofold at n = {n} ({n_cells} cells, kernels on {F.shape[0]}, "
+          f"{system.n_free} free dofs, "
           f"A {A_np.nbytes / 2**20:.0f} MiB, {grp.color_ptr.size - 1} colours), medians of "
           f"{repeats}:")
     for label, fn in stages:

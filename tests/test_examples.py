@@ -71,8 +71,8 @@ def test_heart_smoke():
 def test_heart_gravity_smoke_differs_from_the_heart():
     _, out = run("heart_gravity")
     final = out[284.0]
-    # regression: 296.6 deg at smoke size (298.6 at full size); the heart gives ~273 / 275.5
-    assert final["end_rotation_deg"] == pytest.approx(296.6, abs=2.0)
+    # regression: 298.6 deg at smoke size (and at full size); the heart gives 272.8 / 275.5
+    assert final["end_rotation_deg"] == pytest.approx(298.6, abs=2.0)
     assert final["end_rotation_deg"] > 272.8 + 15.0
     assert final["symmetry_error_relative"] < 1e-6
     assert not final["intersecting"] and final["min_surface_distance"] > 0.0
@@ -122,13 +122,24 @@ def test_box_smoke():
     final = out[273.0]
     angles = final["panel_angles_deg"]
     walls = [angles[k] for k in ("front", "back", "left", "right")]
-    # regression (smoke size, coarse): see docs/structures.md
-    assert np.mean(walls) == pytest.approx(BOX_SMOKE_WALL_ANGLE, abs=3.0)
-    assert angles["lid"] > max(walls)  # the lid folds twice
+    # regression: walls 89.4-89.6 deg, lid 168.7 deg at smoke size (full: 89-90, 178.6)
+    np.testing.assert_allclose(walls, 89.5, atol=3.0)
+    assert angles["lid"] == pytest.approx(168.7, abs=5.0)  # folded twice: back wall + lid
+    assert final["closure_gaps_relative"]["front_left_edge/left_front_edge"] < 0.05
     assert not final["intersecting"]
     history = [np.mean([out[T]["panel_angles_deg"][k] for k in ("front", "left")])
                for T in sorted(out, reverse=True)]
     assert np.all(np.diff(history) > 0)
 
 
-BOX_SMOKE_WALL_ANGLE = 90.0  # updated after measurement
+
+def test_heart_example_through_the_runner(tmp_path):
+    """``hydrofold run heart --smoke``: the runner stores the shape measures of every output."""
+    from hydrofold.runner import run as run_file
+
+    summary = run_file(EXAMPLES["heart"], tmp_path / "heart", smoke=True)
+    assert summary.status == "completed"
+    final = summary.data["final_measures"]
+    assert final["structure"] == "heart"
+    assert final["end_rotation_deg"] == pytest.approx(272.8, abs=2.0)
+    assert [m["value"] for m in summary.data["measures"]] == [300.0, 296.0, 292.0, 288.0, 284.0]

@@ -4,15 +4,30 @@ deformations whose measures are known exactly."""
 import numpy as np
 import pytest
 
-from hydrofold.analysis.shapes import (measure, min_surface_distance, mirror_symmetry_error,
-                                       plane_frame, section_rotations)
+from hydrofold.analysis.shapes import (
+    measure,
+    min_surface_distance,
+    mirror_symmetry_error,
+    plane_frame,
+    section_rotations,
+)
 from hydrofold.errors import ConfigError
 from hydrofold.fem.kinematics import cell_geometry
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
-from hydrofold.structures import (BUILDERS, box, box_net, figure_eight, heart, hinged_beam,
-                                  hinged_square, layered_beam, parallel_beams, piece_mesh,
-                                  starfish)
+from hydrofold.structures import (
+    BUILDERS,
+    box,
+    box_net,
+    figure_eight,
+    heart,
+    hinged_beam,
+    hinged_square,
+    layered_beam,
+    parallel_beams,
+    piece_mesh,
+    starfish,
+)
 
 
 def volumes(model):
@@ -155,7 +170,7 @@ def test_starfish_has_n_equal_symmetric_arms(n_arms):
 def test_box_net_is_a_cross_of_six_panels():
     m = box_net(cell_size=2.5, cells_per_hinge=2, cell_type="hexahedron", contact=False)
     v = volumes(m)
-    s, w, e = 10.0, 2.3, 1.0
+    s, w, e = 10.0, 2.3, 1.3
     assert m.metadata["panels"] == ["base", "front", "back", "left", "right", "lid"]
     assert v["base"] == pytest.approx(s * s)
     for wall in ("front", "left", "right"):
@@ -310,8 +325,13 @@ def test_plane_frame_and_box_panel_angles_of_a_hand_folded_box():
         return origin + v * c + np.cross(k, v) * sn + np.outer(v @ k, k) * (1 - c)
 
     half = np.pi / 2
-    front, back = P[:, 1] < -w / 2, P[:, 1] > s + w / 2
-    left, right = P[:, 0] < -w / 2, P[:, 0] > s + w / 2
+    X, Y = P[:, 0], P[:, 1]
+    col, row = (X >= 0) & (X <= s), (Y >= 0) & (Y <= s)  # the fold lines span the base only
+    eps = 1e-9
+    front = (Y < -w + eps) | ((Y < -w / 2) & col)
+    back = (Y > s + w - eps) | ((Y > s + w / 2) & col)
+    left = (X < -w + eps) | ((X < -w / 2) & row)
+    right = (X > s + w - eps) | ((X > s + w / 2) & row)
     x[front] = rot(P[front], [1, 0, 0], -half, [0, -w / 2, 0])
     x[left] = rot(P[left], [0, 1, 0], half, [-w / 2, 0, 0])
     x[right] = rot(P[right], [0, 1, 0], -half, [s + w / 2, 0, 0])

@@ -11,3 +11,4 @@ __all__ = ["CircleFit", "GelBilayerChart", "GelLinearization", "bilayer_curvatur
            "bilayer_strip_mesh", "bilayer_strip_model", "curvature_history", "effective_layer",
            "fit_circle", "gel_bilayer_chart", "gel_timoshenko_curvature", "linearize_gel",
            "measure_curvature", "result_curvature", "strip_curvature", "timoshenko_curvature"]
+from .shapes import MEASURES, measure, min_surface_distance  # noqa: E402

@@ -11,15 +11,24 @@ theta(x); theta is unwrapped along the beam so that rolls beyond 180 deg are cou
 
 from __future__ import annotations
 
-from typing import Any, Callable
+import itertools
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from ..fem.elements import facet_linear_pieces
 from ..mesh.mesh import Mesh, boundary_facets
 
-__all__ = ["measure", "section_rotations", "mirror_symmetry_error", "min_surface_distance",
-           "boundary_primitives", "plane_frame", "MEASURES"]
+__all__ = [
+    "MEASURES",
+    "boundary_primitives",
+    "measure",
+    "min_surface_distance",
+    "mirror_symmetry_error",
+    "plane_frame",
+    "section_rotations",
+]
 
 
 # ------------------------------------------------------------------------------ 2D beams
@@ -67,7 +76,7 @@ def mirror_symmetry_error(points: np.ndarray, displacement: np.ndarray, x_mid: f
     """Max distance between the deformed shape and its mirror image about the deformed
     mid-span axis (the line through the deformed ``axis_nodes``), for a body symmetric about
     x = ``x_mid`` in the reference. Raises if a node has no mirror partner."""
-    from scipy.spatial import cKDTree  # noqa: PLC0415
+    from scipy.spatial import cKDTree
 
     x = points + displacement
     mirrored_ref = points.copy()
@@ -97,7 +106,7 @@ def _beam_measures(model, u: np.ndarray) -> dict[str, Any]:
         # rotation accumulated within each segment (its mean curvature times its length)
         out["segment_turn_deg"] = [
             float(np.interp(b, x_st, theta) - np.interp(a, x_st, theta))
-            for a, b in zip(segs[:-1], segs[1:])]
+            for a, b in itertools.pairwise(segs)]
     if md.get("clamp") in (None, "", "mid"):
         axis = np.flatnonzero(np.abs(mesh.points[:, 0] - x_st[mid]) < 1e-9 * max(1.0, L))
         out["symmetry_error_relative"] = mirror_symmetry_error(
@@ -118,7 +127,7 @@ def _parallel_measures(model, u: np.ndarray) -> dict[str, Any]:
     tips = {}
     for beam, (y0, y1) in md["beams"].items():
         nodes = np.unique(np.concatenate([mesh.nodes_of(beam), mesh.nodes_of("joint")]))
-        x_st, bot, top = _stations(mesh.points, nodes, y0, y1, (a, a + L))
+        _x_st, bot, top = _stations(mesh.points, nodes, y0, y1, (a, a + L))
         theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=0))
         root = 0.5 * (x[bot[0]] + x[top[0]])
         tip = x[mesh.nodes_of(f"{beam}_tip")].mean(axis=0)
@@ -140,7 +149,7 @@ def _hinged_measures(model, u: np.ndarray) -> dict[str, Any]:
     edges = [0.0] + [v for p, w, _ in hinges for v in (p - w / 2, p + w / 2)] + [md["length"]]
     panel_mid = [0.5 * (edges[2 * k] + edges[2 * k + 1]) for k in range(len(hinges) + 1)]
     rot = [float(np.interp(xm, x_st, theta)) for xm in panel_mid]
-    out: dict[str, Any] = {"hinge_angles_deg": [b - a for a, b in zip(rot, rot[1:])],
+    out: dict[str, Any] = {"hinge_angles_deg": [b - a for a, b in itertools.pairwise(rot)],
                            "panel_rotations_deg": rot}
     positions = [p for p, _, _ in hinges]
     side = float(np.mean(np.diff(positions))) if len(positions) > 1 else float(md["length"])
@@ -251,7 +260,7 @@ def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]
     On a smooth surface, neighbouring-but-not-adjacent primitives are about one boundary edge
     apart, so the value is at most of the order of the boundary edge length; it drops below
     that where two parts of the surface approach (contact)."""
-    import ipctk  # noqa: PLC0415
+    import ipctk
 
     used, prims = boundary_primitives(mesh)
     rest = np.asfortranarray(mesh.points[used], dtype=float)

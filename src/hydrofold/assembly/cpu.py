@@ -13,16 +13,53 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True)
+def _project_psd(M):
+    """Clamp the negative eigenvalues of the symmetric matrix ``M`` (in place), after a cheap
+    Cholesky test: most quadrature points are already positive definite."""
+    n = M.shape[0]
+    L = np.zeros((n, n))
+    definite = True
+    for j in range(n):
+        d = M[j, j]
+        for m in range(j):
+            d -= L[j, m] * L[j, m]
+        if d <= 0.0:
+            definite = False
+            break
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            v = M[i, j]
+            for m in range(j):
+                v -= L[i, m] * L[j, m]
+            L[i, j] = v / L[j, j]
+    if definite:
+        return
+    S = 0.5 * (M + M.T)
+    w, V = np.linalg.eigh(S)
+    for i in range(n):
+        for j in range(n):
+            v = 0.0
+            for m in range(n):
+                if w[m] > 0.0:
+                    v += V[i, m] * w[m] * V[j, m]
+            M[i, j] = v
+
+
 @numba.njit(cache=True, parallel=True, fastmath=False)
-def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data):
+def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
+                 project=False):
     """Add sum_q B^T A B dV of every cell to ``data``.
 
     dNdX (n_cells, n_qp, npe, dim); dV (n_cells, n_qp); A (n_cells, n_qp, dim, dim, dim, dim);
     pair_upper/pair_lower (n_cells, n_pairs) int64 data positions of local pair (r <= s) and of
     its transpose (-1: skip); colours: cells color_cells[color_ptr[k]:color_ptr[k+1]].
+    ``project``: use the projection of each A (as a dim^2 x dim^2 matrix) onto the positive
+    semi-definite cone, so that the assembled matrix is PSD by construction.
     """
     n_cells, n_qp, npe, dim = dNdX.shape
     nde = npe * dim
+    d2 = dim * dim
     for k in range(color_ptr.size - 1):
         start = color_ptr[k]
         stop = color_ptr[k + 1]
@@ -30,15 +67,23 @@ def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, da
             c = color_cells[ii]
             Ke = np.zeros((nde, nde))
             G = np.empty((npe, dim, dim, dim))
+            Aq = np.empty((d2, d2))
             for q in range(n_qp):
                 w = dV[c, q]
+                for i in range(dim):
+                    for J in range(dim):
+                        for kk in range(dim):
+                            for L in range(dim):
+                                Aq[i * dim + J, kk * dim + L] = A[c, q, i, J, kk, L]
+                if project:
+                    _project_psd(Aq)
                 for b in range(npe):
                     for i in range(dim):
                         for J in range(dim):
                             for kk in range(dim):
                                 s = 0.0
                                 for L in range(dim):
-                                    s += A[c, q, i, J, kk, L] * dNdX[c, q, b, L]
+                                    s += Aq[i * dim + J, kk * dim + L] * dNdX[c, q, b, L]
                                 G[b, i, J, kk] = s * w
                 for a in range(npe):
                     for i in range(dim):

@@ -21,17 +21,6 @@ def embed(Fd, dim: int):
     return jnp.zeros((3, 3), Fd.dtype).at[:2, :2].set(Fd).at[2, 2].set(1.0)
 
 
-def project_psd(A, dim: int):
-    """Project each ``(dim^2, dim^2)`` tangent onto the positive semi-definite cone
-    (negative eigenvalues clamped to zero)."""
-    n = dim * dim
-    M = A.reshape(A.shape[:-4] + (n, n))
-    M = 0.5 * (M + jnp.swapaxes(M, -1, -2))
-    w, V = jnp.linalg.eigh(M)
-    M = jnp.einsum("...ij,...j,...kj->...ik", V, jnp.maximum(w, 0.0), V)
-    return M.reshape(A.shape)
-
-
 @lru_cache(maxsize=None)
 def make_kernels(energy: Callable, admissible: Callable, dim: int):
     """Jitted kernels for one material kind.
@@ -42,7 +31,10 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     - ``density(F, T, p)`` -> ``(n_cells, n_qp)`` energy density (0 where inadmissible),
     - ``ok(F, T, p)`` -> ``(n_cells, n_qp)`` bool admissibility,
     - ``stress(F, T, p)`` -> P ``(n_cells, n_qp, dim, dim)``,
-    - ``stress_tangent(F, T, p, projected)`` -> (P, A ``(n_cells, n_qp, dim, dim, dim, dim)``).
+    - ``stress_tangent(F, T, p)`` -> (P, A ``(n_cells, n_qp, dim, dim, dim, dim)``).
+
+    The projection of A onto the positive semi-definite cone (for the safeguarded Newton
+    tangent) happens in the contraction kernel (:func:`hydrofold.assembly.cpu.tangent_into`).
     """
 
     def W(Fd, T, p):
@@ -73,10 +65,6 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     def stress_tangent(F, T, p):
         return v_P(F, T, p), v_A(F, T, p)
 
-    @jax.jit
-    def stress_tangent_projected(F, T, p):
-        return v_P(F, T, p), project_psd(v_A(F, T, p), dim)
-
     class Kernels:
         pass
 
@@ -84,6 +72,5 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     k.density = density
     k.stress = stress
     k.stress_tangent = stress_tangent
-    k.stress_tangent_projected = stress_tangent_projected
     k.W = W
     return k

@@ -249,16 +249,14 @@ class System:
         data = np.zeros(pat.nnz)
         r = np.zeros(self.n_dofs)
         for grp in self.groups:
-            fn = (grp.kernels.stress_tangent_projected if projected
-                  else grp.kernels.stress_tangent)
-            P, A = fn(*self._call_args(grp, u, T))
+            P, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
             n = grp.cells.size
             P = np.asarray(P)[:n]
             A = np.asarray(A)[:n]
             cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
             pos_a, pos_b = grp.pos[storage]
             cpu.tangent_into(grp.dNdX, grp.dV, A, pos_a, pos_b, grp.color_order,
-                             grp.color_ptr, data)
+                             grp.color_ptr, data, projected)
         K = pat.matrix(data)
         r -= load_factor * self.f_ext
         if self.extra_terms:

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import fields, replace
+from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError, check_range
 from ..materials.base import Material
+from ..materials.gel import PNIPAMGel
 from ..materials.neohookean import NeoHookean
 from ..mesh.mesh import Mesh
 from ..model import ContactOptions
@@ -26,9 +29,7 @@ def make_material(spec: MaterialSpec, name: str, field: str) -> Material:
     string ``"gel"`` (the PNIPAM preset), or a dict ``{"type": "gel", **overrides}`` /
     ``{"type": "neo-hookean", "E": ..., "nu": ...}``. ``field`` names the input in errors.
     """
-    from ..materials.gel import PNIPAMGel  # noqa: PLC0415  (keeps import order simple)
-
-    if isinstance(spec, Material) and not isinstance(spec, (str, dict, int, float)):
+    if isinstance(spec, Material):
         return spec
     if isinstance(spec, bool):
         raise ConfigError(field, f"expected a material, a Young's modulus or 'gel', got {spec!r}")
@@ -59,8 +60,6 @@ def make_material(spec: MaterialSpec, name: str, field: str) -> Material:
 
 
 def is_gel(material: Material) -> bool:
-    from ..materials.gel import PNIPAMGel  # noqa: PLC0415
-
     return isinstance(material, PNIPAMGel)
 
 
@@ -108,8 +107,6 @@ def contact_options(contact: bool | ContactOptions | Mapping | None,
         return default if default is not None else ContactOptions()
     if isinstance(contact, Mapping):
         base = default if default is not None else ContactOptions()
-        from dataclasses import fields, replace  # noqa: PLC0415
-
         known = {f.name for f in fields(ContactOptions)}
         unknown = set(contact) - known
         if unknown:
@@ -137,4 +134,4 @@ def divisions_by_length(lengths: Sequence[float], total: int, minimum: int = 1) 
     """Split ``total`` cells over intervals in proportion to their lengths (each >= minimum)."""
     lengths = np.asarray(lengths, dtype=float)
     raw = total * lengths / lengths.sum()
-    return [max(minimum, int(round(r))) for r in raw]
+    return [max(minimum, round(r)) for r in raw]

@@ -9,7 +9,9 @@ units (the paper gives none); moduli in kT/v.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping, Sequence
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -17,8 +19,18 @@ from ..errors import ConfigError
 from ..mesh.generators import grid, with_box_boundary_regions
 from ..mesh.mesh import Mesh
 from ..model import Clamp, ContactOptions, Gravity, Model
-from ._common import (check_cell_type, contact_options, divisions_by_length, is_gel, label_of,
-                      make_material, nearest_node, positive, positive_int, schedule_dict)
+from ._common import (
+    check_cell_type,
+    contact_options,
+    divisions_by_length,
+    is_gel,
+    label_of,
+    make_material,
+    nearest_node,
+    positive,
+    positive_int,
+    schedule_dict,
+)
 
 BEAM_CELL_TYPES = ("quad", "quad8", "quad9", "triangle", "triangle6")
 
@@ -147,7 +159,13 @@ def _along_divisions(lengths: Sequence[float], cells_along: Any) -> list[int]:
 
 
 def _labels(materials: Mapping[str, Any]) -> dict[str, str]:
-    return {name: label_of(m) for name, m in materials.items()}
+    """Legend label per region; regions that would share a label get their name added."""
+    labels = {name: label_of(m) for name, m in materials.items()}
+    counts: dict[str, int] = {}
+    for label in labels.values():
+        counts[label] = counts.get(label, 0) + 1
+    return {name: (f"{label} ({name})" if counts[label] > 1 else label)
+            for name, label in labels.items()}
 
 
 # ----------------------------------------------------------------------------- builders
@@ -276,7 +294,7 @@ def parallel_beams(length: float = 20.0, lower: Sequence = DEFAULT_LOWER,
         return None if layer_of_piece[i] is None else list(layer_of_piece[i])
 
     y_div = [positive_int("cells_per_layer", cells_per_layer)] * len(thick)
-    x_div = [max(1, int(round(positive_int("cells_along", cells_along) * a / length))),
+    x_div = [max(1, round(positive_int("cells_along", cells_along) * a / length)),
              int(cells_along)]
     mesh = piece_mesh([0.0, a, a + length], y_breaks, x_div, y_div, cell_type, region_of)
     x_tip = a + length
@@ -319,7 +337,7 @@ def _hinge_list(hinges: Any, length: float, thickness: float) -> list[tuple[floa
                               f"{length:g}) with its width")
         out.append((pos, width, depth))
     out.sort()
-    for (p0, w0, _), (p1, w1, _) in zip(out, out[1:]):
+    for (p0, w0, _), (p1, w1, _) in itertools.pairwise(out):
         if p0 + w0 / 2 >= p1 - w1 / 2:
             raise ConfigError("hinges", f"hinges at {p0:g} and {p1:g} overlap")
     return out

@@ -9,7 +9,9 @@ the cross removed (:meth:`~hydrofold.mesh.Mesh.submesh`).
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+import itertools
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -18,8 +20,16 @@ from ..fem.elements import get_element
 from ..mesh.generators import grid, with_box_boundary_regions
 from ..mesh.mesh import Mesh
 from ..model import Clamp, ContactOptions, Model
-from ._common import (check_cell_type, contact_options, is_gel, label_of, make_material,
-                      nearest_node, positive, positive_int, schedule_dict)
+from ._common import (
+    check_cell_type,
+    contact_options,
+    label_of,
+    make_material,
+    nearest_node,
+    positive,
+    positive_int,
+    schedule_dict,
+)
 
 PLATE_CELL_TYPES = ("hexahedron", "hexahedron27")
 
@@ -116,7 +126,7 @@ def _star_blocks(n_arms: int, arm_length: float, arm_width: float, tip_width: fl
         r_split = r_in + (1.0 - tip_fraction) * arm_length
         w_split = arm_width + (tip_width - arm_width) * (1.0 - tip_fraction)
 
-        def corner(r, w, sign):
+        def corner(r, w, sign, axis=axis, across=across):
             return r * axis + sign * 0.5 * w * across
 
         for r0, w0, r1, w1, n, kd in ((r_in, arm_width, r_split, w_split, n_inner, 1),
@@ -220,13 +230,13 @@ def starfish(n_arms: int = 5, arm_length: float = 6.0, arm_width: float = 2.0,
 # ----------------------------------------------------------------------------- box net
 def _divisions(breaks: Sequence[float], size: float, minimum: Mapping[int, int]) -> list[int]:
     """Cells per interval: about ``size`` long, at least ``minimum.get(k, 1)``."""
-    return [max(minimum.get(k, 1), int(round((b - a) / size)))
-            for k, (a, b) in enumerate(zip(breaks[:-1], breaks[1:]))]
+    return [max(minimum.get(k, 1), round((b - a) / size))
+            for k, (a, b) in enumerate(itertools.pairwise(breaks))]
 
 
 def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
             hinge_depth: float = 0.75, lid_hinge_width: float = 2.3,
-            lid_hinge_depth: float = 0.75, wall_overhang: float = 1.0, lid_offset: float = 1.0,
+            lid_hinge_depth: float = 0.75, wall_overhang: float = 1.3, lid_offset: float = 1.0,
             lid_length: float | None = None, polymer: Any = 1.0, gel: Any = "gel",
             cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
             cell_type: str = "hexahedron27",
@@ -273,9 +283,9 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
     y_lid0 = y_back + wl
     y_br = sorted({-(w + s), -w, -e, 0.0, s, s + e, s + w, y_back, y_lid0, y_lid0 + lid})
     z_br = sorted({0.0, d, dl, t})
-    hinge_x = {k for k, (a, b) in enumerate(zip(x_br[:-1], x_br[1:]))
+    hinge_x = {k for k, (a, b) in enumerate(itertools.pairwise(x_br))
                if (a, b) in ((-w, -e), (-e, 0.0), (s, s + e), (s + e, s + w))}
-    hinge_y = {k for k, (a, b) in enumerate(zip(y_br[:-1], y_br[1:]))
+    hinge_y = {k for k, (a, b) in enumerate(itertools.pairwise(y_br))
                if (a, b) in ((-w, -e), (-e, 0.0), (s, s + e), (s + e, s + w),
                              (y_back, y_lid0))}
     n_min = max(1, positive_int("cells_per_hinge", cells_per_hinge) // 2)

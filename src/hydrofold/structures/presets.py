@@ -10,10 +10,12 @@ the mesh the documented results were computed on.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
 
 from ..errors import ConfigError
-from ..model import ContactOptions, Gravity, Model
+from ..model import Clamp, ContactOptions, Gravity, Model
 from . import beams, plates
 from ._common import positive, schedule_dict
 
@@ -44,7 +46,7 @@ def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 
     length, segments, layers = _bilayer_ends_centre(length, end_length, gel_thickness,
                                                     polymer_thickness, E_centre, E_ends)
     if smoke:
-        cells_along = max(6, int(round(length)) + 1)
+        cells_along = max(6, round(length) + 1)
     return beams.layered_beam(
         length, layers, segments, cells_along, cells_per_layer, cell_type, clamp=None,
         contact=contact, structure="heart",
@@ -72,7 +74,7 @@ def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: 
     if support not in ("mid", "floor"):
         raise ConfigError("support", f"{support!r} is not one of 'mid', 'floor'")
     if smoke:
-        cells_along = max(6, int(round(length)) + 1)
+        cells_along = max(6, round(length) + 1)
     model = beams.layered_beam(
         length, layers, segments, cells_along, cells_per_layer, cell_type, clamp=None,
         gravity=Gravity((0.0, -g), {"gel": rho, "ends": rho, "centre": rho}),
@@ -81,10 +83,6 @@ def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: 
         description=f"heart under gravity (Fig. 1c), support {support}")
     if support == "mid":
         return model
-    from dataclasses import replace  # noqa: PLC0415
-
-    from ..model import Clamp  # noqa: PLC0415
-
     gap = positive("floor_gap", floor_gap)
     floor = ((0.0, -gap), (0.0, 1.0))
     options = model.contact or ContactOptions()
@@ -109,7 +107,7 @@ def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float 
     lower = [("lower_polymer", t, E_lower), ("lower_gel", t, "gel")]
     upper = [("upper_gel", t, "gel"), ("upper_polymer", t, E_upper)]
     if smoke:
-        cells_along = max(4, int(round(length)))
+        cells_along = max(4, round(length))
     return beams.parallel_beams(
         length, lower, upper, gap, joint_length, E_joint, cells_along, cells_per_layer,
         cell_type, contact=contact, structure="figure_eight",
@@ -142,7 +140,7 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
     length = first + 2 * s + free
     return beams.hinged_beam(
         length, t, hinges, E_polymer, "gel", "bottom", c,
-        cells_along=int(round(cells_per_unit * length)), cells_through=cells_through,
+        cells_along=round(cells_per_unit * length), cells_through=cells_through,
         cell_type=cell_type, contact=contact, structure="hinged_square",
         schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
         description="hinged square (Fig. 3): three gel hinges fold a clamped beam shut")
@@ -150,7 +148,7 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
 
 def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
         hinge_depth: float = 0.75, lid_hinge_width: float = 2.3, lid_hinge_depth: float = 0.75,
-        wall_overhang: float = 1.0, lid_offset: float = 1.0, lid_length: float | None = None,
+        wall_overhang: float = 1.3, lid_offset: float = 1.0, lid_length: float | None = None,
         E_polymer: float = 1.0,
         cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
         cell_type: str = "hexahedron27",
