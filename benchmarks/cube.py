@@ -497,6 +497,7 @@ def cross_check(n: int):
     """The benchmark through each code's own driver: hydrofold's ``simulate`` and FElupe's
     ``newtonraphson`` (its own convergence test, tol=1e-10), against the loop used here."""
     import felupe as fem
+    import pypardiso
     from hydrofold.solvers import ContinuationOptions, NewtonOptions, Schedule, simulate
 
     h = HydrofoldCube(n)
@@ -508,8 +509,6 @@ def cross_check(n: int):
     print(f"hydrofold simulate:      reaction {h.reaction():.10f}, iterations "
           f"{sum(st.record.iterations for st in res.steps)}")
     f = FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL, "pypardiso-spsolve")
-    import pypardiso
-
     iterations = 0
     for k in range(1, N_STEPS + 1):
         out = fem.newtonraphson(items=[f.solid], dof1=f.dof1, dof0=f.dof0,

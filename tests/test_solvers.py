@@ -144,3 +144,32 @@ def test_linear_solvers_solve_spd_and_detect_indefinite(name):
     with pytest.raises(NotPositiveDefinite):
         solver.solve(fmt(indef), b)
     assert np.allclose(spd @ solver.solve(fmt(spd), b), b)  # usable after a failure
+
+
+def test_pardiso_uses_a_nested_dissection_ordering():
+    import scipy.sparse as sp
+
+    from hydrofold.solvers.linear import PardisoSolver, pardiso_available
+    if not pardiso_available():
+        pytest.skip("pypardiso is not installed")
+    solver = PardisoSolver()
+    A = sp.random(300, 300, 0.03, random_state=1)
+    A = sp.csr_matrix(A @ A.T + 5 * sp.identity(300))
+    solver.solve(sp.triu(A, format="csr"), np.ones(300))
+    # MKL writes back the ordering it used: 2 = METIS, 3 = parallel METIS (0 would be AMD,
+    # 2-3x slower factorizations of 3D meshes)
+    assert solver._ps.iparm[1] in (2, 3)
+
+
+def test_tangent_at_the_same_state_is_reused():
+    mesh = grid([[0, 4.0], [0, 1.0]], [4, 1], "quad9")
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 2.0})},
+                  [Clamp("left")])
+    system = System(model)
+    u = np.zeros(system.n_dofs)
+    g1, K1 = system.gradient_and_tangent(u, 300.0)
+    g2, K2 = system.gradient_and_tangent(u.copy(), 300.0)
+    assert K2 is K1
+    u[-1] = 1e-3
+    g3, K3 = system.gradient_and_tangent(u, 300.0)
+    assert K3 is not K1 and abs(g3 - g1).max() > 0

@@ -100,6 +100,8 @@ class System:
         self.free_index = -np.ones(self.n_dofs, dtype=np.int64)
         self.free_index[self.free_dofs] = np.arange(self.n_free)
         self._patterns: dict[str, SparsePattern] = {}
+        self._last_tangent = None
+        self._last_qp_tangents = None
 
         owner = model.material_of_cell()
         materials = list(model.materials.values())
@@ -245,14 +247,20 @@ class System:
 
         ``projected`` makes every quadrature-point tangent positive semi-definite, so the
         assembled matrix is positive semi-definite by construction."""
+        key = (float(T), float(load_factor), bool(projected), storage)
+        last = self._last_tangent
+        if last is not None and last[0] == key and np.array_equal(last[1], u):
+            return last[2], last[3]
         pat = self.pattern(storage)
         data = np.zeros(pat.nnz)
         r = np.zeros(self.n_dofs)
+        tangents = []
         for grp in self.groups:
             P, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
             n = grp.cells.size
             P = np.asarray(P)[:n]
             A = np.asarray(A)[:n]
+            tangents.append(A)
             cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
             pos_a, pos_b = grp.pos[storage]
             cpu.tangent_into(grp.dNdX, grp.dV, A, pos_a, pos_b, grp.color_order,
@@ -271,15 +279,24 @@ class System:
                     H = sp.csr_matrix(H)[f][:, f]
                     K = K + (sp.triu(H, format="csr") if storage == "upper" else H)
             K = sp.csr_matrix(K)
+        # the last state's tangent serves the next request at the same state (the Dirichlet
+        # predictor asks for the tangent Newton has just assembled at the converged state)
+        self._last_tangent = (key, u.copy(), r, K)  # callers treat r and K as read-only
+        self._last_qp_tangents = (float(T), u.copy(), tangents)
         return r, K
 
     def tangent_action(self, u: np.ndarray, T: float, du: np.ndarray) -> np.ndarray:
         """K(u) du over all dofs, matrix-free (used for the Dirichlet predictor)."""
         out = np.zeros(self.n_dofs)
         dim = self.dim
-        for grp in self.groups:
-            P, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
-            A = np.asarray(A)[: grp.cells.size]
+        cached = self._last_qp_tangents
+        reuse = cached is not None and cached[0] == float(T) and np.array_equal(cached[1], u)
+        for k, grp in enumerate(self.groups):
+            if reuse:
+                A = cached[2][k]
+            else:
+                _, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
+                A = np.asarray(A)[: grp.cells.size]
             dF = np.einsum("cai,cqaj->cqij", du.reshape(-1, dim)[grp.conn], grp.dNdX)
             dP = np.einsum("cqijkl,cqkl->cqij", np.asarray(A), dF)
             cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out)

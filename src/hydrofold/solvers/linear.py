@@ -65,7 +65,9 @@ class PardisoSolver:
 
         self._errors = pypardiso.pardiso_wrapper.PyPardisoError
         self._ps = pypardiso.PyPardisoSolver(mtype=2)
-        self._ps.set_iparm(1, 2)  # nested-dissection ordering (METIS)
+        # iparm(1) = 0 keeps MKL's defaults, nested-dissection (METIS) ordering among them
+        # (pypardiso's set_iparm(1, 2) would mean "user values" and leave iparm(2) = 0: AMD,
+        # a worse ordering: 2-3x slower factorizations of 3D meshes)
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self.stats = SolveStats()
 
