@@ -66,7 +66,7 @@ REACTION_N10 = 1.12847357  # FIELD-NOTES: FElupe and an independent implementati
 AGREEMENT = 1e-7  # relative agreement demanded between the two codes
 FELUPE_MATERIALS = ("neohooke-compressible", "neohooke-compressible-threads",
                     "hyperelastic-tensortrax", "hyperelastic-jax")
-FELUPE_SOLVERS = ("pardiso-spd", "pardiso-spd-hydrofold", "pypardiso-spsolve")
+FELUPE_SOLVERS = ("pardiso-spd", "pardiso-spd-hydrofold", "pypardiso-spsolve", "scipy-spsolve")
 DEFAULT_FELUPE_MATERIAL = "neohooke-compressible"  # fastest measured (README)
 DEFAULT_FELUPE_SOLVER = "pardiso-spd"  # fastest measured (README)
 
@@ -121,6 +121,19 @@ class Pardiso:
             ps.free_memory(everything=True)
         times["factorization"].append(t1 - t0)
         times["back_substitution"].append(t2 - t1)
+        return np.ravel(x)
+
+
+class ScipySpsolve:
+    """scipy.sparse.linalg.spsolve (SuperLU) of the full matrix: FElupe's default solver."""
+
+    def solve(self, K_csr, b, times: dict) -> np.ndarray:
+        import scipy.sparse.linalg as spla
+
+        t0 = time.perf_counter()
+        x = spla.spsolve(sp.csc_matrix(K_csr), b)
+        times["factorization"].append(time.perf_counter() - t0)
+        times["back_substitution"].append(0.0)
         return np.ravel(x)
 
 
@@ -240,9 +253,10 @@ class FelupeCube:
         self.solid = fem.SolidBody(self.umat, self.field)
         self.threads = threads
         self.solver_name = solver
-        self.pardiso = Pardiso(11 if solver == "pypardiso-spsolve" else 2,
-                               reuse=solver != "pypardiso-spsolve",
-                               hydrofold_iparm=solver == "pardiso-spd-hydrofold")
+        self.pardiso = ScipySpsolve() if solver == "scipy-spsolve" else \
+            Pardiso(11 if solver == "pypardiso-spsolve" else 2,
+                    reuse=solver != "pypardiso-spsolve",
+                    hydrofold_iparm=solver == "pardiso-spd-hydrofold")
         self.s = 0.0
         self.extra_times: dict = {"partition": []}
         self.material_path = material + (" (parallel assembly)" if threads else "")
@@ -265,7 +279,7 @@ class FelupeCube:
         self._r = np.asarray(r.toarray()).ravel()
         _, self._u0, K11, self._K10, _, _, r1 = self.fem.solve.partition(
             self.field, K, self.dof1, self.dof0, self._r)
-        if self.solver_name != "pypardiso-spsolve":
+        if self.solver_name not in ("pypardiso-spsolve", "scipy-spsolve"):
             K11 = sp.triu(K11, format="csr")
         self.extra_times["partition"].append(time.perf_counter() - t0)
         return r1, K11

@@ -396,3 +396,28 @@ def test_a_failing_picture_does_not_stop_the_run(tmp_path, monkeypatch, referenc
     assert data["status"] == "completed" and data["frames"] == []
     assert len(data["warnings"]) == 2 and "no renderer" in data["warnings"][0]
     assert series(out)[0] == [0.0, 0.5] and not (out / "folding.gif").exists()
+
+
+def test_out_folder_that_cannot_be_created_is_a_one_line_error(capsys, tmp_path):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    code = main(["run", str(write(tmp_path)), "--out", str(blocker / "sub"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "--out" in err
+
+
+def test_surfaces_passing_through_each_other_are_reported(capsys, tmp_path, monkeypatch,
+                                                          reference):
+    import hydrofold.analysis.shapes as shapes
+
+    monkeypatch.setattr(shapes, "measure",
+                        lambda model, u: {"structure": "x", "intersecting": True,
+                                          "min_surface_distance": 0.0})
+    out = tmp_path / "out"
+    code = main(["run", str(write(tmp_path)), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0
+    warnings = summary(out)["warnings"]
+    assert any("pass through each other" in w and "contact" in w for w in warnings)
+    assert "warning: surfaces pass through each other" in err

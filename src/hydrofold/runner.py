@@ -143,7 +143,11 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
     if state is not None and state["summary"].get("status") == "completed":
         return RunSummary.of("completed", "already completed; nothing to resume", out,
                              state["summary"])
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError("--out", f"cannot create the output folder {str(out)!r}: "
+                          f"{exc.strerror or exc}") from None
     if state is None:
         if (out / SUMMARY).is_file():
             log.warning("replacing the earlier run in %s (use --resume to continue it)", out)
@@ -268,7 +272,7 @@ class _Run:
             self.folder.finish(self.system, self.last, gif=self.cfg.output.gif, vtu=False)
         except KeyboardInterrupt:
             status = "interrupted"
-            message = f"interrupted after {self._last()}; continue with --resume"
+            message = f"interrupted after {self._last()}"
         except ConfigError:
             raise
         except Exception as exc:  # noqa: BLE001 (keep the record; the log has the traceback)

@@ -46,11 +46,15 @@ def execute(source, args, again: str) -> int:
 
     summary = run_file(source, args.out, resume=args.resume,
                        progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke)
+    for text in summary.data.get("warnings", []):
+        print(f"hydrofold {args.command}: warning: {text}", file=sys.stderr)
     if summary.status == "completed":
         if not args.quiet:
             files = ", ".join(summary.data.get("files", {}).values())
             print(f"{summary.message}; results in {summary.out_dir} ({files})")
         return summary.exit_code
+    if args.smoke:
+        again += " --smoke"
     hint = f"; continue with: {again} --resume" if summary.status == "interrupted" else \
         f"; converged steps are kept in {summary.out_dir}"
     print(f"hydrofold {args.command}: {summary.message}{hint}", file=sys.stderr)

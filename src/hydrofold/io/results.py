@@ -326,6 +326,11 @@ class RunFolder:
         measures = _measures(self.model, st.displacement)
         if measures is not None:
             self.summary["measures"].append({"index": index, "value": value, **measures})
+            if measures.get("intersecting"):
+                contact = self.model.contact is not None and self.model.contact.enabled
+                self.warn(f"surfaces pass through each other at {where(self.schedule, value)}"
+                          + ("" if contact else
+                             "; turn contact on ([contact] enabled = true)"))
 
     def recover_output(self, system, st, index: int) -> None:
         """Write the output step ``st`` again if a kill came between the checkpoint and the
