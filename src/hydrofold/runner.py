@@ -20,7 +20,6 @@ ends. ``DIR/hydrofold.log`` records the run at INFO level. The files are written
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import logging
 import math
 from pathlib import Path
@@ -247,8 +246,11 @@ class _Run:
             self.summary.update(status="running", message="")
             self.folder.write_summary()
             kwargs = {}
-            if previous is not None and "previous" in inspect.signature(simulate).parameters:
+            if previous is not None:
                 kwargs["previous"] = previous
+            if state is not None and "residual_reference" in state:
+                ref = float(state["residual_reference"])
+                kwargs["residual_reference"] = None if math.isnan(ref) else ref
             if self.progress is not None:
                 self.progress.begin(sched, None if initial is None else initial.record.value,
                                     self.index_offset)

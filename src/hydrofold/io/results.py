@@ -295,7 +295,9 @@ class RunFolder:
                      index=self.summary["steps"][-1]["index"], previous_value=prev_v,
                      previous_displacement=(np.zeros_like(st.displacement)
                                             if prev_u is None else prev_u),
-                     next_step=next_step, summary_json=json.dumps(self.summary))
+                     next_step=next_step, summary_json=json.dumps(self.summary),
+                     residual_reference=(math.nan if st.residual_reference is None
+                                         else st.residual_reference))
 
     def write_series_step(self, system, st, index: int) -> None:
         from .fields import cell_fields

@@ -67,6 +67,7 @@ class StepState:
     temperature: float
     load_factor: float
     displacement: np.ndarray
+    residual_reference: float | None = None  # the path's force scale (for resuming)
 
 
 @dataclass
@@ -179,14 +180,17 @@ def simulate(model: Model | System, schedule: Schedule,
              on_iteration: Callable[[int, float], None] | None = None,
              on_attempt: Callable[[float, float], None] | None = None,
              initial: StepState | None = None,
-             previous: StepState | None = None) -> SimulationResult:
+             previous: StepState | None = None,
+             residual_reference: float | None = None) -> SimulationResult:
     """Follow ``model`` along ``schedule``.
 
     The state at ``schedule.start`` is the undeformed reference (or ``initial``, to resume)
     and is solved for first (it need not be stress free). ``on_step`` receives every
     converged step, in order, before the next step begins. ``previous`` (with ``initial``)
     is the converged step before it, so that a resumed run's first predictor extrapolates
-    as the uninterrupted run's did.
+    as the uninterrupted run's did; ``residual_reference`` the force scale of the Newton
+    tolerance (``StepState.residual_reference`` of the step resumed from; None: the first
+    step's initial residual).
 
     Raises ConvergenceError (with the step and value) when the step size falls below the
     minimum; every step converged before stays delivered through ``on_step``.
@@ -198,9 +202,12 @@ def simulate(model: Model | System, schedule: Schedule,
     result = SimulationResult(system, schedule, linear_solver=solver.linear.name)
     free = system.free_dofs
 
+    load_scale: list = [residual_reference]
+
     def record(rec: StepRecord, xf: np.ndarray):
         T, s = schedule.state(rec.value)
-        st = StepState(rec, T, s, system.full_vector(xf, s).reshape(-1, system.dim))
+        st = StepState(rec, T, s, system.full_vector(xf, s).reshape(-1, system.dim),
+                       load_scale[0])
         result.steps.append(st)
         if rec.output:
             result.outputs.append(st)
@@ -225,6 +232,7 @@ def simulate(model: Model | System, schedule: Schedule,
     if initial is not None and previous is not None:
         prior = (float(previous.record.value), previous.displacement.ravel()[free])
 
+
     def step(value, value_old, x_old, guess):
         T, s = schedule.state(value)
         T_old, s_old = schedule.state(value_old)
@@ -233,7 +241,12 @@ def simulate(model: Model | System, schedule: Schedule,
             guess, extra = solver.dirichlet_predictor(T, s_old, s, x_old)
         if system.extra_terms:
             guess = _collision_free_guess(system, x_old, s_old, guess, s)
-        res = solver.solve(T, s, guess)
+        # one force scale for the whole path: the first step's initial residual. A step's own
+        # initial residual would loosen the tolerance exactly where it is large (a contact
+        # barrier switching on) and tighten it below round-off after a very good predictor.
+        res = solver.solve(T, s, guess, residual_reference=load_scale[0])
+        if load_scale[0] is None and res.residual_history and res.residual_history[0] > 0:
+            load_scale[0] = res.residual_history[0]
         res.iterations += extra
         return res
 
