@@ -236,6 +236,19 @@ def test_arc_rotations_are_unwrapped_and_symmetric():
     assert out["symmetry_error_relative"] < 1e-12
 
 
+def test_clamped_beam_rolled_past_a_full_turn_counts_from_the_clamp():
+    L = 20.0
+    R = L / np.radians(450.0)  # the tip rolls 450 deg about the clamped end
+    m = layered_beam(L, clamp="left", cells_along=40)
+    P = m.mesh.points
+    phi = P[:, 0] / R
+    r = R - P[:, 1]
+    u = np.column_stack([r * np.sin(phi), R - r * np.cos(phi)]) - P
+    out = measure(m, u, surface_distance=False)
+    np.testing.assert_allclose(out["end_rotations_deg"], [0.0, 450.0], atol=1e-9)
+    assert out["end_rotation_deg"] == pytest.approx(450.0)
+
+
 def test_symmetry_error_detects_a_perturbation():
     m = heart(smoke=True)
     P = m.mesh.points

@@ -98,9 +98,15 @@ def _beam_measures(model, u: np.ndarray) -> dict[str, Any]:
     L = float(md["length"])
     x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0, float(md["thickness"]))
     mid = int(np.argmin(np.abs(x_st - 0.5 * L)))
-    theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=mid))
-    out: dict[str, Any] = {"end_rotations_deg": [float(theta[0]), float(theta[-1])],
-                           "end_rotation_deg": float(0.5 * (abs(theta[0]) + abs(theta[-1])))}
+    clamp = md.get("clamp")
+    # rotations are counted from the support: the clamped end, or the mid-span of a free beam
+    origin = {"left": 0, "right": len(x_st) - 1}.get(clamp, mid)
+    theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=origin))
+    out: dict[str, Any] = {"end_rotations_deg": [float(theta[0]), float(theta[-1])]}
+    if clamp in ("left", "right"):
+        out["end_rotation_deg"] = float(theta[-1] if clamp == "left" else -theta[0])
+    else:
+        out["end_rotation_deg"] = float(0.5 * (abs(theta[0]) + abs(theta[-1])))
     segs = md.get("segments")
     if segs and len(segs) > 2:
         # rotation accumulated within each segment (its mean curvature times its length)
