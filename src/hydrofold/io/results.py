@@ -355,8 +355,9 @@ class RunFolder:
         path.parent.mkdir(exist_ok=True)
         if self.mesh.dim == 2:
             from ..viz import plot_deformed_2d
+            # one frame size for the whole run: the animation does not jump between frames
             plot_deformed_2d(self.mesh, st.displacement, self.material_ids, self.labels, path,
-                             title)
+                             title, figsize=(8.0, 5.0))
         else:
             from ..viz import plot_deformed_3d
             plot_deformed_3d(self.mesh, st.displacement, self.material_ids, self.labels, path,

@@ -195,8 +195,13 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         raise ConfigError("limits", "need ((xmin, xmax), (ymin, ymax)) with min < max")
 
     used = sorted(set(ids.tolist()))
-    handles = [Patch(facecolor=palette[i], edgecolor=_EDGE_COLOR, linewidth=0.6,
-                     label=material_names[i]) for i in used]
+    handles, seen = [], set()
+    for i in used:  # regions of one material (same label) share one legend entry
+        if material_names[i] in seen:
+            continue
+        seen.add(material_names[i])
+        handles.append(Patch(facecolor=palette[i], edgecolor=_EDGE_COLOR, linewidth=0.6,
+                             label=material_names[i]))
     if show_undeformed:
         handles.append(Line2D([], [], color=_REFERENCE_COLOR, linestyle="--",
                               label="reference"))
