@@ -159,13 +159,9 @@ def _along_divisions(lengths: Sequence[float], cells_along: Any) -> list[int]:
 
 
 def _labels(materials: Mapping[str, Any]) -> dict[str, str]:
-    """Legend label per region; regions that would share a label get their name added."""
-    labels = {name: label_of(m) for name, m in materials.items()}
-    counts: dict[str, int] = {}
-    for label in labels.values():
-        counts[label] = counts.get(label, 0) + 1
-    return {name: (f"{label} ({name})" if counts[label] > 1 else label)
-            for name, label in labels.items()}
+    """Legend label per region (regions of equal materials share a label, a colour and a
+    legend entry)."""
+    return {name: label_of(m) for name, m in materials.items()}
 
 
 # ----------------------------------------------------------------------------- builders

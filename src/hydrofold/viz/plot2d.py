@@ -36,8 +36,9 @@ _REFERENCE_COLOR = "#b5b5b5"
 
 def material_colors(material_names: Sequence[str],
                     colors: Mapping[str, str] | None = None) -> list[str]:
-    """One colour per material: ``colors[name]`` if given, else green for a name containing
-    "gel" (case-insensitive) and the passive palette, in order, for the others."""
+    """One colour per material name: ``colors[name]`` if given, else green for a name
+    containing "gel" (case-insensitive) and the passive palette, in order, for the others
+    (regions with equal names share a colour)."""
     colors = dict(colors or {})
     out, k = [], 0
     for name in material_names:
@@ -46,7 +47,8 @@ def material_colors(material_names: Sequence[str],
         elif "gel" in name.lower():
             out.append(GEL_COLOR)
         else:
-            out.append(PASSIVE_COLORS[k % len(PASSIVE_COLORS)])
+            colors[name] = PASSIVE_COLORS[k % len(PASSIVE_COLORS)]  # equal names, one colour
+            out.append(colors[name])
             k += 1
     return out
 
