@@ -46,66 +46,89 @@ def _project_psd(M):
             M[i, j] = v
 
 
-@numba.njit(cache=True, parallel=True, fastmath=False)
+@numba.njit(cache=True, inline="always")
+def _cell_tangent(c, dNdX, dV, A, pair_upper, pair_lower, data, project, dim):
+    """K_e of cell ``c`` scattered into ``data`` (``dim`` a compile-time constant at the
+    call sites below, so that the short loops are unrolled)."""
+    n_qp = dNdX.shape[1]
+    npe = dNdX.shape[2]
+    nde = npe * dim
+    d2 = dim * dim
+    Ke = np.zeros((nde, nde))
+    G = np.empty((npe, dim, dim, dim))
+    Aq = np.empty((d2, d2))
+    for q in range(n_qp):
+        w = dV[c, q]
+        m = 0
+        for row in range(d2):  # unpack the upper triangle (A is major-symmetric)
+            for col in range(row, d2):
+                Aq[row, col] = A[c, q, m]
+                Aq[col, row] = A[c, q, m]
+                m += 1
+        if project:
+            _project_psd(Aq)
+        for b in range(npe):
+            for i in range(dim):
+                for J in range(dim):
+                    for kk in range(dim):
+                        s = 0.0
+                        for L in range(dim):
+                            s += Aq[i * dim + J, kk * dim + L] * dNdX[c, q, b, L]
+                        G[b, i, J, kk] = s * w
+        for a in range(npe):
+            for i in range(dim):
+                r = a * dim + i
+                for b in range(a, npe):
+                    k0 = i if b == a else 0
+                    for kk in range(k0, dim):
+                        s = 0.0
+                        for J in range(dim):
+                            s += dNdX[c, q, a, J] * G[b, i, J, kk]
+                        Ke[r, b * dim + kk] += s
+    p = 0
+    for r in range(nde):
+        for s2 in range(r, nde):
+            v = Ke[r, s2]
+            iu = pair_upper[c, p]
+            if iu >= 0:
+                data[iu] += v
+            il = pair_lower[c, p]
+            if il >= 0:
+                data[il] += v
+            p += 1
+
+
+@numba.njit(cache=True, parallel=True)
+def _tangent_into_2d(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
+                     project):
+    for k in range(color_ptr.size - 1):
+        for ii in numba.prange(color_ptr[k], color_ptr[k + 1]):
+            _cell_tangent(color_cells[ii], dNdX, dV, A, pair_upper, pair_lower, data,
+                          project, 2)
+
+
+@numba.njit(cache=True, parallel=True)
+def _tangent_into_3d(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
+                     project):
+    for k in range(color_ptr.size - 1):
+        for ii in numba.prange(color_ptr[k], color_ptr[k + 1]):
+            _cell_tangent(color_cells[ii], dNdX, dV, A, pair_upper, pair_lower, data,
+                          project, 3)
+
+
 def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
                  project=False):
     """Add sum_q B^T A B dV of every cell to ``data``.
 
-    dNdX (n_cells, n_qp, npe, dim); dV (n_cells, n_qp); A (n_cells, n_qp, dim, dim, dim, dim);
+    dNdX (n_cells, n_qp, npe, dim); dV (n_cells, n_qp); A (n_cells, n_qp, n_sym): the upper
+    triangle, row-major, of each d2W/dF2 as a dim^2 x dim^2 matrix;
     pair_upper/pair_lower (n_cells, n_pairs) int64 data positions of local pair (r <= s) and of
     its transpose (-1: skip); colours: cells color_cells[color_ptr[k]:color_ptr[k+1]].
     ``project``: use the projection of each A (as a dim^2 x dim^2 matrix) onto the positive
     semi-definite cone, so that the assembled matrix is PSD by construction.
     """
-    n_cells, n_qp, npe, dim = dNdX.shape
-    nde = npe * dim
-    d2 = dim * dim
-    for k in range(color_ptr.size - 1):
-        start = color_ptr[k]
-        stop = color_ptr[k + 1]
-        for ii in numba.prange(start, stop):
-            c = color_cells[ii]
-            Ke = np.zeros((nde, nde))
-            G = np.empty((npe, dim, dim, dim))
-            Aq = np.empty((d2, d2))
-            for q in range(n_qp):
-                w = dV[c, q]
-                for i in range(dim):
-                    for J in range(dim):
-                        for kk in range(dim):
-                            for L in range(dim):
-                                Aq[i * dim + J, kk * dim + L] = A[c, q, i, J, kk, L]
-                if project:
-                    _project_psd(Aq)
-                for b in range(npe):
-                    for i in range(dim):
-                        for J in range(dim):
-                            for kk in range(dim):
-                                s = 0.0
-                                for L in range(dim):
-                                    s += Aq[i * dim + J, kk * dim + L] * dNdX[c, q, b, L]
-                                G[b, i, J, kk] = s * w
-                for a in range(npe):
-                    for i in range(dim):
-                        r = a * dim + i
-                        for b in range(a, npe):
-                            k0 = i if b == a else 0
-                            for kk in range(k0, dim):
-                                s = 0.0
-                                for J in range(dim):
-                                    s += dNdX[c, q, a, J] * G[b, i, J, kk]
-                                Ke[r, b * dim + kk] += s
-            p = 0
-            for r in range(nde):
-                for s2 in range(r, nde):
-                    v = Ke[r, s2]
-                    iu = pair_upper[c, p]
-                    if iu >= 0:
-                        data[iu] += v
-                    il = pair_lower[c, p]
-                    if il >= 0:
-                        data[il] += v
-                    p += 1
+    kernel = _tangent_into_3d if dNdX.shape[3] == 3 else _tangent_into_2d
+    kernel(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data, bool(project))
 
 
 @numba.njit(cache=True)

@@ -11,6 +11,8 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Callable
 
+import numpy as np
+
 from .._jax import jax, jnp
 
 
@@ -19,6 +21,16 @@ def embed(Fd, dim: int):
     if dim == 3:
         return Fd
     return jnp.zeros((3, 3), Fd.dtype).at[:2, :2].set(Fd).at[2, 2].set(1.0)
+
+
+def unpack_tangent(A_packed: np.ndarray, dim: int) -> np.ndarray:
+    """Full ``(..., dim, dim, dim, dim)`` tangent from its packed upper triangle."""
+    n2 = dim * dim
+    i, j = np.triu_indices(n2)
+    full = np.empty(A_packed.shape[:-1] + (n2, n2))
+    full[..., i, j] = A_packed
+    full[..., j, i] = A_packed
+    return full.reshape(A_packed.shape[:-1] + (dim, dim, dim, dim))
 
 
 @lru_cache(maxsize=None)
@@ -31,7 +43,9 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     - ``density(F, T, p)`` -> ``(n_cells, n_qp)`` energy density (0 where inadmissible),
     - ``ok(F, T, p)`` -> ``(n_cells, n_qp)`` bool admissibility,
     - ``stress(F, T, p)`` -> P ``(n_cells, n_qp, dim, dim)``,
-    - ``stress_tangent(F, T, p)`` -> (P, A ``(n_cells, n_qp, dim, dim, dim, dim)``).
+    - ``stress_tangent(F, T, p)`` -> (P, A packed ``(n_cells, n_qp, n_sym)``): the upper
+      triangle (row-major) of A = d2W/dF2 as a ``dim^2 x dim^2`` matrix, n_sym =
+      dim^2 (dim^2 + 1) / 2; :func:`unpack_tangent` restores the full array.
 
     The projection of A onto the positive semi-definite cone (for the safeguarded Newton
     tangent) happens in the contraction kernel (:func:`hydrofold.assembly.cpu.tangent_into`).
@@ -50,7 +64,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
         per_qp = jax.vmap(f, in_axes=(0, None, None))  # qp of one cell share its params
         return jax.vmap(per_qp, in_axes=(0, None, 0))
 
-    v_W, v_ok, v_P, v_A = (over_cells(f) for f in (W, ok, P_fn, A_fn))
+    v_W, v_ok, v_P = (over_cells(f) for f in (W, ok, P_fn))
 
     @jax.jit
     def density(F, T, p):
@@ -61,9 +75,19 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     def stress(F, T, p):
         return v_P(F, T, p)
 
+    n2 = dim * dim
+    upper = np.triu_indices(n2)
+    packed = jnp.asarray(upper[0] * n2 + upper[1])
+
+    def P_A_packed(Fd, T, p):
+        # A is major-symmetric (a Hessian): only its upper triangle leaves the kernel
+        return P_fn(Fd, T, p), A_fn(Fd, T, p).reshape(n2 * n2)[packed]
+
+    v_PA = over_cells(P_A_packed)
+
     @jax.jit
     def stress_tangent(F, T, p):
-        return v_P(F, T, p), v_A(F, T, p)
+        return v_PA(F, T, p)
 
     class Kernels:
         pass

@@ -20,7 +20,7 @@ from ..fem.kinematics import cell_geometry
 from ..materials.base import broadcast_parameters
 from ..model import Model
 from . import cpu
-from .qp import make_kernels
+from .qp import make_kernels, unpack_tangent
 from .sparse import SparsePattern, build_pattern
 
 
@@ -298,7 +298,7 @@ class System:
                 _, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
                 A = np.asarray(A)[: grp.cells.size]
             dF = np.einsum("cai,cqaj->cqij", du.reshape(-1, dim)[grp.conn], grp.dNdX)
-            dP = np.einsum("cqijkl,cqkl->cqij", np.asarray(A), dF)
+            dP = np.einsum("cqijkl,cqkl->cqij", unpack_tangent(np.asarray(A), dim), dF)
             cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out)
         return out
 
