@@ -38,7 +38,7 @@ def test_patch_affine_field_has_constant_F_and_zero_interior_residual(cell_type)
     assert np.abs(g[system.free_dofs]).max() < 1e-11 * max(1.0, scale)
 
 
-@pytest.mark.parametrize("cell_type", ["quad9", "triangle6", "hexahedron", "tetra10"])
+@pytest.mark.parametrize("cell_type", ["quad", "quad8", "quad9", "triangle6", "hexahedron", "tetra10"])
 @pytest.mark.parametrize("storage", ["upper", "full"])
 def test_residual_and_tangent_match_finite_differences(cell_type, storage, nh_params):
     mesh = distort(_mesh(cell_type), seed=4)

@@ -94,6 +94,7 @@ def newton(x0: np.ndarray,
     if not np.isfinite(E):
         raise ConvergenceError("the starting state is inadmissible (J <= 0 or a gel at its "
                                "dry state somewhere)")
+    energy_scale = max(abs(E), 1e-300)
     history: list[float] = []
     ref = residual_reference
     mode = options.tangent
@@ -137,9 +138,11 @@ def newton(x0: np.ndarray,
                 if E_try <= E + options.armijo * alpha * slope:
                     accepted = True
                     break
-                # near convergence the energy decrease is below round-off: accept a full
-                # step that reduces the residual
-                if abs(E_try - E) <= 1e-12 * max(1.0, abs(E)) and alpha == 1.0:
+                # near convergence the predicted decrease (the Newton decrement -g.d) falls
+                # below the rounding error of the energy, which sums terms that cancel (about
+                # 1e-9 of it on stiff problems): there the full step is taken when it reduces
+                # the residual
+                if alpha == 1.0 and -slope <= 1e-6 * energy_scale:
                     if np.linalg.norm(gradient(x_try)) < gnorm:
                         accepted = True
                         break
@@ -149,6 +152,7 @@ def newton(x0: np.ndarray,
                                    f"halvings (residual {gnorm:.3e})")
         last_update = float(np.max(np.abs(alpha * d)))
         x, E = x_try, E_try
+        energy_scale = max(energy_scale, abs(E))
     raise ConvergenceError(f"no convergence in {options.max_iterations} iterations "
                            f"(residual {history[-1]:.3e}, tolerance {tol:.3e})")
 
