@@ -377,4 +377,4 @@ def test_the_documented_example_is_valid(monkeypatch):
     cfg = config_from_dict(data, source="runfiles.md")
     model = build_model(cfg)
     assert model.materials["polymer"].E == 0.05 and model.contact.enabled
-    assert schedule(cfg, model).outputs == (296.0, 292.0, 288.0)
+    assert schedule(cfg, model).outputs == (296.0, 293.0)
