@@ -158,29 +158,28 @@ def newton(x0: np.ndarray,
 
 
 def _direction(g, K, projected, x, gradient_and_tangent, linear_solve):
-    try:
-        d = linear_solve(K, -g)
-        if float(g @ d) < 0.0:
-            return d
-    except NotPositiveDefinite:
-        pass
-    if not projected:
-        _, Kp = gradient_and_tangent(x, True)
+    """A descent direction: Newton on K; else on the projected tangent; else on the projected
+    tangent shifted by tau I (a PSD tangent can be singular: a mechanism); else -g."""
+
+    def descent(M):
         try:
-            d = linear_solve(Kp, -g)
-            if float(g @ d) < 0.0:
-                return d
+            d = linear_solve(M, -g)
         except NotPositiveDefinite:
-            pass
-    # a positive semi-definite tangent can be singular (a mechanism): shift it by tau I
+            return None
+        return d if float(g @ d) < 0.0 else None
+
+    d = descent(K)
+    if d is not None:
+        return d
     Kp = K if projected else gradient_and_tangent(x, True)[1]
+    if not projected:
+        d = descent(Kp)
+        if d is not None:
+            return d
     scale = float(np.max(np.abs(Kp.diagonal()))) or 1.0
     eye = sp.identity(Kp.shape[0], format="csr")
     for tau in scale * 10.0 ** np.arange(-8, 3):
-        try:
-            d = linear_solve(sp.csr_matrix(Kp + tau * eye), -g)
-            if float(g @ d) < 0.0:
-                return d
-        except NotPositiveDefinite:
-            continue
+        d = descent(sp.csr_matrix(Kp + tau * eye))
+        if d is not None:
+            return d
     return -g / max(1.0, float(np.linalg.norm(g)))
