@@ -131,26 +131,37 @@ def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, da
     kernel(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data, bool(project))
 
 
-@numba.njit(cache=True)
-def residual_into(dNdX, dV, P, cell_dofs, out):
-    """Add sum_q P : grad N dV of every cell to the global vector ``out`` (n_dofs,)."""
+@numba.njit(cache=True, parallel=True)
+def _residual_colored(dNdX, dV, P, cell_dofs, color_cells, color_ptr, out):
     n_cells, n_qp, npe, dim = dNdX.shape
-    for c in range(n_cells):
-        for q in range(n_qp):
-            w = dV[c, q]
-            for a in range(npe):
-                for i in range(dim):
-                    s = 0.0
-                    for J in range(dim):
-                        s += P[c, q, i, J] * dNdX[c, q, a, J]
-                    out[cell_dofs[c, a * dim + i]] += s * w
+    for k in range(color_ptr.size - 1):
+        for ii in numba.prange(color_ptr[k], color_ptr[k + 1]):
+            c = color_cells[ii]
+            for q in range(n_qp):
+                w = dV[c, q]
+                for a in range(npe):
+                    for i in range(dim):
+                        s = 0.0
+                        for J in range(dim):
+                            s += P[c, q, i, J] * dNdX[c, q, a, J]
+                        out[cell_dofs[c, a * dim + i]] += s * w
 
 
-@numba.njit(cache=True)
+def residual_into(dNdX, dV, P, cell_dofs, out, color_cells=None, color_ptr=None):
+    """Add sum_q P : grad N dV of every cell to the global vector ``out`` (n_dofs,); with a
+    colouring (see :func:`greedy_coloring`) the colour classes run in parallel."""
+    if color_cells is None:
+        color_cells = np.arange(dNdX.shape[0])
+        color_ptr = np.array([0, dNdX.shape[0]])
+    _residual_colored(dNdX, dV, np.ascontiguousarray(P), cell_dofs, color_cells, color_ptr,
+                      out)
+
+
+@numba.njit(cache=True, parallel=True)
 def deformation_gradient(u, cells, dNdX, out):
     """F = I + sum_a u_a (x) dN_a/dX into ``out`` (n_cells, n_qp, dim, dim); u (n_nodes, dim)."""
     n_cells, n_qp, npe, dim = dNdX.shape
-    for c in range(n_cells):
+    for c in numba.prange(n_cells):
         for q in range(n_qp):
             for i in range(dim):
                 for J in range(dim):

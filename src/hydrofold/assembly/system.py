@@ -230,7 +230,8 @@ class System:
         r = np.zeros(self.n_dofs)
         for grp in self.groups:
             P = np.asarray(grp.kernels.stress(*self._call_args(grp, u, T)))[: grp.cells.size]
-            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
+            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r, grp.color_order,
+                              grp.color_ptr)
         return r
 
     def gradient(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> np.ndarray:
@@ -261,7 +262,8 @@ class System:
             P = np.asarray(P)[:n]
             A = np.asarray(A)[:n]
             tangents.append(A)
-            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r)
+            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r, grp.color_order,
+                              grp.color_ptr)
             pos_a, pos_b = grp.pos[storage]
             cpu.tangent_into(grp.dNdX, grp.dV, A, pos_a, pos_b, grp.color_order,
                              grp.color_ptr, data, projected)
@@ -299,7 +301,8 @@ class System:
                 A = np.asarray(A)[: grp.cells.size]
             dF = np.einsum("cai,cqaj->cqij", du.reshape(-1, dim)[grp.conn], grp.dNdX)
             dP = np.einsum("cqijkl,cqkl->cqij", unpack_tangent(np.asarray(A), dim), dF)
-            cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out)
+            cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out, grp.color_order,
+                              grp.color_ptr)
         return out
 
     def max_step(self, u: np.ndarray, du: np.ndarray) -> float:
