@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
@@ -9,6 +10,11 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..fem.elements import get_element
+
+
+def _did_you_mean(name: str, known) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _frozen(a, dtype) -> np.ndarray:
@@ -83,7 +89,8 @@ class Mesh:
         if name == "all":
             return np.arange(self.n_cells)
         if name not in self.cell_regions:
-            raise ConfigError("region", f"unknown cell region {name!r}; known: "
+            raise ConfigError("region", f"unknown cell region {name!r}"
+                              f"{_did_you_mean(name, self.cell_regions)}; known: "
                               f"{', '.join(sorted(self.cell_regions)) or '(none)'}")
         return np.asarray(self.cell_regions[name])
 
@@ -102,8 +109,8 @@ class Mesh:
         if name in self.cell_regions or name == "all":
             return np.unique(self.cells[self.cells_of(name)])
         known = sorted(set(self.node_regions) | set(self.facet_regions) | set(self.cell_regions))
-        raise ConfigError("region", f"unknown region {name!r}; known: "
-                          f"{', '.join(known) or '(none)'}")
+        raise ConfigError("region", f"unknown region {name!r}{_did_you_mean(name, known)}; "
+                          f"known: {', '.join(known) or '(none)'}")
 
     def region_names(self) -> list[str]:
         return sorted(set(self.node_regions) | set(self.facet_regions) | set(self.cell_regions))
