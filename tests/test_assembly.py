@@ -124,3 +124,23 @@ def test_gravity_work_is_weight_times_displacement():
     u = np.zeros(system.n_dofs)
     u[1::2] = -0.1  # rigid translation down: energy drops by weight * 0.1
     assert system.energy(u, 300.0) == pytest.approx(-(1.0 * 0.1), rel=1e-12)
+
+
+@pytest.mark.parametrize("cell_type", ["quad9", "hexahedron"])
+def test_matrix_free_tangent_action_equals_the_assembled_tangent(cell_type, nh_params):
+    mesh = distort(_mesh(cell_type), seed=6)
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")])
+    system = System(model)
+    rng = np.random.default_rng(7)
+    u = 0.01 * rng.normal(size=system.n_dofs)
+    d = rng.normal(size=system.n_dofs)
+    _, K = system.gradient_and_tangent(u, 300.0, storage="full")
+    system._last_qp_tangents = None  # force the recomputation path too
+    for _ in range(2):
+        Kd = system.tangent_action(u, 300.0, d)
+        df = np.zeros(system.n_dofs)
+        df[system.free_dofs] = d[system.free_dofs]
+        assert np.allclose(system.tangent_action(u, 300.0, df)[system.free_dofs],
+                           K @ d[system.free_dofs], rtol=1e-12, atol=1e-12)
+        assert np.abs(Kd).max() > 1e-3
+        system.gradient_and_tangent(u, 300.0, storage="full")  # now from the cache

@@ -158,6 +158,27 @@ def residual_into(dNdX, dV, P, cell_dofs, out, color_cells=None, color_ptr=None)
 
 
 @numba.njit(cache=True, parallel=True)
+def tangent_stress(dF, A, out):
+    """dP = A : dF at every quadrature point from the packed tangent ``A``
+    (n_cells, n_qp, n_sym); dF and out (n_cells, n_qp, dim, dim)."""
+    n_cells, n_qp, dim, _ = dF.shape
+    d2 = dim * dim
+    for c in numba.prange(n_cells):
+        for q in range(n_qp):
+            m = 0
+            for i in range(dim):
+                for J in range(dim):
+                    out[c, q, i, J] = 0.0
+            for row in range(d2):
+                for col in range(row, d2):
+                    a = A[c, q, m]
+                    out[c, q, row // dim, row % dim] += a * dF[c, q, col // dim, col % dim]
+                    if col != row:
+                        out[c, q, col // dim, col % dim] += a * dF[c, q, row // dim, row % dim]
+                    m += 1
+
+
+@numba.njit(cache=True, parallel=True)
 def deformation_gradient(u, cells, dNdX, out):
     """F = I + sum_a u_a (x) dN_a/dX into ``out`` (n_cells, n_qp, dim, dim); u (n_nodes, dim)."""
     n_cells, n_qp, npe, dim = dNdX.shape

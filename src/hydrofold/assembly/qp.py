@@ -23,16 +23,6 @@ def embed(Fd, dim: int):
     return jnp.zeros((3, 3), Fd.dtype).at[:2, :2].set(Fd).at[2, 2].set(1.0)
 
 
-def unpack_tangent(A_packed: np.ndarray, dim: int) -> np.ndarray:
-    """Full ``(..., dim, dim, dim, dim)`` tangent from its packed upper triangle."""
-    n2 = dim * dim
-    i, j = np.triu_indices(n2)
-    full = np.empty(A_packed.shape[:-1] + (n2, n2))
-    full[..., i, j] = A_packed
-    full[..., j, i] = A_packed
-    return full.reshape(A_packed.shape[:-1] + (dim, dim, dim, dim))
-
-
 @lru_cache(maxsize=None)
 def make_kernels(energy: Callable, admissible: Callable, dim: int):
     """Jitted kernels for one material kind.
@@ -45,7 +35,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     - ``stress(F, T, p)`` -> P ``(n_cells, n_qp, dim, dim)``,
     - ``stress_tangent(F, T, p)`` -> (P, A packed ``(n_cells, n_qp, n_sym)``): the upper
       triangle (row-major) of A = d2W/dF2 as a ``dim^2 x dim^2`` matrix, n_sym =
-      dim^2 (dim^2 + 1) / 2; :func:`unpack_tangent` restores the full array.
+      dim^2 (dim^2 + 1) / 2.
 
     The projection of A onto the positive semi-definite cone (for the safeguarded Newton
     tangent) happens in the contraction kernel (:func:`hydrofold.assembly.cpu.tangent_into`).

@@ -20,7 +20,7 @@ from ..fem.kinematics import cell_geometry
 from ..materials.base import broadcast_parameters
 from ..model import Model
 from . import cpu
-from .qp import make_kernels, unpack_tangent
+from .qp import make_kernels
 from .sparse import SparsePattern, build_pattern
 
 
@@ -299,8 +299,12 @@ class System:
             else:
                 _, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
                 A = np.asarray(A)[: grp.cells.size]
-            dF = np.einsum("cai,cqaj->cqij", du.reshape(-1, dim)[grp.conn], grp.dNdX)
-            dP = np.einsum("cqijkl,cqkl->cqij", unpack_tangent(np.asarray(A), dim), dF)
+            n_cells, n_qp = grp.dV.shape
+            dF = np.empty((n_cells, n_qp, dim, dim))
+            cpu.deformation_gradient(du.reshape(-1, dim), grp.conn, grp.dNdX, dF)
+            dF -= np.eye(dim)  # the gradient of du alone
+            dP = np.empty_like(dF)
+            cpu.tangent_stress(dF, np.asarray(A), dP)
             cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out, grp.color_order,
                               grp.color_ptr)
         return out
