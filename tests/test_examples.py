@@ -2,7 +2,7 @@
 
 The regression values were measured at smoke size (``smoke=True``) on this code; each test
 also asserts the physically meaningful facts of its figure (mirror symmetry, opposite senses,
-equal arms, hinge angles growing on cooling). The 3D examples are marked slow.
+equal arms, hinge angles growing on cooling). Every example runs here at smoke size (CI).
 """
 
 from pathlib import Path
@@ -101,7 +101,7 @@ def test_hinged_square_smoke():
     assert np.all(np.diff(history, axis=0) > 0)  # every hinge folds further on cooling
 
 
-@pytest.mark.slow
+
 def test_starfish_smoke():
     _, out = run("starfish")
     final = out[284.0]
@@ -116,7 +116,7 @@ def test_starfish_smoke():
     assert np.all(np.diff(means) > 0)
 
 
-@pytest.mark.slow
+
 def test_box_smoke():
     _, out = run("box")
     final = out[273.0]
