@@ -152,3 +152,20 @@ def test_make_gif(tmp_path):
         make_gif([], tmp_path / "none.gif")
     with pytest.raises(ConfigError):
         make_gif(frames, tmp_path / "bad.gif", duration_s=0.0)
+
+
+def test_floor_and_supports_are_drawn(tmp_path):
+    import matplotlib.image as mpimg
+
+    from hydrofold.mesh import rectangle
+    from hydrofold.viz import plot_deformed_2d
+
+    mesh = rectangle(4.0, 1.0, 8, 2, "quad9")
+    u = np.zeros((mesh.n_nodes, 2))
+    ids = np.zeros(mesh.n_cells, dtype=int)
+    plain = plot_deformed_2d(mesh, u, ids, ["polymer"], tmp_path / "a.png", figsize=(6, 3))
+    plot_deformed_2d(mesh, u, ids, ["polymer"], tmp_path / "b.png", figsize=(6, 3),
+                     floor=((0.0, -0.2), (0.0, 1.0)), clamped_nodes=mesh.nodes_of("left"))
+    a, b = mpimg.imread(tmp_path / "a.png"), mpimg.imread(tmp_path / "b.png")
+    assert plain is not None and a.shape == b.shape
+    assert np.mean(np.any(np.abs(a - b) > 0.1, axis=-1)) > 0.005  # visibly more ink

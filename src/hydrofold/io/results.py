@@ -345,6 +345,20 @@ class RunFolder:
                 self.write_series_step(system, st, index)
             self.record_output(st, index)
 
+    def _floor(self):
+        contact = self.model.contact
+        return contact.floor if contact is not None and contact.enabled else None
+
+    def _clamped_nodes(self):
+        """Nodes with every component fixed (drawn as supports)."""
+        from ..model import Clamp
+
+        regions = [c.region for c in self.model.constraints
+                   if isinstance(c, Clamp) and c.components is None]
+        if not regions:
+            return None
+        return np.unique(np.concatenate([self.mesh.nodes_of(r) for r in regions]))
+
     def _frame(self, st, k: int) -> str:
         value = st.record.value
         label = (f"T={value:.3f}" if self.schedule.parameter == "temperature"
@@ -357,7 +371,8 @@ class RunFolder:
             from ..viz import plot_deformed_2d
             # one frame size for the whole run: the animation does not jump between frames
             plot_deformed_2d(self.mesh, st.displacement, self.material_ids, self.labels, path,
-                             title, figsize=(8.0, 5.0))
+                             title, figsize=(8.0, 5.0), floor=self._floor(),
+                             clamped_nodes=self._clamped_nodes())
         else:
             from ..viz import plot_deformed_3d
             plot_deformed_3d(self.mesh, st.displacement, self.material_ids, self.labels, path,

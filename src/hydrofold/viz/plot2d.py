@@ -104,6 +104,28 @@ def save_figure(fig, path: str | os.PathLike, dpi: float | None = None) -> Path:
     return write_bytes_atomic(path, buffer.getvalue())
 
 
+def _draw_floor(ax, floor, xlim, ylim) -> None:
+    """A rigid plane (point, normal) as a line with hatching on its far side."""
+    from matplotlib.patches import Polygon  # noqa: PLC0415
+
+    p = np.asarray(floor[0], float)[:2]
+    n = np.asarray(floor[1], float)[:2]
+    n = n / np.linalg.norm(n)
+    t = np.array([-n[1], n[0]])
+    span = 2.0 * max(xlim[1] - xlim[0], ylim[1] - ylim[0])
+    depth = 0.03 * span
+    a, b = p - span * t, p + span * t
+    ax.add_patch(Polygon([a, b, b - depth * n, a - depth * n], closed=True, facecolor="none",
+                         edgecolor=(0.35, 0.35, 0.35), hatch="////", linewidth=0.0, zorder=0))
+    ax.plot([a[0], b[0]], [a[1], b[1]], color=(0.25, 0.25, 0.25), linewidth=1.2, zorder=1)
+
+
+def _draw_support(ax, points: np.ndarray, width: float) -> None:
+    """Hatched marks at clamped nodes (as the paper's Fig. 3 marks the clamped portion)."""
+    ax.scatter(points[:, 0], points[:, 1], s=10, marker="x", color=(0.15, 0.15, 0.15),
+               alpha=0.7, zorder=4, linewidths=0.8)
+
+
 def _check_inputs(mesh: Mesh, displacement, material_ids, material_names, dim: int):
     u = np.asarray(displacement, dtype=float)
     if u.size == mesh.n_nodes * mesh.dim:
@@ -152,7 +174,8 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
                      title: str | None = None, show_undeformed: bool = False, ax=None, *,
                      colors: Mapping[str, str] | None = None,
                      figsize: tuple[float, float] | None = None, dpi: float = 100,
-                     limits=None, samples_per_edge: int = 8, cell_edges: bool = True):
+                     limits=None, samples_per_edge: int = 8, cell_edges: bool = True,
+                     floor=None, clamped_nodes=None):
     """Draw the deformed mesh filled by material colour and write a PNG.
 
     Parameters
@@ -172,6 +195,8 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     limits : ``((xmin, xmax), (ymin, ymax))`` of the view; None: the shape plus 4%. Give
         the same limits and figsize to every frame of an animation.
     samples_per_edge : points per quadratic edge of the drawn outlines.
+    floor : optional rigid plane ``(point, normal)`` drawn as hatched ground.
+    clamped_nodes : optional node indices held fixed, drawn as a hatched support.
     cell_edges : draw thin cell outlines (fainter, or none, where cells are only a few
         pixels wide; the body outline is always drawn).
 
@@ -255,6 +280,10 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     ax.add_collection(LineCollection(facet_curves(mesh, x, boundary, samples_per_edge),
                                      colors=_EDGE_COLOR, linewidths=1.1, zorder=3,
                                      capstyle="round", joinstyle="round"))
+    if floor is not None:
+        _draw_floor(ax, floor, (x0, x1), (y0, y1))
+    if clamped_nodes is not None and len(clamped_nodes):
+        _draw_support(ax, x[np.asarray(clamped_nodes)], (x1 - x0))
     ax.tick_params(labelsize=8)
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
