@@ -165,7 +165,7 @@ def test_floor_and_supports_are_drawn(tmp_path):
     ids = np.zeros(mesh.n_cells, dtype=int)
     plain = plot_deformed_2d(mesh, u, ids, ["polymer"], tmp_path / "a.png", figsize=(6, 3))
     plot_deformed_2d(mesh, u, ids, ["polymer"], tmp_path / "b.png", figsize=(6, 3),
-                     floor=((0.0, -0.2), (0.0, 1.0)), clamped_nodes=mesh.nodes_of("left"))
+                     floor=((0.0, -0.05), (0.0, 1.0)), clamped_nodes=mesh.nodes_of("left"))
     a, b = mpimg.imread(tmp_path / "a.png"), mpimg.imread(tmp_path / "b.png")
     assert plain is not None and a.shape == b.shape
     assert np.mean(np.any(np.abs(a - b) > 0.1, axis=-1)) > 0.005  # visibly more ink
