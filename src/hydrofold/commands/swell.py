@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import ConfigError, check_range
 from ..materials import swelling
+from ._common import plot_path
 
 DEFAULT_RANGE = (270.0, 320.0)
 N_TABLE_POINTS = 11  # temperatures tabulated over --range when no --temperature is given
@@ -70,17 +71,7 @@ def _validated(args) -> dict[str, Any]:
     if not temps and args.plot is None and args.range is None:
         raise ConfigError("--temperature", "give one or more temperatures (K), or --plot or "
                           "--range")
-    plot = None
-    if args.plot is not None:
-        plot = Path(args.plot)
-        if not plot.parent.is_dir():
-            raise ConfigError("--plot", f"directory {str(plot.parent)!r} does not exist")
-        from matplotlib.backend_bases import FigureCanvasBase
-
-        kinds = FigureCanvasBase.get_supported_filetypes()
-        if plot.suffix.lower().lstrip(".") not in kinds:
-            raise ConfigError("--plot", f"unsupported picture format {plot.suffix!r}; allowed: "
-                              + ", ".join("." + k for k in sorted(kinds)))
+    plot = plot_path(args.plot)
     mu = swelling.stress_free_mu(lambda0, t_ref, nv) if args.mu is None else \
         _finite("--mu", args.mu)
     if not temps:

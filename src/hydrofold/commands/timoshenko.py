@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, check_range
+from ._common import plot_path
 
 DEFAULT_PASSIVE_MODULI = (0.02, 0.05, 0.2, 1.0, 3.0)
 DEFAULT_TEMPERATURES = (299.5, 299.0, 298.0, 297.0, 296.0, 295.0, 294.0, 293.0, 292.0, 291.0,
@@ -73,19 +74,6 @@ def _finite(field: str, value: float, low: float | None = None,
     return v
 
 
-def _plot_path(value: str | None) -> Path | None:
-    if value is None:
-        return None
-    path = Path(value)
-    if not path.parent.is_dir():
-        raise ConfigError("--plot", f"directory {str(path.parent)!r} does not exist")
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    kinds = FigureCanvasBase.get_supported_filetypes()
-    if path.suffix.lower().lstrip(".") not in kinds:
-        raise ConfigError("--plot", f"unsupported picture format {path.suffix!r}; allowed: "
-                          + ", ".join("." + k for k in sorted(kinds)))
-    return path
 
 
 def formula_report(m: float, n: float, strain: float, thickness: float) -> dict[str, Any]:
@@ -176,7 +164,7 @@ def plot_chart(path: Path, chart) -> None:
 def _run_gel(args) -> int:
     from ..analysis.timoshenko import gel_bilayer_chart
 
-    plot = _plot_path(args.plot)
+    plot = plot_path(args.plot)
     moduli = [_finite("--passive-modulus", E, 0.0) for E in args.passive_modulus]
     temps = [_finite("--temperature", T, 0.0) for T in args.temperature]
     length = _finite("--length", args.length, 0.0)
