@@ -53,17 +53,6 @@ def run(nx: int, ny: int, cell_type: str, stop: float, samples: int, repeat: int
     model = bilayer_strip(nx, ny, cell_type)
     system = build_system(model)
     term = system.extra_terms[0]
-    # exact barrier Hessian with the exact tangent (as proposed for System; docs/contact.md)
-    mode = {"project": True}
-    gradient_and_tangent, hessian = system.gradient_and_tangent, term.hessian
-
-    def gt(u, T, load_factor=1.0, projected=False, storage="upper"):
-        mode["project"] = projected
-        return gradient_and_tangent(u, T, load_factor, projected, storage)
-
-    system.gradient_and_tangent = gt
-    term.hessian = lambda u, project=None: hessian(u, mode["project"] if project is None
-                                                   else project)
     iterates: list[tuple[float, np.ndarray, np.ndarray]] = []
     current_T = {"T": 300.0}
     max_step = term.max_step

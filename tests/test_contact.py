@@ -76,25 +76,6 @@ def tip_rotation(points, displacements, bottom, top):
     return angle
 
 
-def exact_contact_tangent_near_convergence(system):
-    """Let the System's exact tangent (``projected=False``, used by Newton near convergence)
-    include the exact barrier Hessian, as the change proposed to ``System.
-    gradient_and_tangent`` does (``docs/contact.md``). Without it a sliding contact converges
-    only linearly. A no-op once the System passes ``project`` itself."""
-    term = system.extra_terms[0]
-    mode = {"project": True}
-    gradient_and_tangent, hessian = system.gradient_and_tangent, term.hessian
-
-    def gt(u, T, load_factor=1.0, projected=False, storage="upper"):
-        mode["project"] = projected
-        return gradient_and_tangent(u, T, load_factor, projected, storage)
-
-    def h(u, project=None):
-        return hessian(u, mode["project"] if project is None else project)
-
-    system.gradient_and_tangent, term.hessian = gt, h
-
-
 # ------------------------------------------------------------------------------ surface
 @pytest.mark.parametrize("cell_type, n_pieces", [("quad", 1), ("quad9", 2)])
 def test_surface_2d_segments_through_all_boundary_nodes(cell_type, n_pieces):
@@ -218,7 +199,6 @@ def test_block_resting_on_the_floor_carries_its_weight():
                   contact=ContactOptions(floor=((0.0, 0.0), (0.0, 1.0))))
     system = build_system(model)
     term = system.extra_terms[0]
-    exact_contact_tangent_near_convergence(system)
     result = simulate(system, Schedule("load", 0.0, 1.0, temperature=300.0,
                                        steps=ContinuationOptions(initial_step=0.5)),
                       linear_solver="superlu")
@@ -358,7 +338,6 @@ def test_pressed_blocks_contact_force_balances_the_applied_load():
                    Prescribed("upper_top", 1, -0.05)], contact=ContactOptions())
     system = build_system(model)
     term = system.extra_terms[0]
-    exact_contact_tangent_near_convergence(system)
     distances = []
     hessian = term.hessian
 
@@ -413,7 +392,6 @@ def test_bilayer_rolls_past_a_full_turn_onto_itself():
     mesh = model.mesh
     system = build_system(model)
     term = system.extra_terms[0]
-    exact_contact_tangent_near_convergence(system)
     distances, energies = [], []
     solve = [0]
     hessian, begin_solve, gradient_and_tangent = (term.hessian, term.begin_solve,
