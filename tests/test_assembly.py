@@ -90,11 +90,27 @@ def test_changing_temperature_or_parameters_does_not_recompile():
     sys1 = System(Model(mesh, {"all": NeoHookean(E=E, nu=0.3)}, [Clamp("left")]))
     u = np.zeros(sys1.n_dofs)
     sys1.gradient_and_tangent(u, 300.0)
-    kern = sys1.groups[0].kernels.stress_tangent
+    assert sys1.groups[0].isotropic  # the invariant kernels: derivatives in (I1, I2, J)
+    kern = sys1.groups[0].kernels.derivatives
     n0 = kern._cache_size()
     sys2 = System(Model(mesh, {"all": NeoHookean(E=2 * E, nu=0.25)}, [Clamp("left")]))
     sys2.gradient_and_tangent(u, 284.0)
     sys1.gradient_and_tangent(u, 273.0)
+    assert sys2.groups[0].kernels.derivatives is kern
+    assert kern._cache_size() == n0
+
+
+def test_changing_parameters_of_a_user_energy_does_not_recompile(nh_params):
+    mesh = _mesh("quad9")
+    sys1 = System(Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")]))
+    u = np.zeros(sys1.n_dofs)
+    sys1.gradient_and_tangent(u, 300.0)
+    assert not sys1.groups[0].isotropic  # W(F): P and A by JAX in F
+    kern = sys1.groups[0].kernels.stress_tangent
+    n0 = kern._cache_size()
+    doubled = {k: 2 * np.asarray(v) for k, v in nh_params.items()}
+    sys2 = System(Model(mesh, {"all": UserMaterial(neo_hookean_W, doubled)}, [Clamp("left")]))
+    sys2.gradient_and_tangent(u, 284.0)
     assert sys2.groups[0].kernels.stress_tangent is kern
     assert kern._cache_size() == n0
 

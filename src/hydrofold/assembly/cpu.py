@@ -9,6 +9,8 @@ write conflicts.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -47,88 +49,410 @@ def _project_psd(M):
 
 
 @numba.njit(cache=True, inline="always")
-def _cell_tangent(c, dNdX, dV, A, pair_upper, pair_lower, data, project, dim):
-    """K_e of cell ``c`` scattered into ``data`` (``dim`` a compile-time constant at the
-    call sites below, so that the short loops are unrolled)."""
-    n_qp = dNdX.shape[1]
-    npe = dNdX.shape[2]
+def _embedded(F, c, q, dim, F3):
+    """The 3x3 deformation gradient at (c, q) into ``F3`` (plane strain: F33 = 1)."""
+    for i in range(3):
+        for K in range(3):
+            F3[i, K] = 1.0 if i == K else 0.0
+    for i in range(dim):
+        for K in range(dim):
+            F3[i, K] = F[c, q, i, K]
+
+
+@numba.njit(cache=True, inline="always")
+def _invariant_gradients(F3, dI, with_I2, b):
+    """dI1/dF = 2F, dJ/dF = cof F and (``with_I2``) dI2/dF = 2 (I1 F - F F^T F) into ``dI``
+    (3, 3, 3), ``b`` (3, 3) a scratch; returns I1."""
+    I1 = 0.0
+    for i in range(3):
+        for K in range(3):
+            I1 += F3[i, K] * F3[i, K]
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for K in range(3):
+            K1, K2 = (K + 1) % 3, (K + 2) % 3
+            dI[0, i, K] = 2.0 * F3[i, K]
+            dI[2, i, K] = F3[i1, K1] * F3[i2, K2] - F3[i1, K2] * F3[i2, K1]
+    if with_I2:
+        for i in range(3):
+            for j in range(3):  # b = F F^T into the scratch
+                b[i, j] = F3[i, 0] * F3[j, 0] + F3[i, 1] * F3[j, 1] + F3[i, 2] * F3[j, 2]
+        for i in range(3):
+            for K in range(3):
+                bF = b[i, 0] * F3[0, K] + b[i, 1] * F3[1, K] + b[i, 2] * F3[2, K]
+                dI[1, i, K] = 2.0 * (I1 * F3[i, K] - bF)
+    else:
+        for i in range(3):
+            for K in range(3):
+                dI[1, i, K] = 0.0
+    return I1
+
+
+@numba.njit(cache=True, inline="always")
+def _isotropic_stress(F3, Dq, dI, b, P, c, q, dim):
+    """P = w_1 dI1/dF + w_2 dI2/dF + w_J dJ/dF (the in-plane block) into P[c, q]; ``b``
+    (3, 3) a scratch."""
+    _invariant_gradients(F3, dI, Dq[1] != 0.0, b)
+    for i in range(dim):
+        for K in range(dim):
+            P[c, q, i, K] = Dq[0] * dI[0, i, K] + Dq[1] * dI[1, i, K] + Dq[2] * dI[2, i, K]
+
+
+@numba.njit(cache=True, inline="always")
+def _isotropic_tangent(F3, Dq, dI, V, out, ln, w, dim):
+    """w A into out[:, :, ln], A = d2W/dF2 (the in-plane block, dim^2 x dim^2) of
+    W = w(I1, I2, J), by the chain rule through the invariants:
+
+        A = sum_m w_m d2I_m/dF2 + sum_mn w_mn dI_m/dF (x) dI_n/dF,
+        d2I1 = 2 d_ij d_KL,
+        d2I2 = 4 F_iK F_jL + 2 I1 d_ij d_KL - 2 (d_ij C_KL + F_iL F_jK + b_ij d_KL),
+        d2J = e_ijm e_KLN F_mN.
+
+    ``Dq`` holds (w_1, w_2, w_J, w_11, w_12, w_1J, w_22, w_2J, w_JJ); the I2 terms are skipped
+    where every derivative in I2 is zero (energies without I2)."""
+    w1, w2, wJ = Dq[0], Dq[1], Dq[2]
+    # the symmetric 3x3 Hessian of w in (I1, I2, J)
+    H00, H01, H02, H11, H12, H22 = Dq[3], Dq[4], Dq[5], Dq[6], Dq[7], Dq[8]
+    with_I2 = w2 != 0.0 or H01 != 0.0 or H11 != 0.0 or H12 != 0.0
+    I1 = _invariant_gradients(F3, dI, with_I2, V[0])  # V is set below
+    for i in range(dim):
+        for K in range(dim):
+            g0, g1, g2 = dI[0, i, K], dI[1, i, K], dI[2, i, K]
+            V[0, i, K] = H00 * g0 + H01 * g1 + H02 * g2
+            V[1, i, K] = H01 * g0 + H11 * g1 + H12 * g2
+            V[2, i, K] = H02 * g0 + H12 * g1 + H22 * g2
+    d2 = dim * dim
+    # the upper triangle: rank-one terms and d2I1
+    for r in range(d2):
+        i, K = r // dim, r % dim
+        g0, g1, g2 = dI[0, i, K], dI[1, i, K], dI[2, i, K]
+        for s in range(r, d2):
+            j, L = s // dim, s % dim
+            out[r, s, ln] = g0 * V[0, j, L] + g1 * V[1, j, L] + g2 * V[2, j, L]
+        out[r, r, ln] += 2.0 * w1
+    # d2J: e_ijm e_KLN F_mN, nonzero for i != j and K != L (upper triangle: i < j)
+    for i in range(dim):
+        for j in range(i + 1, dim):
+            m = 3 - i - j
+            sij = 1.0 if j - i == 1 else -1.0  # e_ijm for i < j
+            for K in range(dim):
+                for L in range(dim):
+                    if K != L:
+                        sKL = 1.0 if (L - K) % 3 == 1 else -1.0
+                        out[i * dim + K, j * dim + L, ln] += wJ * sij * sKL * F3[m, 3 - K - L]
+    if with_I2 and w2 != 0.0:  # d2I2
+        for r in range(d2):
+            i, K = r // dim, r % dim
+            for s in range(r, d2):
+                j, L = s // dim, s % dim
+                t = 4.0 * F3[i, K] * F3[j, L] - 2.0 * F3[i, L] * F3[j, K]
+                if i == j:
+                    t -= 2.0 * (F3[0, K] * F3[0, L] + F3[1, K] * F3[1, L] + F3[2, K] * F3[2, L])
+                if K == L:
+                    t -= 2.0 * (F3[i, 0] * F3[j, 0] + F3[i, 1] * F3[j, 1] + F3[i, 2] * F3[j, 2])
+                    if i == j:
+                        t += 2.0 * I1
+                out[r, s, ln] += w2 * t
+    for r in range(d2):
+        out[r, r, ln] *= w
+        for s in range(r + 1, d2):
+            v = out[r, s, ln] * w
+            out[r, s, ln] = v
+            out[s, r, ln] = v
+
+
+#: Floating-point licence of the contraction kernels: fused multiply-adds and reordered sums
+#: (results change in the last bits only; no assumption about NaN or infinity).
+FAST = {"contract", "reassoc"}
+
+#: Cells per block in the tangent kernel: every operation of the contraction runs over the
+#: cells of a block at once (independent work in flight, shared loop overhead; measured 1.45x
+#: faster than cell by cell on hex8).
+LANES = 8
+
+
+class CellBlocks(NamedTuple):
+    """Cells of one colour grouped into blocks of :data:`LANES` (built by :func:`cell_blocks`).
+
+    cells (n_blocks, LANES): cell indices, -1 in the padding of a colour's last block;
+    block_ptr (n_colours + 1,): blocks of colour k are block_ptr[k]:block_ptr[k + 1];
+    dNdX (n_blocks, n_qp, npe, dim, LANES) and dV (n_blocks, n_qp, LANES): the geometry
+    with the cell last (zero weight in padding lanes)."""
+
+    cells: np.ndarray
+    block_ptr: np.ndarray
+    dNdX: np.ndarray
+    dV: np.ndarray
+
+
+def cell_blocks(dNdX: np.ndarray, dV: np.ndarray, color_order: np.ndarray,
+                color_ptr: np.ndarray) -> CellBlocks:
+    """Blocks of :data:`LANES` cells of equal colour (no two share a node) with their
+    geometry rearranged cell-last."""
+    rows, ptr = [], [0]
+    for k in range(color_ptr.size - 1):
+        cc = color_order[color_ptr[k]:color_ptr[k + 1]]
+        cc = np.concatenate([cc, -np.ones((-cc.size) % LANES, dtype=cc.dtype)])
+        rows.append(cc.reshape(-1, LANES))
+        ptr.append(ptr[-1] + rows[-1].shape[0])
+    cells = np.concatenate(rows).astype(np.int64)
+    safe = np.where(cells < 0, 0, cells)
+    dN = np.ascontiguousarray(np.moveaxis(dNdX[safe], 1, 4))
+    w = np.ascontiguousarray(np.moveaxis(dV[safe], 1, 2)) * (cells >= 0)[:, None, :]
+    return CellBlocks(cells, np.asarray(ptr, dtype=np.int64), dN, np.ascontiguousarray(w))
+
+
+@numba.njit(cache=True, inline="always", fastmath=FAST)
+def _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data, project, dim,
+                   isotropic, Ke, G, Aq, Al, F3, dI, V):
+    """K_e of the cells of block ``blk`` scattered into ``data`` (``dim`` and ``isotropic``
+    compile-time constants at the call sites below, so that the short loops are unrolled and
+    the unused branch removed). The quadrature-point tangents come from the packed ``A`` or,
+    with ``isotropic``, from F and the invariant derivatives ``D``."""
+    n_qp = dN.shape[1]
+    npe = dN.shape[2]
     nde = npe * dim
     d2 = dim * dim
-    Ke = np.zeros((nde, nde))
-    G = np.empty((npe, dim, dim, dim))
-    Aq = np.empty((d2, d2))
+    Ke[:] = 0.0
     for q in range(n_qp):
-        w = dV[c, q]
-        m = 0
-        for row in range(d2):  # unpack the upper triangle (A is major-symmetric)
-            for col in range(row, d2):
-                Aq[row, col] = A[c, q, m]
-                Aq[col, row] = A[c, q, m]
-                m += 1
-        if project:
-            _project_psd(Aq)
+        if not isotropic and not project:  # unpack the upper triangle (A is major-symmetric)
+            m = 0
+            for row in range(d2):
+                for col in range(row, d2):
+                    for ln in range(LANES):
+                        c = cells[blk, ln]
+                        v = A[c if c >= 0 else cells[blk, 0], q, m] * dV[blk, q, ln]
+                        Al[row, col, ln] = v
+                        Al[col, row, ln] = v
+                    m += 1
+        else:
+            for ln in range(LANES):  # the quadrature-point tangents, times the weight
+                c = cells[blk, ln]
+                if c < 0:
+                    c = cells[blk, 0]
+                w = dV[blk, q, ln]
+                if isotropic:
+                    _embedded(F, c, q, dim, F3)
+                    if not project:
+                        _isotropic_tangent(F3, D[c, q], dI, V, Al, ln, w, dim)
+                        continue
+                    _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
+                else:
+                    m = 0
+                    for row in range(d2):
+                        for col in range(row, d2):
+                            Aq[row, col, 0] = A[c, q, m]
+                            Aq[col, row, 0] = A[c, q, m]
+                            m += 1
+                _project_psd(Aq[:, :, 0])
+                for row in range(d2):
+                    for col in range(d2):
+                        Al[row, col, ln] = Aq[row, col, 0] * w
+        # G[b, i, J, k] = sum_L A[iJ, kL] dN_b,L;  K_e[(a, i), (b, k)] += sum_J dN_a,J G[b, i, J, k]
         for b in range(npe):
             for i in range(dim):
                 for J in range(dim):
-                    for kk in range(dim):
-                        s = 0.0
-                        for L in range(dim):
-                            s += Aq[i * dim + J, kk * dim + L] * dNdX[c, q, b, L]
-                        G[b, i, J, kk] = s * w
+                    for k in range(dim):
+                        for ln in range(LANES):
+                            v = 0.0
+                            for L in range(dim):
+                                v += Al[i * dim + J, k * dim + L, ln] * dN[blk, q, b, L, ln]
+                            G[b, i, J, k, ln] = v
         for a in range(npe):
             for i in range(dim):
                 r = a * dim + i
                 for b in range(a, npe):
-                    k0 = i if b == a else 0
-                    for kk in range(k0, dim):
-                        s = 0.0
-                        for J in range(dim):
-                            s += dNdX[c, q, a, J] * G[b, i, J, kk]
-                        Ke[r, b * dim + kk] += s
-    p = 0
-    for r in range(nde):
-        for s2 in range(r, nde):
-            v = Ke[r, s2]
-            iu = pair_upper[c, p]
-            if iu >= 0:
-                data[iu] += v
-            il = pair_lower[c, p]
-            if il >= 0:
-                data[il] += v
-            p += 1
+                    for k in range(dim):  # (the lower half of the diagonal block unused)
+                        for ln in range(LANES):
+                            v = 0.0
+                            for J in range(dim):
+                                v += dN[blk, q, a, J, ln] * G[b, i, J, k, ln]
+                            Ke[r, b * dim + k, ln] += v
+    for ln in range(LANES):
+        c = cells[blk, ln]
+        if c < 0:
+            continue
+        p = 0
+        for r in range(nde):
+            for s in range(r, nde):
+                v = Ke[r, s, ln]
+                iu = pair_upper[c, p]
+                if iu >= 0:
+                    data[iu] += v
+                il = pair_lower[c, p]
+                if il >= 0:
+                    data[il] += v
+                p += 1
 
 
-@numba.njit(cache=True, parallel=True)
-def _tangent_into_2d(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
-                     project):
-    for k in range(color_ptr.size - 1):
-        for ii in numba.prange(color_ptr[k], color_ptr[k + 1]):
-            _cell_tangent(color_cells[ii], dNdX, dV, A, pair_upper, pair_lower, data,
-                          project, 2)
+@numba.njit(cache=True, parallel=True, fastmath=FAST)
+def _tangent_into_2d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
+        data, project, n_chunks):
+    npe = dN.shape[2]
+    for k in range(block_ptr.size - 1):
+        n_blocks = block_ptr[k + 1] - block_ptr[k]
+        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
+            Ke = np.empty((npe * 2, npe * 2, LANES))
+            G = np.empty((npe, 2, 2, 2, LANES))
+            Al = np.empty((4, 4, LANES))
+            Aq = np.empty((4, 4, 1))
+            F3 = np.empty((3, 3))
+            dI = np.empty((3, 3, 3))
+            V = np.empty((3, 3, 3))
+            lo = block_ptr[k] + (n_blocks * t) // n_chunks
+            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
+            for blk in range(lo, hi):
+                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
+                               project, 2, False, Ke, G, Aq, Al, F3, dI, V)
 
 
-@numba.njit(cache=True, parallel=True)
-def _tangent_into_3d(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
-                     project):
-    for k in range(color_ptr.size - 1):
-        for ii in numba.prange(color_ptr[k], color_ptr[k + 1]):
-            _cell_tangent(color_cells[ii], dNdX, dV, A, pair_upper, pair_lower, data,
-                          project, 3)
+@numba.njit(cache=True, parallel=True, fastmath=FAST)
+def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
+        data, project, n_chunks):
+    npe = dN.shape[2]
+    for k in range(block_ptr.size - 1):
+        n_blocks = block_ptr[k + 1] - block_ptr[k]
+        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
+            Ke = np.empty((npe * 2, npe * 2, LANES))
+            G = np.empty((npe, 2, 2, 2, LANES))
+            Al = np.empty((4, 4, LANES))
+            Aq = np.empty((4, 4, 1))
+            F3 = np.empty((3, 3))
+            dI = np.empty((3, 3, 3))
+            V = np.empty((3, 3, 3))
+            lo = block_ptr[k] + (n_blocks * t) // n_chunks
+            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
+            for blk in range(lo, hi):
+                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
+                               project, 2, True, Ke, G, Aq, Al, F3, dI, V)
 
 
-def tangent_into(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data,
-                 project=False):
+@numba.njit(cache=True, parallel=True, fastmath=FAST)
+def _tangent_into_3d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
+        data, project, n_chunks):
+    npe = dN.shape[2]
+    for k in range(block_ptr.size - 1):
+        n_blocks = block_ptr[k + 1] - block_ptr[k]
+        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
+            Ke = np.empty((npe * 3, npe * 3, LANES))
+            G = np.empty((npe, 3, 3, 3, LANES))
+            Al = np.empty((9, 9, LANES))
+            Aq = np.empty((9, 9, 1))
+            F3 = np.empty((3, 3))
+            dI = np.empty((3, 3, 3))
+            V = np.empty((3, 3, 3))
+            lo = block_ptr[k] + (n_blocks * t) // n_chunks
+            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
+            for blk in range(lo, hi):
+                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
+                               project, 3, False, Ke, G, Aq, Al, F3, dI, V)
+
+
+@numba.njit(cache=True, parallel=True, fastmath=FAST)
+def _tangent_isotropic_into_3d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
+        data, project, n_chunks):
+    npe = dN.shape[2]
+    for k in range(block_ptr.size - 1):
+        n_blocks = block_ptr[k + 1] - block_ptr[k]
+        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
+            Ke = np.empty((npe * 3, npe * 3, LANES))
+            G = np.empty((npe, 3, 3, 3, LANES))
+            Al = np.empty((9, 9, LANES))
+            Aq = np.empty((9, 9, 1))
+            F3 = np.empty((3, 3))
+            dI = np.empty((3, 3, 3))
+            V = np.empty((3, 3, 3))
+            lo = block_ptr[k] + (n_blocks * t) // n_chunks
+            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
+            for blk in range(lo, hi):
+                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
+                               project, 3, True, Ke, G, Aq, Al, F3, dI, V)
+
+
+def tangent_into(blocks: CellBlocks, A, pair_upper, pair_lower, data, project=False):
     """Add sum_q B^T A B dV of every cell to ``data``.
 
-    dNdX (n_cells, n_qp, npe, dim); dV (n_cells, n_qp); A (n_cells, n_qp, n_sym): the upper
-    triangle, row-major, of each d2W/dF2 as a dim^2 x dim^2 matrix;
-    pair_upper/pair_lower (n_cells, n_pairs) int64 data positions of local pair (r <= s) and of
-    its transpose (-1: skip); colours: cells color_cells[color_ptr[k]:color_ptr[k+1]].
-    ``project``: use the projection of each A (as a dim^2 x dim^2 matrix) onto the positive
-    semi-definite cone, so that the assembled matrix is PSD by construction.
+    ``blocks`` from :func:`cell_blocks`; A (n_cells, n_qp, n_sym): the upper triangle,
+    row-major, of each d2W/dF2 as a dim^2 x dim^2 matrix; pair_upper/pair_lower
+    (n_cells, n_pairs) int64 data positions of local pair (r <= s) and of its transpose
+    (-1: skip). ``project``: use the projection of each A (as a dim^2 x dim^2 matrix) onto
+    the positive semi-definite cone, so that the assembled matrix is PSD by construction.
     """
-    kernel = _tangent_into_3d if dNdX.shape[3] == 3 else _tangent_into_2d
-    kernel(dNdX, dV, A, pair_upper, pair_lower, color_cells, color_ptr, data, bool(project))
+    kernel = _tangent_into_3d if blocks.dNdX.shape[3] == 3 else _tangent_into_2d
+    none = np.zeros((1, 1, 1, 1))
+    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, A, none, none[0],
+           pair_upper, pair_lower, data, bool(project), 4 * numba.get_num_threads())
+
+
+def isotropic_tangent_into(blocks: CellBlocks, F, D, pair_upper, pair_lower, data,
+                           project=False):
+    """:func:`tangent_into` of an isotropic energy w(I1, I2, J): the quadrature-point tangents
+    from F ``(n_cells, n_qp, dim, dim)`` and the invariant derivatives ``D``
+    ``(n_cells, n_qp, 9)`` (:func:`hydrofold.assembly.qp.make_invariant_kernels`), formed in
+    the kernel (no tangent array in memory)."""
+    kernel = (_tangent_isotropic_into_3d if blocks.dNdX.shape[3] == 3
+              else _tangent_isotropic_into_2d)
+    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, np.zeros((1, 1, 1)), F, D,
+           pair_upper, pair_lower, data, bool(project), 4 * numba.get_num_threads())
+
+
+@numba.njit(cache=True, parallel=True)
+def invariants_of(F, out):
+    """(I1, I2, J) of every F ``(n_cells, n_qp, dim, dim)`` (embedded in 3x3 with F33 = 1 in
+    plane strain) into ``out`` ``(n_cells, n_qp, 3)``."""
+    n_cells, n_qp, dim, _ = F.shape
+    for c in numba.prange(n_cells):
+        F3 = np.empty((3, 3))
+        for q in range(n_qp):
+            _embedded(F, c, q, dim, F3)
+            trC = 0.0
+            trC2 = 0.0
+            for K in range(3):
+                for L in range(3):
+                    CKL = F3[0, K] * F3[0, L] + F3[1, K] * F3[1, L] + F3[2, K] * F3[2, L]
+                    trC2 += CKL * CKL
+                    if K == L:
+                        trC += CKL
+            out[c, q, 0] = trC
+            out[c, q, 1] = 0.5 * (trC * trC - trC2)
+            out[c, q, 2] = (F3[0, 0] * (F3[1, 1] * F3[2, 2] - F3[1, 2] * F3[2, 1])
+                            - F3[0, 1] * (F3[1, 0] * F3[2, 2] - F3[1, 2] * F3[2, 0])
+                            + F3[0, 2] * (F3[1, 0] * F3[2, 1] - F3[1, 1] * F3[2, 0]))
+
+
+@numba.njit(cache=True, parallel=True)
+def isotropic_stress(F, D, out):
+    """P = dW/dF of W = w(I1, I2, J) at every quadrature point from F and the invariant
+    derivatives ``D`` (only the first three, w_1, w_2, w_J, are used) into ``out``."""
+    n_cells, n_qp, dim, _ = F.shape
+    for c in numba.prange(n_cells):
+        F3 = np.empty((3, 3))
+        dI = np.empty((3, 3, 3))
+        b = np.empty((3, 3))
+        for q in range(n_qp):
+            _embedded(F, c, q, dim, F3)
+            _isotropic_stress(F3, D[c, q], dI, b, out, c, q, dim)
+
+
+@numba.njit(cache=True, parallel=True)
+def isotropic_tangent_stress(F, D, dF, out):
+    """dP = A : dF at every quadrature point, A the tangent of W = w(I1, I2, J) formed from F
+    and the invariant derivatives ``D``; dF and out ``(n_cells, n_qp, dim, dim)``."""
+    n_cells, n_qp, dim, _ = F.shape
+    d2 = dim * dim
+    for c in numba.prange(n_cells):
+        F3 = np.empty((3, 3))
+        dI = np.empty((3, 3, 3))
+        V = np.empty((3, 3, 3))
+        Aq = np.empty((d2, d2, 1))
+        for q in range(n_qp):
+            _embedded(F, c, q, dim, F3)
+            _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
+            for r in range(d2):
+                s = 0.0
+                for t in range(d2):
+                    s += Aq[r, t, 0] * dF[c, q, t // dim, t % dim]
+                out[c, q, r // dim, r % dim] = s
 
 
 @numba.njit(cache=True, parallel=True)

@@ -88,3 +88,62 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     k.stress_tangent = stress_tangent
     k.W = W
     return k
+
+
+#: Order of the invariant derivatives per quadrature point in :func:`make_invariant_kernels`:
+#: the gradient (w_1, w_2, w_J), then the upper triangle of the Hessian, row-major.
+INVARIANT_DERIVATIVES = ("w_1", "w_2", "w_J", "w_11", "w_12", "w_1J", "w_22", "w_2J", "w_JJ")
+
+
+@lru_cache(maxsize=None)
+def make_invariant_kernels(w: Callable, condition: Callable):
+    """Jitted kernels of an isotropic energy ``w(I1, I2, J, T, params)`` and its admissibility
+    ``condition(I1, I2, J, T, params)`` (see :mod:`hydrofold.materials.invariants`).
+
+    Each takes ``I`` ``(n_cells, n_qp, 3)`` (the invariants of the 3x3 F at every quadrature
+    point, plane strain included), ``T`` and ``params`` (dict of ``(n_cells,)`` arrays):
+
+    - ``density(I, T, p)`` -> (energy density ``(n_cells, n_qp)``, 0 where inadmissible;
+      admissibility, bool),
+    - ``derivatives(I, T, p)`` -> ``(n_cells, n_qp, 9)``: the first and second derivatives of
+      ``w`` in the invariants, in the order :data:`INVARIANT_DERIVATIVES`.
+
+    The stress and tangent in F follow by the chain rule in the numba kernels
+    (:mod:`hydrofold.assembly.cpu`).
+    """
+
+    def w3(x, T, p):
+        return w(x[0], x[1], x[2], T, p)
+
+    def ok3(x, T, p):
+        return condition(x[0], x[1], x[2], T, p)
+
+    grad = jax.grad(w3)
+    hess = jax.hessian(w3)
+    upper = np.triu_indices(3)
+
+    def derivs(x, T, p):
+        return jnp.concatenate([grad(x, T, p), hess(x, T, p)[upper]])
+
+    def over_cells(f):
+        per_qp = jax.vmap(f, in_axes=(0, None, None))
+        return jax.vmap(per_qp, in_axes=(0, None, 0))
+
+    v_w, v_ok, v_d = (over_cells(f) for f in (w3, ok3, derivs))
+
+    @jax.jit
+    def density(I, T, p):
+        good = v_ok(I, T, p)
+        return jnp.where(good, v_w(I, T, p), 0.0), good
+
+    @jax.jit
+    def derivatives(I, T, p):
+        return v_d(I, T, p)
+
+    class InvariantKernels:
+        pass
+
+    k = InvariantKernels()
+    k.density = density
+    k.derivatives = derivatives
+    return k

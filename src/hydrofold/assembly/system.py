@@ -18,9 +18,10 @@ import scipy.sparse as sp
 from .._jax import jnp
 from ..fem.kinematics import cell_geometry
 from ..materials.base import broadcast_parameters
+from ..materials.invariants import IsotropicCondition, IsotropicEnergy
 from ..model import Model
 from . import cpu
-from .qp import make_kernels
+from .qp import make_invariant_kernels, make_kernels
 from .sparse import SparsePattern, build_pattern
 
 
@@ -67,8 +68,11 @@ class _Group:
     color_order: np.ndarray
     color_ptr: np.ndarray
     pos: dict  # storage -> (pos_a, pos_b) restricted to this group
+    isotropic: bool = False  # kernels of w(I1, I2, J): the chain rule in the numba kernels
+    blocks: cpu.CellBlocks | None = None  # the cells in blocks for the tangent kernel
     padded_params: dict | None = None
     F_buffer: np.ndarray | None = None
+    I_buffer: np.ndarray | None = None
 
 
 class System:
@@ -135,12 +139,18 @@ class System:
                       for k in names}
             conn = mesh.cells[cells]
             order, ptr = cpu.greedy_coloring(conn, mesh.n_nodes)
-            self.groups.append(_Group(make_kernels(energy, admissible, dim), cells, params,
+            isotropic = (isinstance(energy, IsotropicEnergy)
+                         and isinstance(admissible, IsotropicCondition))
+            kernels = (make_invariant_kernels(energy.w, admissible.condition) if isotropic
+                       else make_kernels(energy, admissible, dim))
+            self.groups.append(_Group(kernels, cells, params,
                                       np.ascontiguousarray(conn),
                                       np.ascontiguousarray(g.dNdX[cells]),
                                       np.ascontiguousarray(g.dV[cells]),
                                       np.ascontiguousarray(self.cell_dofs[cells]),
-                                      order, ptr, {}))
+                                      order, ptr, {}, isotropic,
+                                      cpu.cell_blocks(g.dNdX[cells], g.dV[cells], order,
+                                                      ptr)))
         self.f_ext = self._external_forces()
 
     # ---------------------------------------------------------------- helpers
@@ -199,8 +209,32 @@ class System:
         return grp.F_buffer, grp.padded_params
 
     def _call_args(self, grp: _Group, u: np.ndarray, T: float):
+        """The arguments of the group's JAX kernels: (F, T, params), or for an isotropic
+        group (invariants, T, params)."""
         F, params = self._F_padded(grp, u)
+        if grp.isotropic:
+            if grp.I_buffer is None:
+                grp.I_buffer = np.empty(F.shape[:2] + (3,))
+            cpu.invariants_of(F, grp.I_buffer)
+            return grp.I_buffer, float(T), params
         return F, float(T), params
+
+    def _stress_and_tangents(self, grp: _Group, u: np.ndarray, T: float, tangent: bool):
+        """(P, quadrature-point tangents) of the group's cells at ``u``: the tangents as the
+        packed A, or for an isotropic group as (F, invariant derivatives); None without
+        ``tangent`` (isotropic groups: the derivatives come anyway)."""
+        n = grp.cells.size
+        args = self._call_args(grp, u, T)
+        if grp.isotropic:
+            F = grp.F_buffer[:n]
+            D = np.asarray(grp.kernels.derivatives(*args))[:n]
+            P = np.empty(F.shape)
+            cpu.isotropic_stress(F, D, P)
+            return P, ((F.copy(), D) if tangent else None)
+        if not tangent:
+            return np.asarray(grp.kernels.stress(*args))[:n], None
+        P, A = grp.kernels.stress_tangent(*args)
+        return np.asarray(P)[:n], np.asarray(A)[:n]
 
     # ------------------------------------------------------------- energies
     def strain_energy(self, u: np.ndarray, T: float) -> float:
@@ -229,7 +263,7 @@ class System:
         """Gradient of the strain energy over all dofs ``(n_dofs,)``."""
         r = np.zeros(self.n_dofs)
         for grp in self.groups:
-            P = np.asarray(grp.kernels.stress(*self._call_args(grp, u, T)))[: grp.cells.size]
+            P, _ = self._stress_and_tangents(grp, u, T, tangent=False)
             cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r, grp.color_order,
                               grp.color_ptr)
         return r
@@ -257,16 +291,16 @@ class System:
         r = np.zeros(self.n_dofs)
         tangents = []
         for grp in self.groups:
-            P, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
-            n = grp.cells.size
-            P = np.asarray(P)[:n]
-            A = np.asarray(A)[:n]
+            P, A = self._stress_and_tangents(grp, u, T, tangent=True)
             tangents.append(A)
             cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r, grp.color_order,
                               grp.color_ptr)
             pos_a, pos_b = grp.pos[storage]
-            cpu.tangent_into(grp.dNdX, grp.dV, A, pos_a, pos_b, grp.color_order,
-                             grp.color_ptr, data, projected)
+            if grp.isotropic:
+                cpu.isotropic_tangent_into(grp.blocks, A[0], A[1], pos_a, pos_b, data,
+                                           projected)
+            else:
+                cpu.tangent_into(grp.blocks, A, pos_a, pos_b, data, projected)
         K = pat.matrix(data)
         r -= load_factor * self.f_ext
         if self.extra_terms:
@@ -294,17 +328,16 @@ class System:
         cached = self._last_qp_tangents
         reuse = cached is not None and cached[0] == float(T) and np.array_equal(cached[1], u)
         for k, grp in enumerate(self.groups):
-            if reuse:
-                A = cached[2][k]
-            else:
-                _, A = grp.kernels.stress_tangent(*self._call_args(grp, u, T))
-                A = np.asarray(A)[: grp.cells.size]
+            A = cached[2][k] if reuse else self._stress_and_tangents(grp, u, T, True)[1]
             n_cells, n_qp = grp.dV.shape
             dF = np.empty((n_cells, n_qp, dim, dim))
             cpu.deformation_gradient(du.reshape(-1, dim), grp.conn, grp.dNdX, dF)
             dF -= np.eye(dim)  # the gradient of du alone
             dP = np.empty_like(dF)
-            cpu.tangent_stress(dF, np.asarray(A), dP)
+            if grp.isotropic:
+                cpu.isotropic_tangent_stress(A[0], A[1], dF, dP)
+            else:
+                cpu.tangent_stress(dF, A, dP)
             cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out, grp.color_order,
                               grp.color_ptr)
         return out

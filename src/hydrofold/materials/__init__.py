@@ -3,7 +3,9 @@
 from .base import Material, UserMaterial, broadcast_parameters, positive_jacobian
 from .eigenstrain import EigenstrainNeoHookean
 from .gel import PNIPAMGel
+from .invariants import IsotropicCondition, IsotropicEnergy, invariants
 from .neohookean import NeoHookean, lame_from_young, neo_hookean_energy
 
-__all__ = ["EigenstrainNeoHookean", "Material", "NeoHookean", "PNIPAMGel", "UserMaterial", "broadcast_parameters",
-           "lame_from_young", "neo_hookean_energy", "positive_jacobian"]
+__all__ = ["EigenstrainNeoHookean", "IsotropicCondition", "IsotropicEnergy", "Material", "NeoHookean",
+           "PNIPAMGel", "UserMaterial", "broadcast_parameters", "invariants", "lame_from_young",
+           "neo_hookean_energy", "positive_jacobian"]

@@ -18,7 +18,7 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
-from .._jax import jnp
+from .invariants import positive_volume
 
 
 @runtime_checkable
@@ -41,9 +41,9 @@ class Material(Protocol):
         ...
 
 
-def positive_jacobian(F, T, params):
-    """Default admissibility: det F > 0."""
-    return jnp.linalg.det(F) > 0.0
+#: Default admissibility: det F > 0 (written in the invariants, see
+#: :mod:`hydrofold.materials.invariants`; call it as ``positive_jacobian(F, T, params)``).
+positive_jacobian = positive_volume
 
 
 @dataclass(frozen=True)

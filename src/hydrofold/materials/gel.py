@@ -34,31 +34,23 @@ import numpy as np
 from .._jax import jax, jnp
 from ..errors import ConfigError, check_range
 from . import swelling
+from .invariants import IsotropicCondition, IsotropicEnergy
 
 #: Default of :attr:`PNIPAMGel.entropic_factor`: ``False`` multiplies the energy by 1 at every
 #: temperature (the paper's fixed normalized constants); ``True`` by T/T_ref.
 ENTROPIC_FACTOR_DEFAULT = False
 
 
-def gel_energy(F, T, p):
-    """W(F, T) of the PNIPAM gel per unit reference volume (kT/v); see the module docstring.
-
-    ``F`` 3x3 from the swollen reference (plane strain: F33 = 1); ``T`` in K; ``p`` a dict of
-    scalars with keys ``nv, lambda0, a0, b0, a1, b1, mu, entropic (0 or 1), t_ref``.
-
-    Defined where ``det F > 0`` and ``Jd > 1`` (wetter than dry). Outside, the energy and its
-    derivatives are evaluated at the safe substitute ``Jd = lambda0^3`` (the reference volume)
-    so that they stay finite (no NaN in gradients through ``jnp.where``); the assembly rejects
-    such states by :func:`gel_admissible` before using them.
-    """
+def _gel(I1, I2, J, T, p):
+    """W of the PNIPAM gel in the invariants of F (I1 = tr F^T F, J = det F); see
+    :data:`gel_energy`."""
     lambda0 = p["lambda0"]
     l0_cubed = lambda0**3
-    J = jnp.linalg.det(F)
     Jd = l0_cubed * J
     ok = (J > 0.0) & (Jd > 1.0)
     Jd = jnp.where(ok, Jd, l0_cubed)
     phi = 1.0 / Jd
-    I1d = lambda0**2 * jnp.sum(F * F)
+    I1d = lambda0**2 * I1
     chi = p["a0"] + p["b0"] * T + (p["a1"] + p["b1"] * T) * phi
     Wd = (0.5 * p["nv"] * (I1d - 3.0 - 2.0 * jnp.log(Jd))
           + (Jd - 1.0) * jnp.log1p(-phi)
@@ -68,10 +60,23 @@ def gel_energy(F, T, p):
     return scale * Wd / l0_cubed
 
 
-def gel_admissible(F, T, p):
-    """``(det F > 0) & (lambda0^3 det F > 1)``: positive volume and wetter than dry."""
-    J = jnp.linalg.det(F)
+def _gel_admissible(I1, I2, J, T, p):
+    """(det F > 0) & (lambda0^3 det F > 1)."""
     return (J > 0.0) & (p["lambda0"] ** 3 * J > 1.0)
+
+
+#: W(F, T) of the PNIPAM gel per unit reference volume (kT/v); see the module docstring.
+#: ``F`` 3x3 from the swollen reference (plane strain: F33 = 1); ``T`` in K; ``p`` a dict of
+#: scalars with keys ``nv, lambda0, a0, b0, a1, b1, mu, entropic (0 or 1), t_ref``.
+#: Defined where ``det F > 0`` and ``Jd > 1`` (wetter than dry). Outside, the energy and its
+#: derivatives are evaluated at the safe substitute ``Jd = lambda0^3`` (the reference volume)
+#: so that they stay finite (no NaN in gradients through ``jnp.where``); the assembly rejects
+#: such states by :data:`gel_admissible` before using them. An isotropic energy
+#: (:class:`~hydrofold.materials.invariants.IsotropicEnergy`): it depends on F through
+#: tr(F^T F) and det F only.
+gel_energy = IsotropicEnergy(_gel)
+#: ``(det F > 0) & (lambda0^3 det F > 1)``: positive volume and wetter than dry.
+gel_admissible = IsotropicCondition(_gel_admissible)
 
 
 def _energy_about_state(F, stretch, T, p):

@@ -10,6 +10,7 @@ import numpy as np
 from .._jax import jnp
 from ..errors import ConfigError
 from .base import positive_jacobian
+from .invariants import IsotropicEnergy
 
 
 def lame_from_young(E, nu):
@@ -20,32 +21,36 @@ def lame_from_young(E, nu):
     return mu, lam
 
 
-def neo_hookean_isochoric_energy(F, T, p):
-    """The shear part mu/2 (I1 - 3 - 2 ln J) of :func:`neo_hookean_energy`."""
-    J = jnp.linalg.det(F)
-    J = jnp.where(J > 0.0, J, 1.0)
-    return 0.5 * p["mu"] * (jnp.sum(F * F) - 3.0 - 2.0 * jnp.log(J))
+def _safe_log(J):
+    """ln J, with J <= 0 (inadmissible, rejected by the assembly) mapped to ln 1 so that the
+    value and its derivatives stay finite."""
+    return jnp.log(jnp.where(J > 0.0, J, 1.0))
 
 
-def neo_hookean_volumetric_energy(F, T, p):
-    """The volumetric part lambda/2 (ln J)^2 of :func:`neo_hookean_energy`."""
-    J = jnp.linalg.det(F)
-    J = jnp.where(J > 0.0, J, 1.0)
-    return 0.5 * p["lmbda"] * jnp.log(J) ** 2
+def _neo_hookean_isochoric(I1, I2, J, T, p):
+    """mu/2 (I1 - 3 - 2 ln J)."""
+    return 0.5 * p["mu"] * (I1 - 3.0 - 2.0 * _safe_log(J))
 
 
-def neo_hookean_energy(F, T, p):
-    """W = mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2 per reference volume.
+def _neo_hookean_volumetric(I1, I2, J, T, p):
+    """lambda/2 (ln J)^2."""
+    return 0.5 * p["lmbda"] * _safe_log(J) ** 2
 
-    ``F`` 3x3; ``p["mu"]`` and ``p["lmbda"]`` in kT/v. Temperature does not enter (the
-    passive polymers are inert). Defined for J > 0 (guarded so that an inadmissible state
-    gives a finite number; the assembly rejects such states before using it).
-    """
-    J = jnp.linalg.det(F)
-    J = jnp.where(J > 0.0, J, 1.0)
-    logJ = jnp.log(J)
-    I1 = jnp.sum(F * F)
-    return 0.5 * p["mu"] * (I1 - 3.0 - 2.0 * logJ) + 0.5 * p["lmbda"] * logJ**2
+
+def _neo_hookean(I1, I2, J, T, p):
+    """mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2."""
+    return _neo_hookean_isochoric(I1, I2, J, T, p) + _neo_hookean_volumetric(I1, I2, J, T, p)
+
+
+#: W = mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2 per reference volume, I1 = tr(F^T F),
+#: J = det F; ``p["mu"]`` and ``p["lmbda"]`` in kT/v. Temperature does not enter (the passive
+#: polymers are inert). Defined for J > 0 (guarded so that an inadmissible state gives a finite
+#: number; the assembly rejects such states before using it). Called as ``W(F, T, p)``.
+neo_hookean_energy = IsotropicEnergy(_neo_hookean)
+#: The shear part mu/2 (I1 - 3 - 2 ln J) of :data:`neo_hookean_energy`.
+neo_hookean_isochoric_energy = IsotropicEnergy(_neo_hookean_isochoric)
+#: The volumetric part lambda/2 (ln J)^2 of :data:`neo_hookean_energy`.
+neo_hookean_volumetric_energy = IsotropicEnergy(_neo_hookean_volumetric)
 
 
 @dataclass(frozen=True)
