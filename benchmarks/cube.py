@@ -165,7 +165,8 @@ class HydrofoldCube:
         self.s = 0.0
         self.u = np.zeros(self.system.n_dofs)
         self.extra_times: dict = {"predictor": []}
-        self.material_path = "NeoHookean (JAX AD P, A) + numba contraction"
+        self.material_path = ("NeoHookean (JAX AD in the invariants, chain rule and "
+                              "contraction in numba)")
         self.linear_solver = "hydrofold PardisoSolver (pypardiso mtype=2, upper CSR)"
         self.pardiso = None
         if solver == "pardiso-spd":
@@ -450,45 +451,58 @@ def profile(n: int, repeats: int = 5):
     pos_a, pos_b = grp.pos["upper"]
     n_cells = grp.cells.size
 
-    def kernel_args():  # as gradient_and_tangent calls the kernels (cells padded to a bucket)
-        if hasattr(system, "_call_args"):
-            return system._call_args(grp, u, TEMPERATURE)
-        return system._F(grp, u), TEMPERATURE, grp.params
+    from hydrofold.assembly.qp import make_kernels
+    from hydrofold.materials import neo_hookean_energy, positive_jacobian
 
-    F, _, params = kernel_args()
-    F_dev = jax.device_put(F)
-    P, A = grp.kernels.stress_tangent(F_dev, TEMPERATURE, params)
-    P_np, A_np = np.asarray(P)[:n_cells], np.asarray(A)[:n_cells]
+    def kernel_args():  # as gradient_and_tangent calls the kernels (cells padded to a bucket)
+        return system._call_args(grp, u, TEMPERATURE)
+
+    invariants, _, params = kernel_args()
+    F = grp.F_buffer[:n_cells].copy()
+    D = np.asarray(grp.kernels.derivatives(invariants, TEMPERATURE, params))[:n_cells]
+    P = np.empty(F.shape)
+    # the general path in F, for comparison: JAX P and the 9x9 A at every quadrature point
+    general = make_kernels(neo_hookean_energy, positive_jacobian, 3)
+    F_dev = jax.device_put(grp.F_buffer)
+    P_F, A = general.stress_tangent(F_dev, TEMPERATURE, params)
+    P_np, A_np = np.asarray(P_F)[:n_cells], np.asarray(A)[:n_cells]
     r = np.zeros(system.n_dofs)
     data = np.zeros(pat.nnz)
+
+    def whole():
+        system._last_tangent = None  # not the cached answer for the same state
+        system.gradient_and_tangent(u, TEMPERATURE, 1.0, False, "upper")
+
+    def action():
+        system._last_qp_tangents = None
+        system.tangent_action(u, TEMPERATURE, u)
+
     stages = [
-        ("F (numba deformation_gradient)", kernel_args),
-        ("F numpy -> JAX (device_put)",
-         lambda: jax.device_put(F).block_until_ready()),
-        ("JAX P and A (jit, F already on device)",
-         lambda: jax.block_until_ready(grp.kernels.stress_tangent(F_dev, TEMPERATURE, params))),
-        ("JAX P only (jit)",
-         lambda: grp.kernels.stress(F_dev, TEMPERATURE, params).block_until_ready()),
-        ("P, A JAX -> numpy (np.asarray)",
-         lambda: (np.asarray(P)[:n_cells], np.asarray(A)[:n_cells])),
-        ("residual_into (numba)",
-         lambda: cpu.residual_into(grp.dNdX, grp.dV, P_np, grp.cell_dofs, r)),
-        ("tangent_into (numba, parallel colours)",
-         lambda: cpu.tangent_into(grp.dNdX, grp.dV, A_np, pos_a, pos_b, grp.color_order,
-                                  grp.color_ptr, data)),
+        ("F and its invariants (numba)", kernel_args),
+        ("JAX derivatives of w in (I1, I2, J)",
+         lambda: np.asarray(grp.kernels.derivatives(invariants, TEMPERATURE, params))),
+        ("P, A by the chain rule + contraction + scatter (numba)",
+         lambda: cpu.isotropic_tangent_into(grp.blocks, F, D, grp.cell_dofs, pos_a, pos_b,
+                                            data, r)),
+        ("  for comparison, P alone + residual alone",
+         lambda: (cpu.isotropic_stress(F, D, P),
+                  cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r, grp.color_order,
+                                    grp.color_ptr))),
         ("np.zeros(nnz) + CSR wrapper", lambda: pat.matrix(np.zeros(pat.nnz))),
-        ("whole gradient_and_tangent",
-         lambda: system.gradient_and_tangent(u, TEMPERATURE, 1.0, False, "upper")),
+        ("whole gradient_and_tangent", whole),
         ("energy (the line search's evaluation)", lambda: system.energy(u, TEMPERATURE)),
-        ("tangent_action (the Dirichlet predictor's K du)",
-         lambda: system.tangent_action(u, TEMPERATURE, u)),
+        ("tangent_action (the Dirichlet predictor's K du)", action),
+        ("for comparison, the path in F: JAX P and A",
+         lambda: jax.block_until_ready(general.stress_tangent(F_dev, TEMPERATURE, params))),
+        ("for comparison, the path in F: contraction of A",
+         lambda: cpu.tangent_into(grp.blocks, A_np, P_np, grp.cell_dofs, pos_a, pos_b, data,
+                                  r)),
     ]
-    print(f"hydrofold at n = {n} ({n_cells} cells, kernels on {F.shape[0]}, "
-          f"{system.n_free} free dofs, "
-          f"A {A_np.nbytes / 2**20:.0f} MiB, {grp.color_ptr.size - 1} colours), medians of "
+    print(f"hydrofold at n = {n} ({n_cells} cells, kernels on {grp.F_buffer.shape[0]}, "
+          f"{system.n_free} free dofs, {grp.color_ptr.size - 1} colours), medians of "
           f"{repeats}:")
     for label, fn in stages:
-        print(f"  {label:<50} {_median_time(fn, repeats):8.4f} s")
+        print(f"  {label:<54} {_median_time(fn, repeats):8.4f} s")
     fe = FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL, DEFAULT_FELUPE_SOLVER)
     fe.field[0].values[:] = _stretched(fe.points)
     fe.assemble()

@@ -11,8 +11,8 @@ PSD-projected) and tangent action to round-off on every element type; an energy 
 import numpy as np
 import pytest
 import scipy.sparse as sp
-
 from conftest import distort, neo_hookean_W
+
 from hydrofold._jax import jnp
 from hydrofold.assembly import System, cpu
 from hydrofold.materials import IsotropicEnergy, NeoHookean, PNIPAMGel, UserMaterial, invariants

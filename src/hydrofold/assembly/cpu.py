@@ -203,19 +203,161 @@ def cell_blocks(dNdX: np.ndarray, dV: np.ndarray, color_order: np.ndarray,
 
 
 @numba.njit(cache=True, inline="always", fastmath=FAST)
-def _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data, project, dim,
-                   isotropic, Ke, G, Aq, Al, F3, dI, V):
-    """K_e of the cells of block ``blk`` scattered into ``data`` (``dim`` and ``isotropic``
-    compile-time constants at the call sites below, so that the short loops are unrolled and
-    the unused branch removed). The quadrature-point tangents come from the packed ``A`` or,
-    with ``isotropic``, from F and the invariant derivatives ``D``."""
+def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
+    """F, the invariant derivatives and the invariants' gradients (2F, cof F,
+    2 (I1 F - F F^T F)) of the cells of block ``blk`` at quadrature point ``q`` into the lane
+    arrays Fl, Dl, dIl (I1 into bl[0, 0] where needed); returns whether any cell's energy
+    depends on I2."""
+    for ln in range(LANES):
+        c = cells[blk, ln]
+        if c < 0:
+            c = cells[blk, 0]
+        for i in range(3):
+            for K in range(3):
+                Fl[i, K, ln] = 1.0 if i == K else 0.0
+        for i in range(dim):
+            for K in range(dim):
+                Fl[i, K, ln] = F[c, q, i, K]
+        for m in range(9):
+            Dl[m, ln] = D[c, q, m]
+    with_I2 = False
+    for ln in range(LANES):
+        if Dl[1, ln] != 0.0 or Dl[4, ln] != 0.0 or Dl[6, ln] != 0.0 or Dl[7, ln] != 0.0:
+            with_I2 = True
+    # the invariants' gradients: 2F, cof F, 2 (I1 F - F F^T F)
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for K in range(3):
+            K1, K2 = (K + 1) % 3, (K + 2) % 3
+            for ln in range(LANES):
+                dIl[0, i, K, ln] = 2.0 * Fl[i, K, ln]
+                dIl[2, i, K, ln] = (Fl[i1, K1, ln] * Fl[i2, K2, ln]
+                                    - Fl[i1, K2, ln] * Fl[i2, K1, ln])
+                dIl[1, i, K, ln] = 0.0
+    if with_I2:
+        for i in range(3):
+            for j in range(3):
+                for ln in range(LANES):
+                    bl[i, j, ln] = (Fl[i, 0, ln] * Fl[j, 0, ln] + Fl[i, 1, ln] * Fl[j, 1, ln]
+                                    + Fl[i, 2, ln] * Fl[j, 2, ln])
+        for ln in range(LANES):
+            Vl[0, 0, 0, ln] = 0.0  # I1 into a scratch entry
+            for i in range(3):
+                for K in range(3):
+                    Vl[0, 0, 0, ln] += Fl[i, K, ln] * Fl[i, K, ln]
+        for i in range(3):
+            for K in range(3):
+                for ln in range(LANES):
+                    bF = (bl[i, 0, ln] * Fl[0, K, ln] + bl[i, 1, ln] * Fl[1, K, ln]
+                          + bl[i, 2, ln] * Fl[2, K, ln])
+                    dIl[1, i, K, ln] = 2.0 * (Vl[0, 0, 0, ln] * Fl[i, K, ln] - bF)
+        for ln in range(LANES):
+            bl[0, 0, ln] = Vl[0, 0, 0, ln]  # keep I1 (b is no longer needed)
+    return with_I2
+
+
+@numba.njit(cache=True, inline="always", fastmath=FAST)
+def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
+    """:func:`_isotropic_tangent` for the cells of block ``blk`` at quadrature point ``q``
+    from the lane arrays of :func:`_isotropic_gradients_lanes`, every operation over the
+    cells at once: w A into Al (dim^2, dim^2, LANES)."""
+    for i in range(dim):
+        for K in range(dim):
+            for ln in range(LANES):
+                g0, g1, g2 = dIl[0, i, K, ln], dIl[1, i, K, ln], dIl[2, i, K, ln]
+                Vl[0, i, K, ln] = Dl[3, ln] * g0 + Dl[4, ln] * g1 + Dl[5, ln] * g2
+                Vl[1, i, K, ln] = Dl[4, ln] * g0 + Dl[6, ln] * g1 + Dl[7, ln] * g2
+                Vl[2, i, K, ln] = Dl[5, ln] * g0 + Dl[7, ln] * g1 + Dl[8, ln] * g2
+    d2 = dim * dim
+    for r in range(d2):
+        i, K = r // dim, r % dim
+        for s in range(r, d2):
+            j, L = s // dim, s % dim
+            for ln in range(LANES):
+                Al[r, s, ln] = (dIl[0, i, K, ln] * Vl[0, j, L, ln]
+                                + dIl[1, i, K, ln] * Vl[1, j, L, ln]
+                                + dIl[2, i, K, ln] * Vl[2, j, L, ln])
+        for ln in range(LANES):
+            Al[r, r, ln] += 2.0 * Dl[0, ln]
+    for i in range(dim):
+        for j in range(i + 1, dim):
+            m = 3 - i - j
+            sij = 1.0 if j - i == 1 else -1.0
+            for K in range(dim):
+                for L in range(dim):
+                    if K != L:
+                        sign = sij * (1.0 if (L - K) % 3 == 1 else -1.0)
+                        N = 3 - K - L
+                        for ln in range(LANES):
+                            Al[i * dim + K, j * dim + L, ln] += sign * Dl[2, ln] * Fl[m, N, ln]
+    if with_I2:
+        for r in range(d2):
+            i, K = r // dim, r % dim
+            for s in range(r, d2):
+                j, L = s // dim, s % dim
+                for ln in range(LANES):
+                    t = 4.0 * Fl[i, K, ln] * Fl[j, L, ln] - 2.0 * Fl[i, L, ln] * Fl[j, K, ln]
+                    if i == j:
+                        t -= 2.0 * (Fl[0, K, ln] * Fl[0, L, ln] + Fl[1, K, ln] * Fl[1, L, ln]
+                                    + Fl[2, K, ln] * Fl[2, L, ln])
+                    if K == L:
+                        t -= 2.0 * (Fl[i, 0, ln] * Fl[j, 0, ln] + Fl[i, 1, ln] * Fl[j, 1, ln]
+                                    + Fl[i, 2, ln] * Fl[j, 2, ln])
+                        if i == j:
+                            t += 2.0 * bl[0, 0, ln]
+                    Al[r, s, ln] += Dl[1, ln] * t
+    for r in range(d2):
+        for ln in range(LANES):
+            Al[r, r, ln] *= dV[blk, q, ln]
+        for s in range(r + 1, d2):
+            for ln in range(LANES):
+                v = Al[r, s, ln] * dV[blk, q, ln]
+                Al[r, s, ln] = v
+                Al[s, r, ln] = v
+
+
+@numba.njit(cache=True, inline="always", fastmath=FAST)
+def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower, data,
+                   residual, project, dim, isotropic, Ke, G, Aq, Al, F3, dI, V, Fl, Dl, dIl,
+                   Vl, bl, Pl, Rl):
+    """K_e and the residual of the cells of block ``blk``, scattered into ``data`` and
+    ``residual`` (``dim`` and ``isotropic`` compile-time constants at the call sites below, so
+    that the short loops are unrolled and the unused branch removed). The quadrature-point
+    stresses and tangents are the given ``P`` and packed ``A`` or, with ``isotropic``, come
+    from F and the invariant derivatives ``D``."""
     n_qp = dN.shape[1]
     npe = dN.shape[2]
     nde = npe * dim
     d2 = dim * dim
     Ke[:] = 0.0
+    Rl[:] = 0.0
     for q in range(n_qp):
-        if not isotropic and not project:  # unpack the upper triangle (A is major-symmetric)
+        with_I2 = False
+        if isotropic:
+            with_I2 = _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl)
+            for i in range(dim):
+                for K in range(dim):
+                    for ln in range(LANES):
+                        Pl[i, K, ln] = (Dl[0, ln] * dIl[0, i, K, ln] + Dl[1, ln] * dIl[1, i, K, ln]
+                                        + Dl[2, ln] * dIl[2, i, K, ln])
+        else:
+            for ln in range(LANES):
+                c = cells[blk, ln]
+                if c < 0:
+                    c = cells[blk, 0]
+                for i in range(dim):
+                    for K in range(dim):
+                        Pl[i, K, ln] = P[c, q, i, K]
+        for a in range(npe):  # the residual: sum_q P grad N dV
+            for i in range(dim):
+                for ln in range(LANES):
+                    v = 0.0
+                    for J in range(dim):
+                        v += Pl[i, J, ln] * dN[blk, q, a, J, ln]
+                    Rl[a * dim + i, ln] += v * dV[blk, q, ln]
+        if isotropic and not project:
+            _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2)
+        elif not isotropic and not project:  # unpack the upper triangle (A is symmetric)
             m = 0
             for row in range(d2):
                 for col in range(row, d2):
@@ -233,9 +375,6 @@ def _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data, pr
                 w = dV[blk, q, ln]
                 if isotropic:
                     _embedded(F, c, q, dim, F3)
-                    if not project:
-                        _isotropic_tangent(F3, D[c, q], dI, V, Al, ln, w, dim)
-                        continue
                     _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
                 else:
                     m = 0
@@ -272,6 +411,8 @@ def _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data, pr
         c = cells[blk, ln]
         if c < 0:
             continue
+        for r in range(nde):
+            residual[cell_dofs[c, r]] += Rl[r, ln]
         p = 0
         for r in range(nde):
             for s in range(r, nde):
@@ -286,8 +427,8 @@ def _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data, pr
 
 
 @numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_into_2d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
-        data, project, n_chunks):
+def _tangent_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+        pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
@@ -299,16 +440,24 @@ def _tangent_into_2d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
+            Fl = np.empty((3, 3, LANES))
+            Dl = np.empty((9, LANES))
+            dIl = np.empty((3, 3, 3, LANES))
+            Vl = np.empty((3, 3, 3, LANES))
+            bl = np.empty((3, 3, LANES))
+            Pl = np.empty((2, 2, LANES))
+            Rl = np.empty((npe * 2, LANES))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
-                               project, 2, False, Ke, G, Aq, Al, F3, dI, V)
+                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+                               pair_lower, data, residual, project, 2, False, Ke, G, Aq,
+                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
 
 
 @numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
-        data, project, n_chunks):
+def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+        pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
@@ -320,16 +469,24 @@ def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pa
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
+            Fl = np.empty((3, 3, LANES))
+            Dl = np.empty((9, LANES))
+            dIl = np.empty((3, 3, 3, LANES))
+            Vl = np.empty((3, 3, 3, LANES))
+            bl = np.empty((3, 3, LANES))
+            Pl = np.empty((2, 2, LANES))
+            Rl = np.empty((npe * 2, LANES))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
-                               project, 2, True, Ke, G, Aq, Al, F3, dI, V)
+                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+                               pair_lower, data, residual, project, 2, True, Ke, G, Aq,
+                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
 
 
 @numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_into_3d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
-        data, project, n_chunks):
+def _tangent_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+        pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
@@ -341,16 +498,24 @@ def _tangent_into_3d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
+            Fl = np.empty((3, 3, LANES))
+            Dl = np.empty((9, LANES))
+            dIl = np.empty((3, 3, 3, LANES))
+            Vl = np.empty((3, 3, 3, LANES))
+            bl = np.empty((3, 3, LANES))
+            Pl = np.empty((3, 3, LANES))
+            Rl = np.empty((npe * 3, LANES))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
-                               project, 3, False, Ke, G, Aq, Al, F3, dI, V)
+                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+                               pair_lower, data, residual, project, 3, False, Ke, G, Aq,
+                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
 
 
 @numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_isotropic_into_3d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pair_lower,
-        data, project, n_chunks):
+def _tangent_isotropic_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+        pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
@@ -362,38 +527,51 @@ def _tangent_isotropic_into_3d(cells, block_ptr, dN, dV, A, F, D, pair_upper, pa
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
+            Fl = np.empty((3, 3, LANES))
+            Dl = np.empty((9, LANES))
+            dIl = np.empty((3, 3, 3, LANES))
+            Vl = np.empty((3, 3, 3, LANES))
+            bl = np.empty((3, 3, LANES))
+            Pl = np.empty((3, 3, LANES))
+            Rl = np.empty((npe * 3, LANES))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, F, D, pair_upper, pair_lower, data,
-                               project, 3, True, Ke, G, Aq, Al, F3, dI, V)
+                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
+                               pair_lower, data, residual, project, 3, True, Ke, G, Aq,
+                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
 
 
-def tangent_into(blocks: CellBlocks, A, pair_upper, pair_lower, data, project=False):
-    """Add sum_q B^T A B dV of every cell to ``data``.
+def tangent_into(blocks: CellBlocks, A, P, cell_dofs, pair_upper, pair_lower, data, residual,
+                 project=False):
+    """Add sum_q B^T A B dV of every cell to ``data`` and sum_q P : grad N dV to
+    ``residual`` (n_dofs,).
 
     ``blocks`` from :func:`cell_blocks`; A (n_cells, n_qp, n_sym): the upper triangle,
-    row-major, of each d2W/dF2 as a dim^2 x dim^2 matrix; pair_upper/pair_lower
-    (n_cells, n_pairs) int64 data positions of local pair (r <= s) and of its transpose
-    (-1: skip). ``project``: use the projection of each A (as a dim^2 x dim^2 matrix) onto
-    the positive semi-definite cone, so that the assembled matrix is PSD by construction.
+    row-major, of each d2W/dF2 as a dim^2 x dim^2 matrix; P (n_cells, n_qp, dim, dim);
+    cell_dofs (n_cells, n_dofs_per_cell); pair_upper/pair_lower (n_cells, n_pairs) int64 data
+    positions of local pair (r <= s) and of its transpose (-1: skip). ``project``: use the
+    projection of each A (as a dim^2 x dim^2 matrix) onto the positive semi-definite cone, so
+    that the assembled matrix is PSD by construction.
     """
     kernel = _tangent_into_3d if blocks.dNdX.shape[3] == 3 else _tangent_into_2d
     none = np.zeros((1, 1, 1, 1))
-    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, A, none, none[0],
-           pair_upper, pair_lower, data, bool(project), 4 * numba.get_num_threads())
+    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, A, P, none, none[0],
+           cell_dofs, pair_upper, pair_lower, data, residual, bool(project),
+           4 * numba.get_num_threads())
 
 
-def isotropic_tangent_into(blocks: CellBlocks, F, D, pair_upper, pair_lower, data,
-                           project=False):
-    """:func:`tangent_into` of an isotropic energy w(I1, I2, J): the quadrature-point tangents
-    from F ``(n_cells, n_qp, dim, dim)`` and the invariant derivatives ``D``
-    ``(n_cells, n_qp, 9)`` (:func:`hydrofold.assembly.qp.make_invariant_kernels`), formed in
-    the kernel (no tangent array in memory)."""
+def isotropic_tangent_into(blocks: CellBlocks, F, D, cell_dofs, pair_upper, pair_lower, data,
+                           residual, project=False):
+    """:func:`tangent_into` of an isotropic energy w(I1, I2, J): the quadrature-point
+    stresses and tangents from F ``(n_cells, n_qp, dim, dim)`` and the invariant derivatives
+    ``D`` ``(n_cells, n_qp, 9)`` (:func:`hydrofold.assembly.qp.make_invariant_kernels`),
+    formed in the kernel (no stress or tangent array in memory)."""
     kernel = (_tangent_isotropic_into_3d if blocks.dNdX.shape[3] == 3
               else _tangent_isotropic_into_2d)
-    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, np.zeros((1, 1, 1)), F, D,
-           pair_upper, pair_lower, data, bool(project), 4 * numba.get_num_threads())
+    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, np.zeros((1, 1, 1)),
+           np.zeros((1, 1, 1, 1)), F, D, cell_dofs, pair_upper, pair_lower, data, residual,
+           bool(project), 4 * numba.get_num_threads())
 
 
 @numba.njit(cache=True, parallel=True)
@@ -434,11 +612,9 @@ def isotropic_stress(F, D, out):
             _isotropic_stress(F3, D[c, q], dI, b, out, c, q, dim)
 
 
-@numba.njit(cache=True, parallel=True)
-def isotropic_tangent_stress(F, D, dF, out):
-    """dP = A : dF at every quadrature point, A the tangent of W = w(I1, I2, J) formed from F
-    and the invariant derivatives ``D``; dF and out ``(n_cells, n_qp, dim, dim)``."""
-    n_cells, n_qp, dim, _ = F.shape
+@numba.njit(cache=True, inline="always")
+def _isotropic_tangent_stress(F, D, dF, out, dim):
+    n_cells, n_qp = F.shape[0], F.shape[1]
     d2 = dim * dim
     for c in numba.prange(n_cells):
         F3 = np.empty((3, 3))
@@ -448,11 +624,30 @@ def isotropic_tangent_stress(F, D, dF, out):
         for q in range(n_qp):
             _embedded(F, c, q, dim, F3)
             _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
-            for r in range(d2):
-                s = 0.0
-                for t in range(d2):
-                    s += Aq[r, t, 0] * dF[c, q, t // dim, t % dim]
-                out[c, q, r // dim, r % dim] = s
+            for i in range(dim):
+                for K in range(dim):
+                    s = 0.0
+                    for j in range(dim):
+                        for L in range(dim):
+                            s += Aq[i * dim + K, j * dim + L, 0] * dF[c, q, j, L]
+                    out[c, q, i, K] = s
+
+
+@numba.njit(cache=True, parallel=True)
+def _isotropic_tangent_stress_2d(F, D, dF, out):
+    _isotropic_tangent_stress(F, D, dF, out, 2)
+
+
+@numba.njit(cache=True, parallel=True)
+def _isotropic_tangent_stress_3d(F, D, dF, out):
+    _isotropic_tangent_stress(F, D, dF, out, 3)
+
+
+def isotropic_tangent_stress(F, D, dF, out):
+    """dP = A : dF at every quadrature point, A the tangent of W = w(I1, I2, J) formed from F
+    and the invariant derivatives ``D``; dF and out ``(n_cells, n_qp, dim, dim)``."""
+    kernel = _isotropic_tangent_stress_3d if F.shape[3] == 3 else _isotropic_tangent_stress_2d
+    kernel(F, D, dF, out)
 
 
 @numba.njit(cache=True, parallel=True)

@@ -291,16 +291,19 @@ class System:
         r = np.zeros(self.n_dofs)
         tangents = []
         for grp in self.groups:
-            P, A = self._stress_and_tangents(grp, u, T, tangent=True)
-            tangents.append(A)
-            cpu.residual_into(grp.dNdX, grp.dV, P, grp.cell_dofs, r, grp.color_order,
-                              grp.color_ptr)
             pos_a, pos_b = grp.pos[storage]
-            if grp.isotropic:
-                cpu.isotropic_tangent_into(grp.blocks, A[0], A[1], pos_a, pos_b, data,
-                                           projected)
+            if grp.isotropic:  # stress and tangent formed in the kernel from F and D
+                n = grp.cells.size
+                D = np.asarray(grp.kernels.derivatives(*self._call_args(grp, u, T)))[:n]
+                F = grp.F_buffer[:n]
+                tangents.append((F.copy(), D))
+                cpu.isotropic_tangent_into(grp.blocks, F, D, grp.cell_dofs, pos_a, pos_b, data,
+                                           r, projected)
             else:
-                cpu.tangent_into(grp.blocks, A, pos_a, pos_b, data, projected)
+                P, A = self._stress_and_tangents(grp, u, T, tangent=True)
+                tangents.append(A)
+                cpu.tangent_into(grp.blocks, A, P, grp.cell_dofs, pos_a, pos_b, data, r,
+                                 projected)
         K = pat.matrix(data)
         r -= load_factor * self.f_ext
         if self.extra_terms:
