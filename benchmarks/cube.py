@@ -22,9 +22,12 @@ The same Newton for both codes (written here around each code's own assembly cal
 Timed per iteration: assembly (hydrofold: ``System.gradient_and_tangent``, which returns the
 free-free upper-triangle CSR; FElupe: ``SolidBody.assemble.vector`` + ``.matrix`` + the
 partition to the free-free block + ``scipy.sparse.triu`` when the solver takes the upper
-triangle) and solve (numerical factorisation + back substitution; both codes keep one
-PARDISO handle and redo the symbolic analysis only when the pattern changes, so only the
-first solve, in the warm-up, analyses). Medians over the iterations; JIT compilation and
+triangle) and solve (numerical factorisation + back substitution). FElupe runs once per
+``--felupe-solver`` (default: both): ``pardiso-spd``, the SPD PARDISO of hydrofold's kind
+handed to FElupe (one handle, symbolic analysis only when the pattern changes: the same
+factorisation, so the comparison is of the assembly), and ``pypardiso-spsolve``, what FElupe's
+documented ``solver=pypardiso.spsolve`` does (general LU of the full matrix, analysed at
+every call). Medians over the iterations; JIT compilation and
 first MKL calls are excluded by that warm-up on the same mesh. hydrofold's Dirichlet
 predictor (``tangent_action``) is reported apart, as ``extra_s_per_iter.predictor``. Each
 (code, n) runs in its own subprocess, so the peak resident memory (``ru_maxrss``, imports
@@ -68,7 +71,11 @@ FELUPE_MATERIALS = ("neohooke-compressible", "neohooke-compressible-threads",
                     "hyperelastic-tensortrax", "hyperelastic-jax")
 FELUPE_SOLVERS = ("pardiso-spd", "pardiso-spd-hydrofold", "pypardiso-spsolve", "scipy-spsolve")
 DEFAULT_FELUPE_MATERIAL = "neohooke-compressible"  # fastest measured (README)
-DEFAULT_FELUPE_SOLVER = "pardiso-spd"  # fastest measured (README)
+#: FElupe runs once per solver: with the SPD PARDISO given to it here (the fastest measured,
+#: and hydrofold's own method: the comparison of the assembly alone), and with
+#: ``pypardiso.spsolve``, the fastest solver FElupe documents (``solver=pypardiso.spsolve``).
+DEFAULT_FELUPE_SOLVERS = ("pardiso-spd", "pypardiso-spsolve")
+DEFAULT_FELUPE_SOLVER = DEFAULT_FELUPE_SOLVERS[0]
 
 
 def peak_rss_mb() -> float:
@@ -557,7 +564,7 @@ def run_worker(args) -> dict:
     if args.worker == "hydrofold":
         cube = HydrofoldCube(args.n[0], args.mesh, args.hydrofold_solver)
     else:
-        cube = FelupeCube(args.n[0], args.mesh, args.felupe_material, args.felupe_solver,
+        cube = FelupeCube(args.n[0], args.mesh, args.felupe_material, args.felupe_solver[0],
                           args.felupe_threads)
     rss_imports = peak_rss_mb()
     cube.warm_up()
@@ -567,10 +574,10 @@ def run_worker(args) -> dict:
     return result
 
 
-def run_in_subprocess(code: str, n: int, mesh_file: str, args) -> dict:
+def run_in_subprocess(code: str, n: int, mesh_file: str, args, felupe_solver: str) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", code, "--n", str(n),
            "--mesh", mesh_file, "--felupe-material", args.felupe_material,
-           "--felupe-solver", args.felupe_solver, "--hydrofold-solver", args.hydrofold_solver]
+           "--felupe-solver", felupe_solver, "--hydrofold-solver", args.hydrofold_solver]
     if args.felupe_threads:
         cmd.append("--felupe-threads")
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -585,29 +592,33 @@ def check_agreement(results: list[dict]) -> list[str]:
     failures = []
     by_n: dict = {}
     for r in results:
-        by_n.setdefault(r["n"], {})[r["code"]] = r["reaction_x"]
-    for n, pair in sorted(by_n.items()):
-        if len(pair) == 2:
-            h, f = pair["hydrofold"], pair["felupe"]
-            rel = abs(h - f) / abs(f)
-            if not rel <= AGREEMENT:
-                failures.append(f"n = {n}: hydrofold reaction {h:.10f} and FElupe {f:.10f} "
-                                f"differ by {rel:.2e} relative (> {AGREEMENT:g})")
-        if n == 10:
-            for code, val in pair.items():
-                rel = abs(val - REACTION_N10) / REACTION_N10
+        by_n.setdefault(r["n"], []).append(r)
+    for n, runs in sorted(by_n.items()):
+        h = [r["reaction_x"] for r in runs if r["code"] == "hydrofold"]
+        for r in runs:
+            if r["code"] == "felupe" and h:
+                f = r["reaction_x"]
+                rel = abs(h[0] - f) / abs(f)
                 if not rel <= AGREEMENT:
-                    failures.append(f"n = 10: {code} reaction {val:.10f} differs from the "
-                                    f"reference {REACTION_N10} by {rel:.2e} relative")
+                    failures.append(f"n = {n}: hydrofold reaction {h[0]:.10f} and FElupe "
+                                    f"({r['linear_solver']}) {f:.10f} differ by {rel:.2e} "
+                                    f"relative (> {AGREEMENT:g})")
+            if n == 10:
+                rel = abs(r["reaction_x"] - REACTION_N10) / REACTION_N10
+                if not rel <= AGREEMENT:
+                    failures.append(f"n = 10: {r['code']} reaction {r['reaction_x']:.10f} "
+                                    f"differs from the reference {REACTION_N10} by {rel:.2e} "
+                                    "relative")
     return failures
 
 
 def print_table(results: list[dict]):
-    fmt = "{:<10}{:>4}{:>10}{:>7}{:>14}{:>12}{:>10}{:>10}{:>14}{:>9}"
-    print(fmt.format("code", "n", "free dofs", "iters", "assembly/it s", "solve/it s",
+    fmt = "{:<28}{:>4}{:>10}{:>7}{:>14}{:>12}{:>10}{:>10}{:>14}{:>9}"
+    print(fmt.format("code (solver)", "n", "free dofs", "iters", "assembly/it s", "solve/it s",
                      "factor s", "peak MiB", "reaction_x", "wall s"))
     for r in results:
-        print(fmt.format(r["code"], r["n"], r["n_free_dofs"], r["newton_iterations"],
+        label = r["code"] if r["code"] == "hydrofold" else f"felupe ({r['linear_solver']})"
+        print(fmt.format(label, r["n"], r["n_free_dofs"], r["newton_iterations"],
                          f"{r['assembly_s_per_iter']:.4f}", f"{r['solve_s_per_iter']:.4f}",
                          f"{r['factorization_s']:.4f}", f"{r['peak_memory_mb']:.0f}",
                          f"{r['reaction_x']:.8f}", f"{r['wall_s']:.1f}"))
@@ -618,16 +629,18 @@ def print_table(results: list[dict]):
               f"back substitution {r['back_substitution_s']:.4f} s, other solver overhead "
               f"{r['solver_overhead_s']:.4f} s, {extra}")
     print("\nratios of the medians per iteration (total = assembly + solve):")
-    pairs: dict = {}
+    by_n: dict = {}
     for r in results:
-        pairs.setdefault(r["n"], {})[r["code"]] = r
-    for n, pair in sorted(pairs.items()):
-        h, f = pair["hydrofold"], pair["felupe"]
-        a_h, s_h, a_f, s_f = (h["assembly_s_per_iter"], h["solve_s_per_iter"],
-                              f["assembly_s_per_iter"], f["solve_s_per_iter"])
-        print(f"  n = {n}: hydrofold assembly / hydrofold solve = {a_h / s_h:.3f}; "
-              f"felupe total / hydrofold total = {(a_f + s_f) / (a_h + s_h):.3f} "
-              f"(assembly {a_f / a_h:.2f}, solve {s_f / s_h:.2f})")
+        by_n.setdefault(r["n"], []).append(r)
+    for n, runs in sorted(by_n.items()):
+        h = next(r for r in runs if r["code"] == "hydrofold")
+        a_h, s_h = h["assembly_s_per_iter"], h["solve_s_per_iter"]
+        print(f"  n = {n}: hydrofold assembly / hydrofold solve = {a_h / s_h:.3f}")
+        for f in (r for r in runs if r["code"] == "felupe"):
+            a_f, s_f = f["assembly_s_per_iter"], f["solve_s_per_iter"]
+            print(f"          felupe ({f['linear_solver']}) total / hydrofold total = "
+                  f"{(a_f + s_f) / (a_h + s_h):.3f} (assembly {a_f / a_h:.2f}, "
+                  f"solve {s_f / s_h:.2f})")
 
 
 def main(argv=None) -> int:
@@ -636,7 +649,9 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--felupe-material", default=DEFAULT_FELUPE_MATERIAL,
                         choices=FELUPE_MATERIALS)
-    parser.add_argument("--felupe-solver", default=DEFAULT_FELUPE_SOLVER, choices=FELUPE_SOLVERS)
+    parser.add_argument("--felupe-solver", nargs="+", default=list(DEFAULT_FELUPE_SOLVERS),
+                        choices=FELUPE_SOLVERS,
+                        help="FElupe's linear solver(s); FElupe runs once per solver")
     parser.add_argument("--hydrofold-solver", default="hydrofold",
                         choices=["hydrofold", "pardiso-spd"],
                         help="hydrofold's PardisoSolver, or FElupe's pardiso-spd (a what-if)")
@@ -665,9 +680,12 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.n:
             mesh_file = os.path.join(tmp, f"cube{n}.npz")  # written by the hydrofold run
-            for code in ("hydrofold", "felupe"):
-                results.append(run_in_subprocess(code, n, mesh_file, args))
-                print(f"done: {code} n = {n}", file=sys.stderr)
+            runs = [("hydrofold", args.felupe_solver[0])]
+            runs += [("felupe", solver) for solver in args.felupe_solver]
+            for code, solver in runs:
+                results.append(run_in_subprocess(code, n, mesh_file, args, solver))
+                print(f"done: {code} n = {n}" + (f" ({solver})" if code == "felupe" else ""),
+                      file=sys.stderr)
     failures = check_agreement(results)
     if args.json:
         print(json.dumps({"results": results}))
