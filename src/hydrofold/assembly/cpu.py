@@ -166,17 +166,25 @@ def _isotropic_tangent(F3, Dq, dI, V, out, ln, w, dim):
 FAST = {"contract", "reassoc"}
 
 #: Cells per block in the tangent kernel: every operation of the contraction runs over the
-#: cells of a block at once (independent work in flight, shared loop overhead; measured 1.45x
-#: faster than cell by cell on hex8).
-LANES = 8
+#: cells of a block at once, the cell index innermost (independent work in flight, loops long
+#: enough for LLVM to vectorise, loop overhead shared). A block holds up to this many cells,
+#: fewer for large elements so that its element matrices stay within about 1 MiB (the L2
+#: cache; :func:`block_size`). Measured against blocks of 8: hex8 (64 cells) 1.4x, hex27
+#: (19 cells) 1.3x, quad9 (64) 1.3x faster; against cell by cell, hex8 2x.
+MAX_BLOCK = 64
+
+
+def block_size(n_dofs_per_cell: int) -> int:
+    """Cells per block for elements with ``n_dofs_per_cell`` unknowns (4 to 64)."""
+    return int(min(MAX_BLOCK, max(4, 131072 // n_dofs_per_cell**2)))
 
 
 class CellBlocks(NamedTuple):
-    """Cells of one colour grouped into blocks of :data:`LANES` (built by :func:`cell_blocks`).
+    """Cells of one colour grouped into blocks (built by :func:`cell_blocks`).
 
-    cells (n_blocks, LANES): cell indices, -1 in the padding of a colour's last block;
+    cells (n_blocks, n_lanes): cell indices, -1 in the padding of a colour's last block;
     block_ptr (n_colours + 1,): blocks of colour k are block_ptr[k]:block_ptr[k + 1];
-    dNdX (n_blocks, n_qp, npe, dim, LANES) and dV (n_blocks, n_qp, LANES): the geometry
+    dNdX (n_blocks, n_qp, npe, dim, n_lanes) and dV (n_blocks, n_qp, n_lanes): the geometry
     with the cell last (zero weight in padding lanes)."""
 
     cells: np.ndarray
@@ -186,14 +194,16 @@ class CellBlocks(NamedTuple):
 
 
 def cell_blocks(dNdX: np.ndarray, dV: np.ndarray, color_order: np.ndarray,
-                color_ptr: np.ndarray) -> CellBlocks:
-    """Blocks of :data:`LANES` cells of equal colour (no two share a node) with their
-    geometry rearranged cell-last."""
+                color_ptr: np.ndarray, n_lanes: int | None = None) -> CellBlocks:
+    """Blocks of ``n_lanes`` cells of equal colour (no two share a node; default
+    :func:`block_size`) with their geometry rearranged cell-last."""
+    if n_lanes is None:
+        n_lanes = block_size(dNdX.shape[2] * dNdX.shape[3])
     rows, ptr = [], [0]
     for k in range(color_ptr.size - 1):
         cc = color_order[color_ptr[k]:color_ptr[k + 1]]
-        cc = np.concatenate([cc, -np.ones((-cc.size) % LANES, dtype=cc.dtype)])
-        rows.append(cc.reshape(-1, LANES))
+        cc = np.concatenate([cc, -np.ones((-cc.size) % n_lanes, dtype=cc.dtype)])
+        rows.append(cc.reshape(-1, n_lanes))
         ptr.append(ptr[-1] + rows[-1].shape[0])
     cells = np.concatenate(rows).astype(np.int64)
     safe = np.where(cells < 0, 0, cells)
@@ -208,7 +218,8 @@ def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
     2 (I1 F - F F^T F)) of the cells of block ``blk`` at quadrature point ``q`` into the lane
     arrays Fl, Dl, dIl (I1 into bl[0, 0] where needed); returns whether any cell's energy
     depends on I2."""
-    for ln in range(LANES):
+    nl = Fl.shape[2]
+    for ln in range(nl):
         c = cells[blk, ln]
         if c < 0:
             c = cells[blk, 0]
@@ -221,7 +232,7 @@ def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
         for m in range(9):
             Dl[m, ln] = D[c, q, m]
     with_I2 = False
-    for ln in range(LANES):
+    for ln in range(nl):
         if Dl[1, ln] != 0.0 or Dl[4, ln] != 0.0 or Dl[6, ln] != 0.0 or Dl[7, ln] != 0.0:
             with_I2 = True
     # the invariants' gradients: 2F, cof F, 2 (I1 F - F F^T F)
@@ -229,7 +240,7 @@ def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
         i1, i2 = (i + 1) % 3, (i + 2) % 3
         for K in range(3):
             K1, K2 = (K + 1) % 3, (K + 2) % 3
-            for ln in range(LANES):
+            for ln in range(nl):
                 dIl[0, i, K, ln] = 2.0 * Fl[i, K, ln]
                 dIl[2, i, K, ln] = (Fl[i1, K1, ln] * Fl[i2, K2, ln]
                                     - Fl[i1, K2, ln] * Fl[i2, K1, ln])
@@ -237,21 +248,21 @@ def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
     if with_I2:
         for i in range(3):
             for j in range(3):
-                for ln in range(LANES):
+                for ln in range(nl):
                     bl[i, j, ln] = (Fl[i, 0, ln] * Fl[j, 0, ln] + Fl[i, 1, ln] * Fl[j, 1, ln]
                                     + Fl[i, 2, ln] * Fl[j, 2, ln])
-        for ln in range(LANES):
+        for ln in range(nl):
             Vl[0, 0, 0, ln] = 0.0  # I1 into a scratch entry
             for i in range(3):
                 for K in range(3):
                     Vl[0, 0, 0, ln] += Fl[i, K, ln] * Fl[i, K, ln]
         for i in range(3):
             for K in range(3):
-                for ln in range(LANES):
+                for ln in range(nl):
                     bF = (bl[i, 0, ln] * Fl[0, K, ln] + bl[i, 1, ln] * Fl[1, K, ln]
                           + bl[i, 2, ln] * Fl[2, K, ln])
                     dIl[1, i, K, ln] = 2.0 * (Vl[0, 0, 0, ln] * Fl[i, K, ln] - bF)
-        for ln in range(LANES):
+        for ln in range(nl):
             bl[0, 0, ln] = Vl[0, 0, 0, ln]  # keep I1 (b is no longer needed)
     return with_I2
 
@@ -260,10 +271,11 @@ def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
 def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
     """:func:`_isotropic_tangent` for the cells of block ``blk`` at quadrature point ``q``
     from the lane arrays of :func:`_isotropic_gradients_lanes`, every operation over the
-    cells at once: w A into Al (dim^2, dim^2, LANES)."""
+    cells at once: w A into Al (dim^2, dim^2, n_lanes)."""
+    nl = Al.shape[2]
     for i in range(dim):
         for K in range(dim):
-            for ln in range(LANES):
+            for ln in range(nl):
                 g0, g1, g2 = dIl[0, i, K, ln], dIl[1, i, K, ln], dIl[2, i, K, ln]
                 Vl[0, i, K, ln] = Dl[3, ln] * g0 + Dl[4, ln] * g1 + Dl[5, ln] * g2
                 Vl[1, i, K, ln] = Dl[4, ln] * g0 + Dl[6, ln] * g1 + Dl[7, ln] * g2
@@ -273,11 +285,11 @@ def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
         i, K = r // dim, r % dim
         for s in range(r, d2):
             j, L = s // dim, s % dim
-            for ln in range(LANES):
+            for ln in range(nl):
                 Al[r, s, ln] = (dIl[0, i, K, ln] * Vl[0, j, L, ln]
                                 + dIl[1, i, K, ln] * Vl[1, j, L, ln]
                                 + dIl[2, i, K, ln] * Vl[2, j, L, ln])
-        for ln in range(LANES):
+        for ln in range(nl):
             Al[r, r, ln] += 2.0 * Dl[0, ln]
     for i in range(dim):
         for j in range(i + 1, dim):
@@ -288,14 +300,14 @@ def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
                     if K != L:
                         sign = sij * (1.0 if (L - K) % 3 == 1 else -1.0)
                         N = 3 - K - L
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             Al[i * dim + K, j * dim + L, ln] += sign * Dl[2, ln] * Fl[m, N, ln]
     if with_I2:
         for r in range(d2):
             i, K = r // dim, r % dim
             for s in range(r, d2):
                 j, L = s // dim, s % dim
-                for ln in range(LANES):
+                for ln in range(nl):
                     t = 4.0 * Fl[i, K, ln] * Fl[j, L, ln] - 2.0 * Fl[i, L, ln] * Fl[j, K, ln]
                     if i == j:
                         t -= 2.0 * (Fl[0, K, ln] * Fl[0, L, ln] + Fl[1, K, ln] * Fl[1, L, ln]
@@ -307,10 +319,10 @@ def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
                             t += 2.0 * bl[0, 0, ln]
                     Al[r, s, ln] += Dl[1, ln] * t
     for r in range(d2):
-        for ln in range(LANES):
+        for ln in range(nl):
             Al[r, r, ln] *= dV[blk, q, ln]
         for s in range(r + 1, d2):
-            for ln in range(LANES):
+            for ln in range(nl):
                 v = Al[r, s, ln] * dV[blk, q, ln]
                 Al[r, s, ln] = v
                 Al[s, r, ln] = v
@@ -327,6 +339,7 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
     from F and the invariant derivatives ``D``."""
     n_qp = dN.shape[1]
     npe = dN.shape[2]
+    nl = dV.shape[2]
     nde = npe * dim
     d2 = dim * dim
     Ke[:] = 0.0
@@ -337,11 +350,11 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
             with_I2 = _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl)
             for i in range(dim):
                 for K in range(dim):
-                    for ln in range(LANES):
+                    for ln in range(nl):
                         Pl[i, K, ln] = (Dl[0, ln] * dIl[0, i, K, ln] + Dl[1, ln] * dIl[1, i, K, ln]
                                         + Dl[2, ln] * dIl[2, i, K, ln])
         else:
-            for ln in range(LANES):
+            for ln in range(nl):
                 c = cells[blk, ln]
                 if c < 0:
                     c = cells[blk, 0]
@@ -350,7 +363,7 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
                         Pl[i, K, ln] = P[c, q, i, K]
         for a in range(npe):  # the residual: sum_q P grad N dV
             for i in range(dim):
-                for ln in range(LANES):
+                for ln in range(nl):
                     v = 0.0
                     for J in range(dim):
                         v += Pl[i, J, ln] * dN[blk, q, a, J, ln]
@@ -361,14 +374,14 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
             m = 0
             for row in range(d2):
                 for col in range(row, d2):
-                    for ln in range(LANES):
+                    for ln in range(nl):
                         c = cells[blk, ln]
                         v = A[c if c >= 0 else cells[blk, 0], q, m] * dV[blk, q, ln]
                         Al[row, col, ln] = v
                         Al[col, row, ln] = v
                     m += 1
         else:
-            for ln in range(LANES):  # the quadrature-point tangents, times the weight
+            for ln in range(nl):  # the quadrature-point tangents, times the weight
                 c = cells[blk, ln]
                 if c < 0:
                     c = cells[blk, 0]
@@ -392,7 +405,7 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
             for i in range(dim):
                 for J in range(dim):
                     for k in range(dim):
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             v = 0.0
                             for L in range(dim):
                                 v += Al[i * dim + J, k * dim + L, ln] * dN[blk, q, b, L, ln]
@@ -402,12 +415,12 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
                 r = a * dim + i
                 for b in range(a, npe):
                     for k in range(dim):  # (the lower half of the diagonal block unused)
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             v = 0.0
                             for J in range(dim):
                                 v += dN[blk, q, a, J, ln] * G[b, i, J, k, ln]
                             Ke[r, b * dim + k, ln] += v
-    for ln in range(LANES):
+    for ln in range(nl):
         c = cells[blk, ln]
         if c < 0:
             continue
@@ -430,23 +443,24 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
 def _tangent_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
         pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
+    nl = dV.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
         for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 2, npe * 2, LANES))
-            G = np.empty((npe, 2, 2, 2, LANES))
-            Al = np.empty((4, 4, LANES))
+            Ke = np.empty((npe * 2, npe * 2, nl))
+            G = np.empty((npe, 2, 2, 2, nl))
+            Al = np.empty((4, 4, nl))
             Aq = np.empty((4, 4, 1))
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, LANES))
-            Dl = np.empty((9, LANES))
-            dIl = np.empty((3, 3, 3, LANES))
-            Vl = np.empty((3, 3, 3, LANES))
-            bl = np.empty((3, 3, LANES))
-            Pl = np.empty((2, 2, LANES))
-            Rl = np.empty((npe * 2, LANES))
+            Fl = np.empty((3, 3, nl))
+            Dl = np.empty((9, nl))
+            dIl = np.empty((3, 3, 3, nl))
+            Vl = np.empty((3, 3, 3, nl))
+            bl = np.empty((3, 3, nl))
+            Pl = np.empty((2, 2, nl))
+            Rl = np.empty((npe * 2, nl))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
@@ -459,23 +473,24 @@ def _tangent_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper
 def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
         pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
+    nl = dV.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
         for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 2, npe * 2, LANES))
-            G = np.empty((npe, 2, 2, 2, LANES))
-            Al = np.empty((4, 4, LANES))
+            Ke = np.empty((npe * 2, npe * 2, nl))
+            G = np.empty((npe, 2, 2, 2, nl))
+            Al = np.empty((4, 4, nl))
             Aq = np.empty((4, 4, 1))
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, LANES))
-            Dl = np.empty((9, LANES))
-            dIl = np.empty((3, 3, 3, LANES))
-            Vl = np.empty((3, 3, 3, LANES))
-            bl = np.empty((3, 3, LANES))
-            Pl = np.empty((2, 2, LANES))
-            Rl = np.empty((npe * 2, LANES))
+            Fl = np.empty((3, 3, nl))
+            Dl = np.empty((9, nl))
+            dIl = np.empty((3, 3, 3, nl))
+            Vl = np.empty((3, 3, 3, nl))
+            bl = np.empty((3, 3, nl))
+            Pl = np.empty((2, 2, nl))
+            Rl = np.empty((npe * 2, nl))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
@@ -488,23 +503,24 @@ def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, 
 def _tangent_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
         pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
+    nl = dV.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
         for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 3, npe * 3, LANES))
-            G = np.empty((npe, 3, 3, 3, LANES))
-            Al = np.empty((9, 9, LANES))
+            Ke = np.empty((npe * 3, npe * 3, nl))
+            G = np.empty((npe, 3, 3, 3, nl))
+            Al = np.empty((9, 9, nl))
             Aq = np.empty((9, 9, 1))
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, LANES))
-            Dl = np.empty((9, LANES))
-            dIl = np.empty((3, 3, 3, LANES))
-            Vl = np.empty((3, 3, 3, LANES))
-            bl = np.empty((3, 3, LANES))
-            Pl = np.empty((3, 3, LANES))
-            Rl = np.empty((npe * 3, LANES))
+            Fl = np.empty((3, 3, nl))
+            Dl = np.empty((9, nl))
+            dIl = np.empty((3, 3, 3, nl))
+            Vl = np.empty((3, 3, 3, nl))
+            bl = np.empty((3, 3, nl))
+            Pl = np.empty((3, 3, nl))
+            Rl = np.empty((npe * 3, nl))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
@@ -517,23 +533,24 @@ def _tangent_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper
 def _tangent_isotropic_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
         pair_lower, data, residual, project, n_chunks):
     npe = dN.shape[2]
+    nl = dV.shape[2]
     for k in range(block_ptr.size - 1):
         n_blocks = block_ptr[k + 1] - block_ptr[k]
         for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 3, npe * 3, LANES))
-            G = np.empty((npe, 3, 3, 3, LANES))
-            Al = np.empty((9, 9, LANES))
+            Ke = np.empty((npe * 3, npe * 3, nl))
+            G = np.empty((npe, 3, 3, 3, nl))
+            Al = np.empty((9, 9, nl))
             Aq = np.empty((9, 9, 1))
             F3 = np.empty((3, 3))
             dI = np.empty((3, 3, 3))
             V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, LANES))
-            Dl = np.empty((9, LANES))
-            dIl = np.empty((3, 3, 3, LANES))
-            Vl = np.empty((3, 3, 3, LANES))
-            bl = np.empty((3, 3, LANES))
-            Pl = np.empty((3, 3, LANES))
-            Rl = np.empty((npe * 3, LANES))
+            Fl = np.empty((3, 3, nl))
+            Dl = np.empty((9, nl))
+            dIl = np.empty((3, 3, 3, nl))
+            Vl = np.empty((3, 3, 3, nl))
+            bl = np.empty((3, 3, nl))
+            Pl = np.empty((3, 3, nl))
+            Rl = np.empty((npe * 3, nl))
             lo = block_ptr[k] + (n_blocks * t) // n_chunks
             hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
             for blk in range(lo, hi):
