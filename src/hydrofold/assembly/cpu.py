@@ -342,6 +342,7 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
     nl = dV.shape[2]
     nde = npe * dim
     d2 = dim * dim
+    has_lower = pair_lower.shape[1] > 0  # full storage: the transposed entries too
     Ke[:] = 0.0
     Rl[:] = 0.0
     for q in range(n_qp):
@@ -414,7 +415,7 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
             for i in range(dim):
                 r = a * dim + i
                 for b in range(a, npe):
-                    for k in range(dim):  # (the lower half of the diagonal block unused)
+                    for k in range(i if b == a else 0, dim):  # the upper triangle
                         for ln in range(nl):
                             v = 0.0
                             for J in range(dim):
@@ -433,9 +434,10 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
                 iu = pair_upper[c, p]
                 if iu >= 0:
                     data[iu] += v
-                il = pair_lower[c, p]
-                if il >= 0:
-                    data[il] += v
+                if has_lower:
+                    il = pair_lower[c, p]
+                    if il >= 0:
+                        data[il] += v
                 p += 1
 
 
@@ -566,8 +568,9 @@ def tangent_into(blocks: CellBlocks, A, P, cell_dofs, pair_upper, pair_lower, da
 
     ``blocks`` from :func:`cell_blocks`; A (n_cells, n_qp, n_sym): the upper triangle,
     row-major, of each d2W/dF2 as a dim^2 x dim^2 matrix; P (n_cells, n_qp, dim, dim);
-    cell_dofs (n_cells, n_dofs_per_cell); pair_upper/pair_lower (n_cells, n_pairs) int64 data
-    positions of local pair (r <= s) and of its transpose (-1: skip). ``project``: use the
+    cell_dofs (n_cells, n_dofs_per_cell); pair_upper/pair_lower (n_cells, n_pairs) data
+    positions of local pair (r <= s) and of its transpose (-1: skip; pair_lower may have no
+    columns: upper storage). ``project``: use the
     projection of each A (as a dim^2 x dim^2 matrix) onto the positive semi-definite cone, so
     that the assembled matrix is PSD by construction.
     """

@@ -15,9 +15,10 @@ class SparsePattern:
     Attributes
     ----------
     indptr, indices : CSR structure ``(n_free + 1,)``, ``(nnz,)``.
-    pos_a, pos_b : ``(n_cells, n_pairs)`` data positions of local dof pair (r <= s) and of its
-        transpose (-1 where skipped: a constrained dof, the transpose of a diagonal pair, or
-        the lower triangle in upper storage).
+    pos_a, pos_b : ``(n_cells, n_pairs)`` data positions (int32 where they fit) of local dof
+        pair (r <= s) and of its transpose (-1 where skipped: a constrained dof, the transpose
+        of a diagonal pair); in upper storage ``pos_b`` is empty ``(n_cells, 0)``: every pair
+        lands once, in the upper triangle.
     storage : "upper" (upper triangle, for symmetric solvers) or "full".
     """
 
@@ -70,10 +71,12 @@ def build_pattern(cell_dofs: np.ndarray, free_index: np.ndarray, n_free: int,
     indptr = np.zeros(n_free + 1, dtype=np.int64)
     np.add.at(indptr, rows + 1, 1)
     indptr = np.cumsum(indptr)
-    pos_a = np.where(keys_a >= 0, np.searchsorted(uniq, keys_a), -1)
-    if keys_b is None:
-        pos_b = -np.ones_like(pos_a)
+    # int32 positions when they fit: the tangent kernel streams these maps at every assembly
+    index = np.int32 if uniq.size < np.iinfo(np.int32).max else np.int64
+    pos_a = np.where(keys_a >= 0, np.searchsorted(uniq, keys_a), -1).astype(index)
+    if keys_b is None:  # upper storage: no transposed entries (an empty map, never read)
+        pos_b = np.empty((n_cells, 0), dtype=index)
     else:
-        pos_b = np.where(keys_b >= 0, np.searchsorted(uniq, keys_b), -1)
+        pos_b = np.where(keys_b >= 0, np.searchsorted(uniq, keys_b), -1).astype(index)
     return SparsePattern(indptr, cols.astype(np.int32), np.ascontiguousarray(pos_a),
                          np.ascontiguousarray(pos_b), int(n_free), storage)
