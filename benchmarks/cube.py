@@ -465,12 +465,14 @@ def profile(n: int, repeats: int = 5):
         return system._call_args(grp, u, TEMPERATURE)
 
     invariants, _, params = kernel_args()
-    F = grp.F_buffer[:n_cells].copy()
+    F = grp.F_buffer.copy()
     D = np.asarray(grp.kernels.derivatives(invariants, TEMPERATURE, params))[:n_cells]
     P = np.empty(F.shape)
     # the general path in F, for comparison: JAX P and the 9x9 A at every quadrature point
     general = make_kernels(neo_hookean_energy, positive_jacobian, 3)
-    F_dev = jax.device_put(grp.F_buffer)
+    n_pad = invariants.shape[0]
+    F_dev = jax.device_put(np.concatenate([F, np.broadcast_to(np.eye(3), (n_pad - n_cells,)
+                                                                + F.shape[1:])]))
     P_F, A = general.stress_tangent(F_dev, TEMPERATURE, params)
     P_np, A_np = np.asarray(P_F)[:n_cells], np.asarray(A)[:n_cells]
     r = np.zeros(system.n_dofs)
@@ -505,7 +507,7 @@ def profile(n: int, repeats: int = 5):
          lambda: cpu.tangent_into(grp.blocks, A_np, P_np, grp.cell_dofs, pos_a, pos_b, data,
                                   r)),
     ]
-    print(f"hydrofold at n = {n} ({n_cells} cells, kernels on {grp.F_buffer.shape[0]}, "
+    print(f"hydrofold at n = {n} ({n_cells} cells, kernels on {n_pad}, "
           f"{system.n_free} free dofs, {grp.color_ptr.size - 1} colours), medians of "
           f"{repeats}:")
     for label, fn in stages:

@@ -718,6 +718,40 @@ def tangent_stress(dF, A, out):
 
 
 @numba.njit(cache=True, parallel=True)
+def deformation_invariants(u, cells, dNdX, F_out, I_out):
+    """F = I + sum_a u_a (x) dN_a/dX into ``F_out`` (n_cells, n_qp, dim, dim) and its
+    invariants (I1, I2, J) (of the 3x3 F, F33 = 1 in plane strain) into the first n_cells rows
+    of ``I_out`` (n_cells_padded, n_qp, 3), in one pass."""
+    n_cells, n_qp, npe, dim = dNdX.shape
+    for c in numba.prange(n_cells):
+        F3 = np.empty((3, 3))
+        for q in range(n_qp):
+            for i in range(3):
+                for J in range(3):
+                    F3[i, J] = 1.0 if i == J else 0.0
+            for i in range(dim):
+                for J in range(dim):
+                    s = 1.0 if i == J else 0.0
+                    for a in range(npe):
+                        s += u[cells[c, a], i] * dNdX[c, q, a, J]
+                    F_out[c, q, i, J] = s
+                    F3[i, J] = s
+            trC = 0.0
+            trC2 = 0.0
+            for K in range(3):
+                for L in range(3):
+                    CKL = F3[0, K] * F3[0, L] + F3[1, K] * F3[1, L] + F3[2, K] * F3[2, L]
+                    trC2 += CKL * CKL
+                    if K == L:
+                        trC += CKL
+            I_out[c, q, 0] = trC
+            I_out[c, q, 1] = 0.5 * (trC * trC - trC2)
+            I_out[c, q, 2] = (F3[0, 0] * (F3[1, 1] * F3[2, 2] - F3[1, 2] * F3[2, 1])
+                              - F3[0, 1] * (F3[1, 0] * F3[2, 2] - F3[1, 2] * F3[2, 0])
+                              + F3[0, 2] * (F3[1, 0] * F3[2, 1] - F3[1, 1] * F3[2, 0]))
+
+
+@numba.njit(cache=True, parallel=True)
 def deformation_gradient(u, cells, dNdX, out):
     """F = I + sum_a u_a (x) dN_a/dX into ``out`` (n_cells, n_qp, dim, dim); u (n_nodes, dim)."""
     n_cells, n_qp, npe, dim = dNdX.shape

@@ -73,6 +73,7 @@ class _Group:
     padded_params: dict | None = None
     F_buffer: np.ndarray | None = None
     I_buffer: np.ndarray | None = None
+    F_tangent: list | None = None  # two F buffers of the tangent kernel, used in turn
 
 
 class System:
@@ -195,29 +196,40 @@ class System:
         cpu.deformation_gradient(u.reshape(-1, dim), grp.conn, grp.dNdX, F)
         return F
 
+    def _padded_params(self, grp: _Group) -> dict:
+        """The group's parameters padded to the bucket size (repeated last values)."""
+        if grp.padded_params is None:
+            n_cells = grp.cells.size
+            n_pad = padded_size(n_cells)
+            grp.padded_params = {k: jnp.asarray(np.pad(np.asarray(v), (0, n_pad - n_cells),
+                                                       mode="edge"))
+                                 for k, v in grp.params.items()}
+        return grp.padded_params
+
     def _F_padded(self, grp: _Group, u: np.ndarray) -> tuple[np.ndarray, dict]:
         """F and parameters padded to the bucket size (identity / repeated values)."""
         n_cells, n_qp, _, dim = grp.dNdX.shape
         if grp.F_buffer is None:
-            n_pad = padded_size(n_cells)
-            grp.F_buffer = np.empty((n_pad, n_qp, dim, dim))
+            grp.F_buffer = np.empty((padded_size(n_cells), n_qp, dim, dim))
             grp.F_buffer[n_cells:] = np.eye(dim)
-            grp.padded_params = {k: jnp.asarray(np.pad(np.asarray(v), (0, n_pad - n_cells),
-                                                       mode="edge"))
-                                 for k, v in grp.params.items()}
         cpu.deformation_gradient(u.reshape(-1, dim), grp.conn, grp.dNdX, grp.F_buffer)
-        return grp.F_buffer, grp.padded_params
+        return grp.F_buffer, self._padded_params(grp)
 
-    def _call_args(self, grp: _Group, u: np.ndarray, T: float):
-        """The arguments of the group's JAX kernels: (F, T, params), or for an isotropic
-        group (invariants, T, params)."""
-        F, params = self._F_padded(grp, u)
-        if grp.isotropic:
-            if grp.I_buffer is None:
-                grp.I_buffer = np.empty(F.shape[:2] + (3,))
-            cpu.invariants_of(F, grp.I_buffer)
-            return grp.I_buffer, float(T), params
-        return F, float(T), params
+    def _call_args(self, grp: _Group, u: np.ndarray, T: float, F_out=None):
+        """The arguments of the group's JAX kernels: (F padded, T, params), or for an
+        isotropic group (invariants padded, T, params) with F (not padded) written to
+        ``F_out`` (default: the group's scratch ``F_buffer``)."""
+        if not grp.isotropic:
+            F, params = self._F_padded(grp, u)
+            return F, float(T), params
+        n_cells, n_qp, _, dim = grp.dNdX.shape
+        if grp.I_buffer is None:
+            grp.I_buffer = np.empty((padded_size(n_cells), n_qp, 3))
+            grp.I_buffer[n_cells:] = (3.0, 3.0, 1.0)  # the invariants of F = I
+            grp.F_buffer = np.empty((n_cells, n_qp, dim, dim))
+        F = grp.F_buffer if F_out is None else F_out
+        cpu.deformation_invariants(u.reshape(-1, dim), grp.conn, grp.dNdX, F, grp.I_buffer)
+        return grp.I_buffer, float(T), self._padded_params(grp)
 
     def _stress_and_tangents(self, grp: _Group, u: np.ndarray, T: float, tangent: bool):
         """(P, quadrature-point tangents) of the group's cells at ``u``: the tangents as the
@@ -226,7 +238,7 @@ class System:
         n = grp.cells.size
         args = self._call_args(grp, u, T)
         if grp.isotropic:
-            F = grp.F_buffer[:n]
+            F = grp.F_buffer
             D = np.asarray(grp.kernels.derivatives(*args))[:n]
             P = np.empty(F.shape)
             cpu.isotropic_stress(F, D, P)
@@ -294,9 +306,13 @@ class System:
             pos_a, pos_b = grp.pos[storage]
             if grp.isotropic:  # stress and tangent formed in the kernel from F and D
                 n = grp.cells.size
-                D = np.asarray(grp.kernels.derivatives(*self._call_args(grp, u, T)))[:n]
-                F = grp.F_buffer[:n]
-                tangents.append((F.copy(), D))
+                # F into the one of two buffers that the cached tangents do not hold
+                if grp.F_tangent is None:
+                    grp.F_tangent = [np.empty(grp.dV.shape + (self.dim,) * 2) for _ in range(2)]
+                grp.F_tangent.reverse()
+                F = grp.F_tangent[0]
+                D = np.asarray(grp.kernels.derivatives(*self._call_args(grp, u, T, F)))[:n]
+                tangents.append((F, D))
                 cpu.isotropic_tangent_into(grp.blocks, F, D, grp.cell_dofs, pos_a, pos_b, data,
                                            r, projected)
             else:
