@@ -145,20 +145,25 @@ def test_isotropic_stress_kernel_is_the_closed_form_neo_hookean_stress(dim):
     assert np.allclose(P, expected, rtol=1e-13, atol=1e-13)
 
 
-def test_invariants_kernel_matches_the_definitions():
-    rng = np.random.default_rng(9)
-    for dim in (2, 3):
-        F = np.eye(dim) + 0.3 * rng.uniform(-1, 1, size=(3, 2, dim, dim))
-        out = np.empty(F.shape[:2] + (3,))
-        cpu.invariants_of(F, out)
-        F3 = np.tile(np.eye(3), F.shape[:2] + (1, 1))
-        F3[..., :dim, :dim] = F
-        for c in range(3):
-            for q in range(2):
-                I1, I2, J = (float(x) for x in invariants(jnp.asarray(F3[c, q])))
-                C = F3[c, q].T @ F3[c, q]
-                assert out[c, q, 0] == pytest.approx(np.trace(C), rel=1e-14)
-                assert out[c, q, 1] == pytest.approx(0.5 * (np.trace(C) ** 2 - np.trace(C @ C)),
-                                                     rel=1e-13)
-                assert out[c, q, 2] == pytest.approx(np.linalg.det(F3[c, q]), rel=1e-13)
-                assert (I1, I2, J) == pytest.approx(tuple(out[c, q]), rel=1e-13)
+@pytest.mark.parametrize("cell_type", ["quad9", "hexahedron"])
+def test_deformation_invariants_kernel_matches_the_definitions(cell_type):
+    mesh = _mesh(cell_type)
+    system = System(Model(mesh, {"all": NeoHookean(E=2.0, nu=0.3)}))
+    grp = system.groups[0]
+    u = 0.1 * np.random.default_rng(9).normal(size=system.n_dofs)
+    n_cells, n_qp, _, dim = grp.dNdX.shape
+    F = np.empty((n_cells, n_qp, dim, dim))
+    out = np.full((n_cells + 3, n_qp, 3), -7.0)  # padded rows are left alone
+    cpu.deformation_invariants(u.reshape(-1, dim), grp.conn, grp.dNdX, F, out)
+    assert np.array_equal(F, system._F(grp, u))
+    assert np.all(out[n_cells:] == -7.0)
+    F3 = np.tile(np.eye(3), (n_cells, n_qp, 1, 1))
+    F3[..., :dim, :dim] = F
+    C = F3.swapaxes(-1, -2) @ F3
+    trC = np.trace(C, axis1=-2, axis2=-1)
+    assert np.allclose(out[:n_cells, :, 0], trC, rtol=1e-14)
+    assert np.allclose(out[:n_cells, :, 1], 0.5 * (trC**2 - np.sum(C * C, axis=(-2, -1))),
+                       rtol=1e-13)
+    assert np.allclose(out[:n_cells, :, 2], np.linalg.det(F3), rtol=1e-13)
+    I1, I2, J = (np.asarray(x) for x in invariants(jnp.asarray(F3[0, 0])))
+    assert np.allclose((I1, I2, J), out[0, 0], rtol=1e-13)

@@ -595,30 +595,6 @@ def isotropic_tangent_into(blocks: CellBlocks, F, D, cell_dofs, pair_upper, pair
 
 
 @numba.njit(cache=True, parallel=True)
-def invariants_of(F, out):
-    """(I1, I2, J) of every F ``(n_cells, n_qp, dim, dim)`` (embedded in 3x3 with F33 = 1 in
-    plane strain) into ``out`` ``(n_cells, n_qp, 3)``."""
-    n_cells, n_qp, dim, _ = F.shape
-    for c in numba.prange(n_cells):
-        F3 = np.empty((3, 3))
-        for q in range(n_qp):
-            _embedded(F, c, q, dim, F3)
-            trC = 0.0
-            trC2 = 0.0
-            for K in range(3):
-                for L in range(3):
-                    CKL = F3[0, K] * F3[0, L] + F3[1, K] * F3[1, L] + F3[2, K] * F3[2, L]
-                    trC2 += CKL * CKL
-                    if K == L:
-                        trC += CKL
-            out[c, q, 0] = trC
-            out[c, q, 1] = 0.5 * (trC * trC - trC2)
-            out[c, q, 2] = (F3[0, 0] * (F3[1, 1] * F3[2, 2] - F3[1, 2] * F3[2, 1])
-                            - F3[0, 1] * (F3[1, 0] * F3[2, 2] - F3[1, 2] * F3[2, 0])
-                            + F3[0, 2] * (F3[1, 0] * F3[2, 1] - F3[1, 1] * F3[2, 0]))
-
-
-@numba.njit(cache=True, parallel=True)
 def isotropic_stress(F, D, out):
     """P = dW/dF of W = w(I1, I2, J) at every quadrature point from F and the invariant
     derivatives ``D`` (only the first three, w_1, w_2, w_J, are used) into ``out``."""
