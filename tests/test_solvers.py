@@ -173,3 +173,27 @@ def test_tangent_at_the_same_state_is_reused():
     u[-1] = 1e-3
     g3, K3 = system.gradient_and_tangent(u, 300.0)
     assert K3 is not K1 and abs(g3 - g1).max() > 0
+
+
+def test_prescribed_displacement_past_buckling_continues():
+    """A strip pushed along its axis past Euler buckling: at the converged straight states the
+    exact tangent is indefinite, so the Dirichlet predictor must fall back to the projected
+    tangent instead of failing the run (it raised NotPositiveDefinite before). The end is free
+    sideways (no lateral force): the buckled strip is Euler's elastica of a cantilever under an
+    axial end load, x_tip / L = 2 E(k) / K(k) - 1, y_tip / L = 2 k / K(k)."""
+    from scipy.optimize import brentq
+    from scipy.special import ellipe, ellipk
+
+    from hydrofold.materials import NeoHookean
+
+    length, shortening = 10.0, 1.0
+    mesh = grid([[0.0, length], [0.0, 0.5]], [20, 1], "quad9")
+    model = Model(mesh, {"all": NeoHookean(E=1.0, nu=0.3)},
+                  [Clamp("left"), Prescribed("right", 0, -shortening)])
+    result = simulate(model, Schedule("load", 0.0, 1.0))
+    assert result.steps[-1].load_factor == 1.0
+    tip = result.steps[-1].displacement[mesh.nodes_of("right")].mean(axis=0)
+    assert tip[0] == pytest.approx(-shortening)
+    m = brentq(lambda m: 2 * ellipe(m) / ellipk(m) - 1 - (1 - shortening / length), 1e-9, 0.99)
+    lateral = 2 * np.sqrt(m) / ellipk(m) * length  # 3.898 (inextensible, thin)
+    assert abs(tip[1]) == pytest.approx(lateral, rel=0.02)

@@ -13,7 +13,7 @@ from ..assembly.system import System, build_system
 from ..errors import ConfigError, ConvergenceError
 from ..model import Model
 from .continuation import ContinuationOptions, StepRecord, continuation
-from .linear import make_linear_solver
+from .linear import NotPositiveDefinite, make_linear_solver
 from .newton import NewtonOptions, NewtonResult, newton
 
 log = logging.getLogger(__name__)
@@ -141,8 +141,9 @@ class Solver:
         """Free dofs after the linearized response to the change of the prescribed values.
 
         Solves K_ff dx = -(g_f + K_fp du_p) at the old state (one Newton iteration that
-        includes the jump of the prescribed dofs). Returns (x, 1) or (x_old, 0) when there
-        is nothing to predict."""
+        includes the jump of the prescribed dofs), with the exact tangent or, where that is
+        indefinite (past a buckling or limit point), the projected one. Returns (x, 1), or
+        (x_old, 0) when there is nothing to predict or neither tangent can be factorized."""
         sysm = self.system
         dvals = (s_new - s_old) * sysm.prescribed_values
         if not np.any(dvals):
@@ -150,11 +151,18 @@ class Solver:
         u_old = sysm.full_vector(x_old, s_old)
         du = np.zeros(sysm.n_dofs)
         du[sysm.prescribed_dofs] = dvals
-        g, K = sysm.gradient_and_tangent(u_old, T, s_old, False, self.linear.storage)
-        rhs = -(g + sysm.tangent_action(u_old, T, du))[sysm.free_dofs]
-        dx = self.linear.solve(K, rhs)
-        self.total_iterations += 1
-        return x_old + dx, 1
+        rhs = None
+        for projected in (False, True):
+            g, K = sysm.gradient_and_tangent(u_old, T, s_old, projected, self.linear.storage)
+            if rhs is None:  # K_fp du_p from the exact quadrature-point tangents
+                rhs = -(g + sysm.tangent_action(u_old, T, du))[sysm.free_dofs]
+            try:
+                dx = self.linear.solve(K, rhs)
+            except NotPositiveDefinite:
+                continue
+            self.total_iterations += 1
+            return x_old + dx, 1
+        return x_old, 0
 
 
 def _collision_free_guess(system: System, x_old: np.ndarray, s_old: float,
