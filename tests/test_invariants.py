@@ -167,3 +167,20 @@ def test_deformation_invariants_kernel_matches_the_definitions(cell_type):
     assert np.allclose(out[:n_cells, :, 2], np.linalg.det(F3), rtol=1e-13)
     I1, I2, J = (np.asarray(x) for x in invariants(jnp.asarray(F3[0, 0])))
     assert np.allclose((I1, I2, J), out[0, 0], rtol=1e-13)
+
+
+def test_bad_isotropic_energies_are_one_line_errors():
+    from hydrofold.errors import ConfigError
+    from hydrofold.materials import IsotropicCondition
+
+    with pytest.raises(ConfigError, match=r"^energy: .* must take five arguments: "
+                                          r"w\(I1, I2, J, T, params\)$"):
+        IsotropicEnergy(lambda I1, I2, J, p: I1)
+    with pytest.raises(ConfigError, match="^energy: needs a function"):
+        IsotropicEnergy(3.0)
+    with pytest.raises(ConfigError, match="^admissible: .* must take five arguments"):
+        IsotropicCondition(lambda J: J > 0)
+    mesh = grid([[0, 1.0], [0, 1.0]], [1, 1], "quad")
+    with pytest.raises(ConfigError, match=r"^materials\.all: IsotropicEnergy is not a material.*"
+                                          r"UserMaterial\(energy, params\)"):
+        Model(mesh, {"all": IsotropicEnergy(mooney_rivlin)})

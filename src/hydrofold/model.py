@@ -99,6 +99,13 @@ class Model:
                               "not one of 'full', 'reduced'")
         if not self.materials:
             raise ConfigError("materials", "at least one region needs a material")
+        for region, material in self.materials.items():
+            if not isinstance(material, Material):
+                hint = (" (an energy function: wrap it as UserMaterial(energy, params))"
+                        if callable(material) else "")
+                raise ConfigError(f"materials.{region}", f"{type(material).__name__} is not a "
+                                  "material: it needs parameters(), energy_fn() and "
+                                  f"admissible_fn(){hint}")
         self.material_of_cell()  # validates coverage
         for c in self.constraints:
             self.mesh.nodes_of(c.region)

@@ -19,10 +19,12 @@ The neo-Hookean solid and the PNIPAM gel are written this way.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Callable
 
 from .._jax import jnp
+from ..errors import ConfigError
 
 
 def invariants(F):
@@ -37,9 +39,13 @@ def invariants(F):
 class IsotropicEnergy:
     """W(F, T, params) = w(I1(F), I2(F), det F, T, params) for an isotropic energy ``w``.
 
-    ``w(I1, I2, J, T, params) -> scalar`` is written with ``jax.numpy``; it must give a finite
-    value (and finite derivatives) at every argument, also inadmissible ones (guard logs with
-    ``jnp.where``): the admissibility test decides where the energy is used.
+    ``w(I1, I2, J, T, params) -> scalar`` is written with ``jax.numpy``. I1 and I2 are the
+    plain invariants of C (not the isochoric ones of UHYPER: form ``I1 * J**(-2/3)`` and
+    ``I2 * J**(-4/3)`` inside ``w`` where needed). The material's admissibility test (default
+    ``J > 0``) decides where ``w`` is used: inadmissible states are rejected before ``w`` or its
+    derivatives are taken there, so a NaN outside the admissible set does no harm.
+    For the fast path pair it with an :class:`IsotropicCondition` (the default ``J > 0`` is
+    one); with an admissibility test written in F the material takes the general path.
 
     Example
     -------
@@ -51,9 +57,25 @@ class IsotropicEnergy:
 
     w: Callable
 
+    def __post_init__(self):
+        _check_signature(self.w, "energy", "w(I1, I2, J, T, params)")
+
     def __call__(self, F, T, params):
         I1, I2, J = invariants(F)
         return self.w(I1, I2, J, T, params)
+
+
+def _check_signature(fn, field: str, expected: str):
+    """A one-line ConfigError unless ``fn`` can be called with five positional arguments."""
+    if not callable(fn):
+        raise ConfigError(field, f"needs a function {expected}, got {type(fn).__name__}")
+    try:
+        inspect.signature(fn).bind(1.0, 2.0, 3.0, 300.0, {})
+    except TypeError:
+        raise ConfigError(field, f"{getattr(fn, '__name__', fn)!s} must take five "
+                          f"arguments: {expected}") from None
+    except ValueError:  # no signature to inspect (a builtin): let the first call decide
+        pass
 
 
 @dataclass(frozen=True)
@@ -62,6 +84,9 @@ class IsotropicCondition:
     written in the invariants (so that the fast path can evaluate it without F)."""
 
     condition: Callable
+
+    def __post_init__(self):
+        _check_signature(self.condition, "admissible", "ok(I1, I2, J, T, params)")
 
     def __call__(self, F, T, params):
         I1, I2, J = invariants(F)
