@@ -9,6 +9,7 @@ write conflicts.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numba
@@ -212,7 +213,7 @@ def cell_blocks(dNdX: np.ndarray, dV: np.ndarray, color_order: np.ndarray,
     return CellBlocks(cells, np.asarray(ptr, dtype=np.int64), dN, np.ascontiguousarray(w))
 
 
-@numba.njit(cache=True, inline="always", fastmath=FAST)
+@numba.njit(cache=True, fastmath=FAST)
 def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
     """F, the invariant derivatives and the invariants' gradients (2F, cof F,
     2 (I1 F - F F^T F)) of the cells of block ``blk`` at quadrature point ``q`` into the lane
@@ -267,7 +268,7 @@ def _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl):
     return with_I2
 
 
-@numba.njit(cache=True, inline="always", fastmath=FAST)
+@numba.njit(cache=True, fastmath=FAST)
 def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
     """:func:`_isotropic_tangent` for the cells of block ``blk`` at quadrature point ``q``
     from the lane arrays of :func:`_isotropic_gradients_lanes`, every operation over the
@@ -328,99 +329,122 @@ def _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2):
                 Al[s, r, ln] = v
 
 
-@numba.njit(cache=True, inline="always", fastmath=FAST)
-def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower, data,
-                   residual, project, dim, isotropic, Ke, G, Aq, Al, F3, dI, V, Fl, Dl, dIl,
-                   Vl, bl, Pl, Rl):
-    """K_e and the residual of the cells of block ``blk``, scattered into ``data`` and
-    ``residual`` (``dim`` and ``isotropic`` compile-time constants at the call sites below, so
-    that the short loops are unrolled and the unused branch removed). The quadrature-point
-    stresses and tangents are the given ``P`` and packed ``A`` or, with ``isotropic``, come
-    from F and the invariant derivatives ``D``."""
-    n_qp = dN.shape[1]
-    npe = dN.shape[2]
-    nl = dV.shape[2]
-    nde = npe * dim
+@numba.njit(cache=True, fastmath=FAST)
+def _stress_lanes_isotropic(dim, Dl, dIl, Pl):
+    """P = w_1 dI1/dF + w_2 dI2/dF + w_J dJ/dF of the lanes into Pl (dim, dim, n_lanes)."""
+    nl = Pl.shape[2]
+    for i in range(dim):
+        for K in range(dim):
+            for ln in range(nl):
+                Pl[i, K, ln] = (Dl[0, ln] * dIl[0, i, K, ln] + Dl[1, ln] * dIl[1, i, K, ln]
+                                + Dl[2, ln] * dIl[2, i, K, ln])
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _gather_packed(blk, q, cells, dV, A, P, dim, project, Pl, Al):
+    """P and (unless ``project``) w A of the cells of block ``blk`` at quadrature point ``q``
+    from the arrays of the general path into the lane arrays."""
+    nl = Pl.shape[2]
     d2 = dim * dim
-    has_lower = pair_lower.shape[1] > 0  # full storage: the transposed entries too
-    Ke[:] = 0.0
-    Rl[:] = 0.0
-    for q in range(n_qp):
-        with_I2 = False
-        if isotropic:
-            with_I2 = _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl, bl)
-            for i in range(dim):
-                for K in range(dim):
-                    for ln in range(nl):
-                        Pl[i, K, ln] = (Dl[0, ln] * dIl[0, i, K, ln] + Dl[1, ln] * dIl[1, i, K, ln]
-                                        + Dl[2, ln] * dIl[2, i, K, ln])
-        else:
+    for ln in range(nl):
+        c = cells[blk, ln]
+        if c < 0:
+            c = cells[blk, 0]
+        for i in range(dim):
+            for K in range(dim):
+                Pl[i, K, ln] = P[c, q, i, K]
+    if project:
+        return
+    m = 0
+    for row in range(d2):  # unpack the upper triangle (A is major-symmetric)
+        for col in range(row, d2):
             for ln in range(nl):
                 c = cells[blk, ln]
-                if c < 0:
-                    c = cells[blk, 0]
-                for i in range(dim):
-                    for K in range(dim):
-                        Pl[i, K, ln] = P[c, q, i, K]
-        for a in range(npe):  # the residual: sum_q P grad N dV
-            for i in range(dim):
-                for ln in range(nl):
-                    v = 0.0
-                    for J in range(dim):
-                        v += Pl[i, J, ln] * dN[blk, q, a, J, ln]
-                    Rl[a * dim + i, ln] += v * dV[blk, q, ln]
-        if isotropic and not project:
-            _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2)
-        elif not isotropic and not project:  # unpack the upper triangle (A is symmetric)
+                v = A[c if c >= 0 else cells[blk, 0], q, m] * dV[blk, q, ln]
+                Al[row, col, ln] = v
+                Al[col, row, ln] = v
+            m += 1
+
+
+@numba.njit(cache=True)
+def _projected_lanes(blk, q, cells, dV, A, F, D, dim, isotropic, Al, Aq, F3, dI, V):
+    """w times the positive semi-definite projection of each cell's A into Al, cell by cell
+    (A from F and D for an isotropic energy, else unpacked from the packed A)."""
+    nl = Al.shape[2]
+    d2 = dim * dim
+    for ln in range(nl):
+        c = cells[blk, ln]
+        if c < 0:
+            c = cells[blk, 0]
+        if isotropic:
+            _embedded(F, c, q, dim, F3)
+            _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
+        else:
             m = 0
             for row in range(d2):
                 for col in range(row, d2):
-                    for ln in range(nl):
-                        c = cells[blk, ln]
-                        v = A[c if c >= 0 else cells[blk, 0], q, m] * dV[blk, q, ln]
-                        Al[row, col, ln] = v
-                        Al[col, row, ln] = v
+                    Aq[row, col, 0] = A[c, q, m]
+                    Aq[col, row, 0] = A[c, q, m]
                     m += 1
-        else:
-            for ln in range(nl):  # the quadrature-point tangents, times the weight
-                c = cells[blk, ln]
-                if c < 0:
-                    c = cells[blk, 0]
-                w = dV[blk, q, ln]
-                if isotropic:
-                    _embedded(F, c, q, dim, F3)
-                    _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
-                else:
-                    m = 0
-                    for row in range(d2):
-                        for col in range(row, d2):
-                            Aq[row, col, 0] = A[c, q, m]
-                            Aq[col, row, 0] = A[c, q, m]
-                            m += 1
-                _project_psd(Aq[:, :, 0])
-                for row in range(d2):
-                    for col in range(d2):
-                        Al[row, col, ln] = Aq[row, col, 0] * w
-        # G[b, i, J, k] = sum_L A[iJ, kL] dN_b,L;  K_e[(a, i), (b, k)] += sum_J dN_a,J G[b, i, J, k]
-        for b in range(npe):
-            for i in range(dim):
+        _project_psd(Aq[:, :, 0])
+        w = dV[blk, q, ln]
+        for row in range(d2):
+            for col in range(d2):
+                Al[row, col, ln] = Aq[row, col, 0] * w
+
+
+@numba.njit(cache=True, inline="always", fastmath=FAST)
+def _contract_lanes(blk, q, dN, dV, dim, Pl, Al, G, Ke, Rl):
+    """Add the quadrature point's share of the residual (sum P grad N dV) and of K_e (upper
+    triangle) of the cells of block ``blk`` to Rl and Ke:
+    G[b, i, J, k] = sum_L A[iJ, kL] dN_b,L;  K_e[(a, i), (b, k)] += sum_J dN_a,J G[b, i, J, k]."""
+    npe = dN.shape[2]
+    nl = dV.shape[2]
+    for a in range(npe):
+        for i in range(dim):
+            for ln in range(nl):
+                v = 0.0
                 for J in range(dim):
-                    for k in range(dim):
-                        for ln in range(nl):
-                            v = 0.0
-                            for L in range(dim):
-                                v += Al[i * dim + J, k * dim + L, ln] * dN[blk, q, b, L, ln]
-                            G[b, i, J, k, ln] = v
-        for a in range(npe):
-            for i in range(dim):
-                r = a * dim + i
-                for b in range(a, npe):
-                    for k in range(i if b == a else 0, dim):  # the upper triangle
-                        for ln in range(nl):
-                            v = 0.0
-                            for J in range(dim):
-                                v += dN[blk, q, a, J, ln] * G[b, i, J, k, ln]
-                            Ke[r, b * dim + k, ln] += v
+                    v += Pl[i, J, ln] * dN[blk, q, a, J, ln]
+                Rl[a * dim + i, ln] += v * dV[blk, q, ln]
+    for b in range(npe):
+        for i in range(dim):
+            for J in range(dim):
+                for k in range(dim):
+                    for ln in range(nl):
+                        v = 0.0
+                        for L in range(dim):
+                            v += Al[i * dim + J, k * dim + L, ln] * dN[blk, q, b, L, ln]
+                        G[b, i, J, k, ln] = v
+    for a in range(npe):
+        for i in range(dim):
+            r = a * dim + i
+            for b in range(a, npe):
+                for k in range(i if b == a else 0, dim):
+                    for ln in range(nl):
+                        v = 0.0
+                        for J in range(dim):
+                            v += dN[blk, q, a, J, ln] * G[b, i, J, k, ln]
+                        Ke[r, b * dim + k, ln] += v
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _contract_lanes_2d(blk, q, dN, dV, Pl, Al, G, Ke, Rl):
+    _contract_lanes(blk, q, dN, dV, 2, Pl, Al, G, Ke, Rl)
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _contract_lanes_3d(blk, q, dN, dV, Pl, Al, G, Ke, Rl):
+    _contract_lanes(blk, q, dN, dV, 3, Pl, Al, G, Ke, Rl)
+
+
+@numba.njit(cache=True)
+def _scatter_lanes(blk, cells, cell_dofs, pair_upper, pair_lower, Ke, Rl, data, residual):
+    """The block's element matrices (upper triangles) into the CSR data, its residuals into
+    the global vector."""
+    nl = Ke.shape[2]
+    nde = Ke.shape[0]
+    has_lower = pair_lower.shape[1] > 0  # full storage: the transposed entries too
     for ln in range(nl):
         c = cells[blk, ln]
         if c < 0:
@@ -441,124 +465,73 @@ def _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_l
                 p += 1
 
 
-@numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-        pair_lower, data, residual, project, n_chunks):
-    npe = dN.shape[2]
-    nl = dV.shape[2]
+@numba.njit(cache=True, nogil=True)
+def _tangent_chunk(lo, hi, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower, data,
+                   residual, project, isotropic):
+    """K_e and the residual of the cells of blocks lo..hi-1 (no two share a node). The
+    quadrature-point stresses and tangents are the given ``P`` and packed ``A`` or, with
+    ``isotropic``, come from F and the invariant derivatives ``D``."""
+    n_qp, npe, dim, nl = dN.shape[1], dN.shape[2], dN.shape[3], dN.shape[4]
+    d2 = dim * dim
+    Ke = np.empty((npe * dim, npe * dim, nl))
+    G = np.empty((npe, dim, dim, dim, nl))
+    Al = np.empty((d2, d2, nl))
+    Aq = np.empty((d2, d2, 1))
+    F3 = np.empty((3, 3))
+    dI = np.empty((3, 3, 3))
+    V = np.empty((3, 3, 3))
+    Fl = np.empty((3, 3, nl))
+    Dl = np.empty((9, nl))
+    dIl = np.empty((3, 3, 3, nl))
+    Vl = np.empty((3, 3, 3, nl))
+    bl = np.empty((3, 3, nl))
+    Pl = np.empty((dim, dim, nl))
+    Rl = np.empty((npe * dim, nl))
+    for blk in range(lo, hi):
+        Ke[:] = 0.0
+        Rl[:] = 0.0
+        for q in range(n_qp):
+            if isotropic:
+                with_I2 = _isotropic_gradients_lanes(blk, q, cells, F, D, dim, Fl, Dl, dIl, Vl,
+                                                     bl)
+                _stress_lanes_isotropic(dim, Dl, dIl, Pl)
+                if not project:
+                    _isotropic_tangent_lanes(blk, q, dV, dim, Fl, Dl, dIl, Vl, bl, Al, with_I2)
+            else:
+                _gather_packed(blk, q, cells, dV, A, P, dim, project, Pl, Al)
+            if project:  # (the eigen-decompositions dominate: dim left a runtime value)
+                _projected_lanes(blk, q, cells, dV, A, F, D, dim, isotropic, Al, Aq, F3, dI, V)
+            if dim == 3:
+                _contract_lanes_3d(blk, q, dN, dV, Pl, Al, G, Ke, Rl)
+            else:
+                _contract_lanes_2d(blk, q, dN, dV, Pl, Al, G, Ke, Rl)
+        _scatter_lanes(blk, cells, cell_dofs, pair_upper, pair_lower, Ke, Rl, data, residual)
+
+
+_POOL: list = []  # one thread pool for the tangent chunks, made on first use
+
+
+def _tangent_blocks(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower,
+                    data, residual, project, isotropic):
+    """K_e and the residual of every cell, colour by colour, each colour's blocks split into
+    one chunk per thread (numba's thread count), the chunks run without the GIL on a thread
+    pool. The work is split into small functions compiled once each, so that the kernels
+    compile in seconds rather than the half minute of one parallel kernel."""
+    n_threads = numba.get_num_threads()
+    if not _POOL or _POOL[0][0] != n_threads:
+        _POOL[:] = [(n_threads, ThreadPoolExecutor(max_workers=n_threads))]
+    pool = _POOL[0][1]
+    args = (cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower, data, residual,
+            bool(project), bool(isotropic))
     for k in range(block_ptr.size - 1):
-        n_blocks = block_ptr[k + 1] - block_ptr[k]
-        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 2, npe * 2, nl))
-            G = np.empty((npe, 2, 2, 2, nl))
-            Al = np.empty((4, 4, nl))
-            Aq = np.empty((4, 4, 1))
-            F3 = np.empty((3, 3))
-            dI = np.empty((3, 3, 3))
-            V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, nl))
-            Dl = np.empty((9, nl))
-            dIl = np.empty((3, 3, 3, nl))
-            Vl = np.empty((3, 3, 3, nl))
-            bl = np.empty((3, 3, nl))
-            Pl = np.empty((2, 2, nl))
-            Rl = np.empty((npe * 2, nl))
-            lo = block_ptr[k] + (n_blocks * t) // n_chunks
-            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
-            for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-                               pair_lower, data, residual, project, 2, False, Ke, G, Aq,
-                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
-
-
-@numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_isotropic_into_2d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-        pair_lower, data, residual, project, n_chunks):
-    npe = dN.shape[2]
-    nl = dV.shape[2]
-    for k in range(block_ptr.size - 1):
-        n_blocks = block_ptr[k + 1] - block_ptr[k]
-        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 2, npe * 2, nl))
-            G = np.empty((npe, 2, 2, 2, nl))
-            Al = np.empty((4, 4, nl))
-            Aq = np.empty((4, 4, 1))
-            F3 = np.empty((3, 3))
-            dI = np.empty((3, 3, 3))
-            V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, nl))
-            Dl = np.empty((9, nl))
-            dIl = np.empty((3, 3, 3, nl))
-            Vl = np.empty((3, 3, 3, nl))
-            bl = np.empty((3, 3, nl))
-            Pl = np.empty((2, 2, nl))
-            Rl = np.empty((npe * 2, nl))
-            lo = block_ptr[k] + (n_blocks * t) // n_chunks
-            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
-            for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-                               pair_lower, data, residual, project, 2, True, Ke, G, Aq,
-                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
-
-
-@numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-        pair_lower, data, residual, project, n_chunks):
-    npe = dN.shape[2]
-    nl = dV.shape[2]
-    for k in range(block_ptr.size - 1):
-        n_blocks = block_ptr[k + 1] - block_ptr[k]
-        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 3, npe * 3, nl))
-            G = np.empty((npe, 3, 3, 3, nl))
-            Al = np.empty((9, 9, nl))
-            Aq = np.empty((9, 9, 1))
-            F3 = np.empty((3, 3))
-            dI = np.empty((3, 3, 3))
-            V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, nl))
-            Dl = np.empty((9, nl))
-            dIl = np.empty((3, 3, 3, nl))
-            Vl = np.empty((3, 3, 3, nl))
-            bl = np.empty((3, 3, nl))
-            Pl = np.empty((3, 3, nl))
-            Rl = np.empty((npe * 3, nl))
-            lo = block_ptr[k] + (n_blocks * t) // n_chunks
-            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
-            for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-                               pair_lower, data, residual, project, 3, False, Ke, G, Aq,
-                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
-
-
-@numba.njit(cache=True, parallel=True, fastmath=FAST)
-def _tangent_isotropic_into_3d(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-        pair_lower, data, residual, project, n_chunks):
-    npe = dN.shape[2]
-    nl = dV.shape[2]
-    for k in range(block_ptr.size - 1):
-        n_blocks = block_ptr[k + 1] - block_ptr[k]
-        for t in numba.prange(n_chunks):  # scratch allocated once per chunk of blocks
-            Ke = np.empty((npe * 3, npe * 3, nl))
-            G = np.empty((npe, 3, 3, 3, nl))
-            Al = np.empty((9, 9, nl))
-            Aq = np.empty((9, 9, 1))
-            F3 = np.empty((3, 3))
-            dI = np.empty((3, 3, 3))
-            V = np.empty((3, 3, 3))
-            Fl = np.empty((3, 3, nl))
-            Dl = np.empty((9, nl))
-            dIl = np.empty((3, 3, 3, nl))
-            Vl = np.empty((3, 3, 3, nl))
-            bl = np.empty((3, 3, nl))
-            Pl = np.empty((3, 3, nl))
-            Rl = np.empty((npe * 3, nl))
-            lo = block_ptr[k] + (n_blocks * t) // n_chunks
-            hi = block_ptr[k] + (n_blocks * (t + 1)) // n_chunks
-            for blk in range(lo, hi):
-                _block_tangent(blk, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper,
-                               pair_lower, data, residual, project, 3, True, Ke, G, Aq,
-                               Al, F3, dI, V, Fl, Dl, dIl, Vl, bl, Pl, Rl)
+        lo, hi = int(block_ptr[k]), int(block_ptr[k + 1])
+        if n_threads == 1 or hi - lo < 2:
+            _tangent_chunk(lo, hi, *args)
+            continue
+        bounds = np.linspace(lo, hi, min(n_threads, hi - lo) + 1).astype(np.int64)
+        for f in [pool.submit(_tangent_chunk, int(a), int(b), *args)
+                  for a, b in zip(bounds[:-1], bounds[1:])]:
+            f.result()
 
 
 def tangent_into(blocks: CellBlocks, A, P, cell_dofs, pair_upper, pair_lower, data, residual,
@@ -574,11 +547,9 @@ def tangent_into(blocks: CellBlocks, A, P, cell_dofs, pair_upper, pair_lower, da
     projection of each A (as a dim^2 x dim^2 matrix) onto the positive semi-definite cone, so
     that the assembled matrix is PSD by construction.
     """
-    kernel = _tangent_into_3d if blocks.dNdX.shape[3] == 3 else _tangent_into_2d
     none = np.zeros((1, 1, 1, 1))
-    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, A, P, none, none[0],
-           cell_dofs, pair_upper, pair_lower, data, residual, bool(project),
-           4 * numba.get_num_threads())
+    _tangent_blocks(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, A, P, none, none[0],
+                    cell_dofs, pair_upper, pair_lower, data, residual, project, False)
 
 
 def isotropic_tangent_into(blocks: CellBlocks, F, D, cell_dofs, pair_upper, pair_lower, data,
@@ -587,11 +558,9 @@ def isotropic_tangent_into(blocks: CellBlocks, F, D, cell_dofs, pair_upper, pair
     stresses and tangents from F ``(n_cells, n_qp, dim, dim)`` and the invariant derivatives
     ``D`` ``(n_cells, n_qp, 9)`` (:func:`hydrofold.assembly.qp.make_invariant_kernels`),
     formed in the kernel (no stress or tangent array in memory)."""
-    kernel = (_tangent_isotropic_into_3d if blocks.dNdX.shape[3] == 3
-              else _tangent_isotropic_into_2d)
-    kernel(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV, np.zeros((1, 1, 1)),
-           np.zeros((1, 1, 1, 1)), F, D, cell_dofs, pair_upper, pair_lower, data, residual,
-           bool(project), 4 * numba.get_num_threads())
+    _tangent_blocks(blocks.cells, blocks.block_ptr, blocks.dNdX, blocks.dV,
+                    np.zeros((1, 1, 1)), np.zeros((1, 1, 1, 1)), F, D, cell_dofs, pair_upper,
+                    pair_lower, data, residual, project, True)
 
 
 @numba.njit(cache=True, parallel=True)
