@@ -1,15 +1,17 @@
 """CPU contraction and scatter kernels (numba).
 
-The element tangent K_e = sum_q B^T A B dV is contracted from the quadrature-point tangents A
-and scattered straight into the CSR data array of the global matrix through a precomputed map,
-using the symmetry of A and K_e (only local pairs r <= s are formed). Cells are processed in
-colour classes (no two cells of a class share a node), so the classes run in parallel without
-write conflicts.
+The element tangent K_e = sum_q B^T A B dV and the residual sum_q P : grad N dV are
+contracted from the quadrature-point stresses and tangents and scattered straight into the CSR
+data array of the global matrix through a precomputed map, using the symmetry of A and K_e
+(only local pairs r <= s are formed). Cells are processed in colour classes (no two cells of a
+class share a node), each class in blocks of cells with the cell index innermost
+(:func:`cell_blocks`), the blocks of a class split over threads without write conflicts. The
+quadrature-point tangents come either packed from JAX (any energy W(F)) or are formed in the
+kernel from F and the derivatives of an isotropic energy in its invariants (the chain rule).
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numba
@@ -508,30 +510,25 @@ def _tangent_chunk(lo, hi, cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pai
         _scatter_lanes(blk, cells, cell_dofs, pair_upper, pair_lower, Ke, Rl, data, residual)
 
 
-_POOL: list = []  # one thread pool for the tangent chunks, made on first use
+@numba.njit(cache=True, parallel=True)
+def _tangent_colours(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower,
+                     data, residual, project, isotropic, n_chunks):
+    for k in range(block_ptr.size - 1):
+        n_blocks = block_ptr[k + 1] - block_ptr[k]
+        for t in numba.prange(n_chunks):
+            _tangent_chunk(block_ptr[k] + (n_blocks * t) // n_chunks,
+                           block_ptr[k] + (n_blocks * (t + 1)) // n_chunks, cells, dN, dV, A,
+                           P, F, D, cell_dofs, pair_upper, pair_lower, data, residual, project,
+                           isotropic)
 
 
 def _tangent_blocks(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower,
                     data, residual, project, isotropic):
     """K_e and the residual of every cell, colour by colour, each colour's blocks split into
-    one chunk per thread (numba's thread count), the chunks run without the GIL on a thread
-    pool. The work is split into small functions compiled once each, so that the kernels
-    compile in seconds rather than the half minute of one parallel kernel."""
-    n_threads = numba.get_num_threads()
-    if not _POOL or _POOL[0][0] != n_threads:
-        _POOL[:] = [(n_threads, ThreadPoolExecutor(max_workers=n_threads))]
-    pool = _POOL[0][1]
-    args = (cells, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower, data, residual,
-            bool(project), bool(isotropic))
-    for k in range(block_ptr.size - 1):
-        lo, hi = int(block_ptr[k]), int(block_ptr[k + 1])
-        if n_threads == 1 or hi - lo < 2:
-            _tangent_chunk(lo, hi, *args)
-            continue
-        bounds = np.linspace(lo, hi, min(n_threads, hi - lo) + 1).astype(np.int64)
-        for f in [pool.submit(_tangent_chunk, int(a), int(b), *args)
-                  for a, b in zip(bounds[:-1], bounds[1:])]:
-            f.result()
+    one chunk per thread. The work is split into small functions compiled once each, so that
+    the kernels compile in seconds rather than the half minute of one inlined kernel."""
+    _tangent_colours(cells, block_ptr, dN, dV, A, P, F, D, cell_dofs, pair_upper, pair_lower,
+                     data, residual, bool(project), bool(isotropic), numba.get_num_threads())
 
 
 def tangent_into(blocks: CellBlocks, A, P, cell_dofs, pair_upper, pair_lower, data, residual,
