@@ -23,6 +23,13 @@ def embed(Fd, dim: int):
     return jnp.zeros((3, 3), Fd.dtype).at[:2, :2].set(Fd).at[2, 2].set(1.0)
 
 
+def _over_cells(f):
+    """f(x, T, params) vmapped over cells and their quadrature points (the points of one cell
+    share its parameters)."""
+    per_qp = jax.vmap(f, in_axes=(0, None, None))
+    return jax.vmap(per_qp, in_axes=(0, None, 0))
+
+
 @lru_cache(maxsize=None)
 def make_kernels(energy: Callable, admissible: Callable, dim: int):
     """Jitted kernels for one material kind.
@@ -50,11 +57,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     P_fn = jax.grad(W)
     A_fn = jax.jacfwd(P_fn)
 
-    def over_cells(f):
-        per_qp = jax.vmap(f, in_axes=(0, None, None))  # qp of one cell share its params
-        return jax.vmap(per_qp, in_axes=(0, None, 0))
-
-    v_W, v_ok, v_P = (over_cells(f) for f in (W, ok, P_fn))
+    v_W, v_ok, v_P = (_over_cells(f) for f in (W, ok, P_fn))
 
     @jax.jit
     def density(F, T, p):
@@ -73,7 +76,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
         # A is major-symmetric (a Hessian): only its upper triangle leaves the kernel
         return P_fn(Fd, T, p), A_fn(Fd, T, p).reshape(n2 * n2)[packed]
 
-    v_PA = over_cells(P_A_packed)
+    v_PA = _over_cells(P_A_packed)
 
     @jax.jit
     def stress_tangent(F, T, p):
@@ -125,11 +128,7 @@ def make_invariant_kernels(w: Callable, condition: Callable):
     def derivs(x, T, p):
         return jnp.concatenate([grad(x, T, p), hess(x, T, p)[upper]])
 
-    def over_cells(f):
-        per_qp = jax.vmap(f, in_axes=(0, None, None))
-        return jax.vmap(per_qp, in_axes=(0, None, 0))
-
-    v_w, v_ok, v_d = (over_cells(f) for f in (w3, ok3, derivs))
+    v_w, v_ok, v_d = (_over_cells(f) for f in (w3, ok3, derivs))
 
     @jax.jit
     def density(I, T, p):
