@@ -6,7 +6,7 @@ onto itself (contact starts near 288 K at the default size). During the run ever
 iterate (state and direction) is recorded; afterwards, at the iterates where contact is
 active, each part of an iteration is timed on its own:
 
-- elastic assembly: ``System.gradient_and_tangent`` without the contact term (projected);
+- elastic assembly: ``ElasticEnergy.gradient_and_tangent`` (the contact term left out; projected);
 - collisions: broad phase + building the active set (``NormalCollisions.build``);
 - barrier: value, gradient and PSD-projected Hessian mapped to the dofs (collisions given);
 - CCD: the collision-free step of the Newton direction (tight inclusion, explicit settings);
@@ -25,7 +25,8 @@ import time
 import ipctk
 import numpy as np
 
-from hydrofold.assembly import System, build_system
+from hydrofold.assembly import ElasticEnergy
+from hydrofold.solvers import TotalPotential, build_potential
 from hydrofold.contact import contact_surface
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
@@ -51,8 +52,8 @@ def best_of(fn, repeat: int) -> float:
 
 def run(nx: int, ny: int, cell_type: str, stop: float, samples: int, repeat: int) -> dict:
     model = bilayer_strip(nx, ny, cell_type)
-    system = build_system(model)
-    term = system.extra_terms[0]
+    system = build_potential(model)
+    term = system.term("contact")
     iterates: list[tuple[float, np.ndarray, np.ndarray]] = []
     current_T = {"T": 300.0}
     max_step = term.max_step
@@ -70,15 +71,15 @@ def run(nx: int, ny: int, cell_type: str, stop: float, samples: int, repeat: int
     term.max_step = max_step
     contact_iterates = [it for it in iterates if term.n_active(it[1]) > 0]
     picked = contact_iterates[-samples:]
-    elastic = System(model)  # the same model without the contact term
-    solver = Solver(elastic, linear_solver="superlu")
+    elastic = ElasticEnergy(model)  # the same model without the contact term
+    solver = Solver(TotalPotential(elastic), linear_solver="superlu")
     free = elastic.free_dofs
     rows = {"elastic assembly": [], "collisions build": [], "barrier value+grad+hess": [],
             "CCD step": [], "linear solve": []}
     n_active = []
     for T, u, du in picked:
         rows["elastic assembly"].append(best_of(
-            lambda: elastic.gradient_and_tangent(u, T, 1.0, True, "full"), repeat))
+            lambda: elastic.gradient_and_tangent(u, T, True, "full"), repeat))
         V = term.vertices(u)
 
         def build():
@@ -91,12 +92,12 @@ def run(nx: int, ny: int, cell_type: str, stop: float, samples: int, repeat: int
         def barrier():
             term.value(u)
             term.gradient(u)
-            term.hessian(u, True)
+            term.barrier_hessian(u, True)
 
         rows["barrier value+grad+hess"].append(best_of(barrier, repeat))
         rows["CCD step"].append(best_of(lambda: max_step(u, du), repeat))
-        g, K = elastic.gradient_and_tangent(u, T, 1.0, True, "full")
-        K = K + term.hessian(u, True)[free][:, free]
+        g, K = elastic.gradient_and_tangent(u, T, True, "full")
+        K = K + term.barrier_hessian(u, True)[free][:, free]
         rhs = -(g + term.gradient(u))[free]
         rows["linear solve"].append(best_of(lambda: solver.linear.solve(K, rhs), repeat))
         n_active.append(term.n_active(u))
@@ -145,8 +146,8 @@ def stacked_sheets(nx: int, ny: int, cell_type: str) -> tuple[Model, float]:
 
 def run_sheets(nx: int, ny: int, cell_type: str, repeat: int) -> dict:
     model, gap = stacked_sheets(nx, ny, cell_type)
-    system = build_system(model)
-    term = system.extra_terms[0]
+    system = build_potential(model)
+    term = system.term("contact")
     mesh = model.mesh
     upper = mesh.nodes_of("upper")
     u = np.zeros(system.n_dofs)
@@ -156,7 +157,7 @@ def run_sheets(nx: int, ny: int, cell_type: str, repeat: int) -> dict:
     approach += 0.05 * gap * rng.standard_normal(approach.shape)
     slide = np.zeros((mesh.n_nodes, 3))
     slide[upper, 0] = 0.1  # tangential: nearly parallel sheets sliding
-    elastic = System(model)
+    elastic = ElasticEnergy(model)
     V = term.vertices(u)
 
     def build():
@@ -168,7 +169,7 @@ def run_sheets(nx: int, ny: int, cell_type: str, repeat: int) -> dict:
     def barrier():
         term.value(u)
         term.gradient(u)
-        term.hessian(u, True)
+        term.barrier_hessian(u, True)
 
     alpha = {}
 
@@ -177,7 +178,7 @@ def run_sheets(nx: int, ny: int, cell_type: str, repeat: int) -> dict:
             alpha[key] = term.max_step(u, move.ravel())
         return f
 
-    elastic.gradient_and_tangent(u, 300.0, 1.0, True, "full")  # compile outside the timing
+    elastic.gradient_and_tangent(u, 300.0, True, "full")  # compile outside the timing
     tight = term.ccd
     additive = ipctk.AdditiveCCD()
 
@@ -189,7 +190,7 @@ def run_sheets(nx: int, ny: int, cell_type: str, repeat: int) -> dict:
             term.ccd = tight
 
     rows = {"elastic assembly": best_of(
-                lambda: elastic.gradient_and_tangent(u, 300.0, 1.0, True, "full"), repeat),
+                lambda: elastic.gradient_and_tangent(u, 300.0, True, "full"), repeat),
             "collisions build": best_of(build, repeat),
             "barrier value+grad+hess": best_of(barrier, repeat),
             "CCD step (approach)": best_of(ccd(approach, "approach"), repeat),

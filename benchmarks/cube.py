@@ -11,7 +11,7 @@ The same Newton for both codes (written here around each code's own assembly cal
 - every step starts from the last equilibrium with the linearised response to the increment
   of the prescribed values (the Dirichlet predictor): K_ff dx = -(r_f + K_fp du_p). FElupe
   does this in ``felupe.solve.solve`` with ``ext0``; hydrofold in
-  ``Solver.dirichlet_predictor`` (here with ``System.tangent_action`` for K_fp du_p, reusing
+  ``Solver.dirichlet_predictor`` (here with ``TotalPotential.tangent_action`` for K_fp du_p, reusing
   the residual and tangent of the last equilibrium, as FElupe does);
 - then full Newton steps until ||r_f|| <= 1e-8 ||r_f at the first residual evaluation after
   the predictor|| (the reference hydrofold's own ``newton`` takes inside ``simulate``);
@@ -19,7 +19,7 @@ The same Newton for both codes (written here around each code's own assembly cal
   ``--cross-check`` runs hydrofold's ``simulate`` and FElupe's ``newtonraphson`` as well:
   at n = 10 all four give 20 iterations and the same reaction to 10 digits.
 
-Timed per iteration: assembly (hydrofold: ``System.gradient_and_tangent``, which returns the
+Timed per iteration: assembly (hydrofold: ``TotalPotential.gradient_and_tangent``, which returns the
 free-free upper-triangle CSR; FElupe: ``SolidBody.assemble.vector`` + ``.matrix`` + the
 partition to the free-free block + ``scipy.sparse.triu`` when the solver takes the upper
 triangle) and solve (numerical factorisation + back substitution). FElupe runs once per
@@ -65,6 +65,13 @@ N_STEPS = 5
 RTOL = 1e-8
 MAX_ITERATIONS = 25
 TEMPERATURE = 300.0  # K (the neo-Hookean energy does not depend on it)
+
+
+def _load(temperature: float, load_factor: float):
+    """hydrofold's LoadState (hydrofold is imported only in its own subprocess)."""
+    from hydrofold.model import LoadState
+
+    return LoadState(temperature, load_factor)
 REACTION_N10 = 1.12847357  # FIELD-NOTES: FElupe and an independent implementation agree
 AGREEMENT = 1e-7  # relative agreement demanded between the two codes
 FELUPE_MATERIALS = ("neohooke-compressible", "neohooke-compressible-threads",
@@ -146,7 +153,7 @@ class ScipySpsolve:
 
 # --------------------------------------------------------------------------- the two codes
 class HydrofoldCube:
-    """The benchmark on hydrofold's ``System`` and its linear solver ``PardisoSolver``, or
+    """The benchmark on hydrofold's ``TotalPotential`` and its linear solver ``PardisoSolver``, or
     (``solver="pardiso-spd"``, to measure what a fix of that solver would give) the
     ``Pardiso`` above with MKL's defaults, the one FElupe gets here."""
 
@@ -156,8 +163,7 @@ class HydrofoldCube:
         from hydrofold.materials import NeoHookean
         from hydrofold.mesh import box
         from hydrofold.model import Clamp, Model, Prescribed
-        from hydrofold.solvers import NewtonOptions, Solver
-        from hydrofold.assembly import System
+        from hydrofold.solvers import NewtonOptions, Solver, build_potential
 
         self.mesh = box(1.0, 1.0, 1.0, n, n, n, "hexahedron")
         if mesh_out:
@@ -165,7 +171,7 @@ class HydrofoldCube:
         E, nu = young_poisson(MU, LMBDA)
         model = Model(self.mesh, {"all": NeoHookean(E, nu)},
                       [Clamp("xmin"), Prescribed("xmax", 0, U_END)])
-        self.system = System(model)
+        self.system = build_potential(model)
         self.solver = Solver(self.system, NewtonOptions(tangent="exact", rtol=RTOL), "pardiso")
         self.free = self.system.free_dofs
         self.n_free = self.system.n_free
@@ -184,7 +190,7 @@ class HydrofoldCube:
         """Compile the JAX and numba kernels and load MKL on this mesh (not timed)."""
         rng = np.random.default_rng(0)
         u = 1e-3 * rng.standard_normal(self.system.n_dofs)
-        g, K = self.system.gradient_and_tangent(u, TEMPERATURE, 0.0, False, "upper")
+        g, K = self.system.gradient_and_tangent(u, _load(TEMPERATURE, 0.0), False, "upper")
         self.system.tangent_action(u, TEMPERATURE, u)
         self.system.energy(u, TEMPERATURE)
         self.solve(K, -g[self.free], {"factorization": [], "back_substitution": []})
@@ -193,7 +199,8 @@ class HydrofoldCube:
 
     def assemble(self):
         """(r_f, K_ff upper CSR, r over all dofs) at the current state."""
-        r, K = self.system.gradient_and_tangent(self.u, TEMPERATURE, self.s, False, "upper")
+        r, K = self.system.gradient_and_tangent(self.u, _load(TEMPERATURE, self.s), False,
+                                                 "upper")
         self._r = r
         return r[self.free], K
 
@@ -201,7 +208,7 @@ class HydrofoldCube:
         """-(r_f + K_fp du_p) at the current (equilibrium) state for the jump to ``s_new``."""
         t0 = time.perf_counter()
         du = np.zeros(self.system.n_dofs)
-        du[self.system.prescribed_dofs] = (s_new - self.s) * self.system.prescribed_values
+        du[self.system.dofs.prescribed] = (s_new - self.s) * self.system.dofs.values
         Kdu = self.system.tangent_action(self.u, TEMPERATURE, du)
         self._du_p = du
         self.extra_times["predictor"].append(time.perf_counter() - t0)
@@ -224,7 +231,7 @@ class HydrofoldCube:
         return x
 
     def reaction(self) -> float:
-        r = self.system.reactions(self.u, TEMPERATURE, self.s)
+        r = self.system.reactions(self.u, _load(TEMPERATURE, self.s))
         return float(r[self.mesh.nodes_of("xmax"), 0].sum())
 
 
@@ -453,8 +460,8 @@ def profile(n: int, repeats: int = 5):
     u = _stretched(cube.mesh.points).ravel()
     cube.u = u
     cube.warm_up()
-    grp = system.groups[0]
-    pat = system.pattern("upper")
+    grp = system.elastic.groups[0]
+    pat = system.elastic.pattern("upper")
     pos_a, pos_b = grp.pos["upper"]
     n_cells = grp.cells.size
 
@@ -462,7 +469,7 @@ def profile(n: int, repeats: int = 5):
     from hydrofold.materials import neo_hookean_energy, positive_jacobian
 
     def kernel_args():  # as gradient_and_tangent calls the kernels (cells padded to a bucket)
-        return system._call_args(grp, u, TEMPERATURE)
+        return system.elastic._call_args(grp, u, TEMPERATURE)
 
     invariants, _, params = kernel_args()
     F = grp.F_buffer.copy()
@@ -479,11 +486,11 @@ def profile(n: int, repeats: int = 5):
     data = np.zeros(pat.nnz)
 
     def whole():
-        system._last_tangent = None  # not the cached answer for the same state
-        system.gradient_and_tangent(u, TEMPERATURE, 1.0, False, "upper")
+        system._last = system.elastic._last_tangent = None  # not the cached answer
+        system.gradient_and_tangent(u, _load(TEMPERATURE, 1.0), False, "upper")
 
     def action():
-        system._last_qp_tangents = None
+        system.elastic._last_qp_tangents = None
         system.tangent_action(u, TEMPERATURE, u)
 
     stages = [

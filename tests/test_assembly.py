@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from conftest import distort, neo_hookean_W
-from hydrofold.assembly import System
+from hydrofold.solvers import build_potential
 from hydrofold.materials import NeoHookean, UserMaterial
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, Model
@@ -28,12 +28,12 @@ def test_patch_affine_field_has_constant_F_and_zero_interior_residual(cell_type)
     H = 0.2 * rng.uniform(-1, 1, size=(dim, dim))
     u = (mesh.points @ H.T).ravel()
     model = Model(mesh, {"all": NeoHookean(E=2.0, nu=0.3)}, [Clamp("boundary")])
-    system = System(model)
-    for grp in system.groups:
-        F = system._F(grp, u)
+    system = build_potential(model)
+    for grp in system.elastic.groups:
+        F = system.elastic._deformation_gradients(grp, u)
         assert np.allclose(F, np.eye(dim) + H, atol=1e-12)
     g = system.gradient(u, 300.0)
-    scale = np.abs(system.internal_force(u, 300.0)).max()
+    scale = np.abs(system.elastic.internal_force(u, 300.0)).max()
     assert scale > 1e-3  # non-vacuous: boundary reactions are not zero
     assert np.abs(g[system.free_dofs]).max() < 1e-11 * max(1.0, scale)
 
@@ -43,10 +43,10 @@ def test_patch_affine_field_has_constant_F_and_zero_interior_residual(cell_type)
 def test_residual_and_tangent_match_finite_differences(cell_type, storage, nh_params):
     mesh = distort(_mesh(cell_type), seed=4)
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")])
-    system = System(model)
+    system = build_potential(model)
     rng = np.random.default_rng(5)
     u = 0.01 * rng.normal(size=system.n_dofs)
-    u[system.prescribed_dofs] = 0.0
+    u[system.dofs.prescribed] = 0.0
     d = np.zeros(system.n_dofs)
     d[system.free_dofs] = rng.normal(size=system.n_free)
     h = 1e-6
@@ -68,14 +68,14 @@ def test_residual_and_tangent_match_finite_differences(cell_type, storage, nh_pa
 def test_projected_tangent_is_positive_semidefinite_and_exact_when_convex(nh_params):
     mesh = _mesh("quad9")
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")])
-    system = System(model)
+    system = build_potential(model)
     u0 = np.zeros(system.n_dofs)
     _, K = system.gradient_and_tangent(u0, 300.0, storage="full")
     _, Kp = system.gradient_and_tangent(u0, 300.0, projected=True, storage="full")
     assert abs(K - Kp).max() < 1e-10  # the reference tangent is already PSD
     # a strongly compressed state: the exact tangent is indefinite, the projected one is not
     u = (mesh.points * np.array([-0.6, 0.0])).ravel()
-    u[system.prescribed_dofs] = 0.0
+    u[system.dofs.prescribed] = 0.0
     _, K = system.gradient_and_tangent(u, 300.0, storage="full")
     _, Kp = system.gradient_and_tangent(u, 300.0, projected=True, storage="full")
     eig = np.linalg.eigvalsh(K.toarray())
@@ -87,38 +87,38 @@ def test_projected_tangent_is_positive_semidefinite_and_exact_when_convex(nh_par
 def test_changing_temperature_or_parameters_does_not_recompile():
     mesh = _mesh("quad9")
     E = np.linspace(1.0, 2.0, mesh.n_cells)
-    sys1 = System(Model(mesh, {"all": NeoHookean(E=E, nu=0.3)}, [Clamp("left")]))
+    sys1 = build_potential(Model(mesh, {"all": NeoHookean(E=E, nu=0.3)}, [Clamp("left")]))
     u = np.zeros(sys1.n_dofs)
     sys1.gradient_and_tangent(u, 300.0)
-    assert sys1.groups[0].isotropic  # the invariant kernels: derivatives in (I1, I2, J)
-    kern = sys1.groups[0].kernels.derivatives
+    assert sys1.elastic.groups[0].isotropic  # the invariant kernels: derivatives in (I1, I2, J)
+    kern = sys1.elastic.groups[0].kernels.derivatives
     n0 = kern._cache_size()
-    sys2 = System(Model(mesh, {"all": NeoHookean(E=2 * E, nu=0.25)}, [Clamp("left")]))
+    sys2 = build_potential(Model(mesh, {"all": NeoHookean(E=2 * E, nu=0.25)}, [Clamp("left")]))
     sys2.gradient_and_tangent(u, 284.0)
     sys1.gradient_and_tangent(u, 273.0)
-    assert sys2.groups[0].kernels.derivatives is kern
+    assert sys2.elastic.groups[0].kernels.derivatives is kern
     assert kern._cache_size() == n0
 
 
 def test_changing_parameters_of_a_user_energy_does_not_recompile(nh_params):
     mesh = _mesh("quad9")
-    sys1 = System(Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")]))
+    sys1 = build_potential(Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")]))
     u = np.zeros(sys1.n_dofs)
     sys1.gradient_and_tangent(u, 300.0)
-    assert not sys1.groups[0].isotropic  # W(F): P and A by JAX in F
-    kern = sys1.groups[0].kernels.stress_tangent
+    assert not sys1.elastic.groups[0].isotropic  # W(F): P and A by JAX in F
+    kern = sys1.elastic.groups[0].kernels.stress_tangent
     n0 = kern._cache_size()
     doubled = {k: 2 * np.asarray(v) for k, v in nh_params.items()}
-    sys2 = System(Model(mesh, {"all": UserMaterial(neo_hookean_W, doubled)}, [Clamp("left")]))
+    sys2 = build_potential(Model(mesh, {"all": UserMaterial(neo_hookean_W, doubled)}, [Clamp("left")]))
     sys2.gradient_and_tangent(u, 284.0)
-    assert sys2.groups[0].kernels.stress_tangent is kern
+    assert sys2.elastic.groups[0].kernels.stress_tangent is kern
     assert kern._cache_size() == n0
 
 
 def test_per_cell_moduli_scale_the_tangent():
     mesh = grid([[0, 2.0], [0, 1.0]], [2, 1], "quad")
-    sysA = System(Model(mesh, {"all": NeoHookean(E=[1.0, 1.0], nu=0.3)}))
-    sysB = System(Model(mesh, {"all": NeoHookean(E=[1.0, 3.0], nu=0.3)}))
+    sysA = build_potential(Model(mesh, {"all": NeoHookean(E=[1.0, 1.0], nu=0.3)}))
+    sysB = build_potential(Model(mesh, {"all": NeoHookean(E=[1.0, 3.0], nu=0.3)}))
     u = np.zeros(sysA.n_dofs)
     KA = sysA.gradient_and_tangent(u, 300.0, storage="full")[1].toarray()
     KB = sysB.gradient_and_tangent(u, 300.0, storage="full")[1].toarray()
@@ -133,9 +133,9 @@ def test_gravity_work_is_weight_times_displacement():
     mesh = grid([[0, 2.0], [0, 0.5]], [4, 1], "quad9")
     model = Model(mesh, {"all": NeoHookean(E=1.0, nu=0.3, density=2.0)},
                   gravity=Gravity((0.0, -0.5)))
-    system = System(model)
+    system = build_potential(model)
     # total nodal force = rho g * area
-    fy = system.f_ext[1::2].sum()
+    fy = system.term("gravity").force[1::2].sum()
     assert fy == pytest.approx(2.0 * -0.5 * 1.0)
     u = np.zeros(system.n_dofs)
     u[1::2] = -0.1  # rigid translation down: energy drops by weight * 0.1
@@ -146,12 +146,12 @@ def test_gravity_work_is_weight_times_displacement():
 def test_matrix_free_tangent_action_equals_the_assembled_tangent(cell_type, nh_params):
     mesh = distort(_mesh(cell_type), seed=6)
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, nh_params)}, [Clamp("left")])
-    system = System(model)
+    system = build_potential(model)
     rng = np.random.default_rng(7)
     u = 0.01 * rng.normal(size=system.n_dofs)
     d = rng.normal(size=system.n_dofs)
     _, K = system.gradient_and_tangent(u, 300.0, storage="full")
-    system._last_qp_tangents = None  # force the recomputation path too
+    system.elastic._last_qp_tangents = None  # force the recomputation path too
     for _ in range(2):
         Kd = system.tangent_action(u, 300.0, d)
         df = np.zeros(system.n_dofs)
@@ -160,3 +160,20 @@ def test_matrix_free_tangent_action_equals_the_assembled_tangent(cell_type, nh_p
                            K @ d[system.free_dofs], rtol=1e-12, atol=1e-12)
         assert np.abs(Kd).max() > 1e-3
         system.gradient_and_tangent(u, 300.0, storage="full")  # now from the cache
+
+
+def test_colouring_of_a_node_shared_by_hundreds_of_cells():
+    """A fan of 600 triangles around one node: every cell needs its own colour (600 > the
+    256 colours a fixed table held); the colouring is complete and no two cells of a colour
+    share a node."""
+    from hydrofold.assembly import cpu
+
+    n = 600
+    rim = np.arange(1, n + 1)
+    cells = np.column_stack([np.zeros(n, int), rim, np.roll(rim, -1)])
+    order, ptr = cpu.greedy_coloring(cells, n + 1)
+    assert sorted(order.tolist()) == list(range(n))
+    assert ptr.size - 1 == n  # the centre node is in every cell
+    for k in range(ptr.size - 1):
+        members = cells[order[ptr[k]:ptr[k + 1]]]
+        assert np.unique(members).size == members.size

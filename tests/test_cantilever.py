@@ -5,7 +5,6 @@ q L^4 / (8 E' I) + q L^2 / (2 kappa G A) with E' = E / (1 - nu^2), q = rho g H, 
 and a fine quadratic mesh (160 x 8) as the converged finite-element answer.
 """
 
-import numpy as np
 import pytest
 
 from hydrofold.materials import NeoHookean

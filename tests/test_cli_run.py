@@ -6,7 +6,6 @@ The model is a clamped plane-strain bilayer of 20 x 2 linear quads cooled 300 ->
 (5 converged steps, 3 outputs); every run shares one compilation of the kernels.
 """
 
-import inspect
 import io
 import json
 import textwrap
@@ -15,10 +14,10 @@ import meshio
 import numpy as np
 import pytest
 
-from hydrofold import progress, runner
 from hydrofold.cli import main
 from hydrofold.io import xdmf
-from hydrofold.solvers import simulate
+from hydrofold.run import build_structure, load_config, progress
+from hydrofold.solvers import ContinuationState
 
 RUN = """\
 # 20 x 2 bilayer cooled by one kelvin
@@ -62,9 +61,17 @@ def series(out):
             [{k: v[0] for k, v in c.items()} for _, _, c in steps])
 
 
-def final_displacement(out):
+def final_state(out):
+    """The continuation state in the run's checkpoint."""
     with np.load(out / "checkpoint.npz") as ck:
-        return np.array(ck["displacement"])
+        return ContinuationState.from_arrays(ck)
+
+
+def final_displacement(out, run_file):
+    """The checkpoint's displacement ``(n_nodes, dim)``."""
+    model = build_structure(load_config(run_file)).model
+    state = final_state(out)
+    return model.dofs.full(state.x).reshape(-1, model.mesh.dim)
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +85,7 @@ def reference(tmp_path_factory):
 
 # ------------------------------------------------------------------------- a full run
 def test_full_run_writes_every_result(reference):
-    out, _ = reference
+    out, path = reference
     data = summary(out)
     assert SUMMARY_KEYS <= set(data)
     assert data["status"] == "completed" and data["n_cells"] == 40 and data["n_dofs"] == 126
@@ -99,7 +106,10 @@ def test_full_run_writes_every_result(reference):
     assert all(d.shape == (63, 3) and np.all(d[:, 2] == 0) for d in disp)
     assert {"material", "volume_ratio", "cauchy_stress"} <= set(cells[-1])
     assert np.bincount(cells[0]["material"].ravel()).tolist() == [20, 20]
-    np.testing.assert_allclose(disp[-1][:, :2], final_displacement(out), atol=0)
+    np.testing.assert_allclose(disp[-1][:, :2], final_displacement(out, path), atol=0)
+    state = final_state(out)  # the checkpoint is the continuation's state after the last step
+    assert state.value == 299.0 and state.outputs == () and state.index == len(steps) - 1
+    assert state.previous_value == steps[-2]["temperature"] and state.force_scale > 0
     # cooling makes the gel on top swell: the clamped strip bends down
     assert disp[-1][:, 1].min() < -1.0 and disp[1][:, 1].min() > disp[-1][:, 1].min()
     frames = sorted(p.name for p in (out / "frames").glob("*.png"))
@@ -138,9 +148,9 @@ def test_failed_solve_keeps_converged_steps(capsys, tmp_path):
 def interrupt_at(monkeypatch, index):
     original = progress.ProgressReporter.on_step
 
-    def on_step(self, state, i=None):
-        original(self, state, i)
-        if i == index:
+    def on_step(self, state):
+        original(self, state)
+        if state.record.index == index:
             raise KeyboardInterrupt
 
     monkeypatch.setattr(progress.ProgressReporter, "on_step", on_step)
@@ -169,14 +179,12 @@ def test_interrupt_and_resume_end_like_an_uninterrupted_run(capsys, tmp_path, mo
     assert [s["index"] for s in data["steps"]] == list(range(len(data["steps"])))
     assert data["steps"][-1]["temperature"] == 299.0
     assert [s["temperature"] for s in data["steps"]] == [s["temperature"] for s in ref["steps"]]
-    np.testing.assert_allclose(final_displacement(out), final_displacement(ref_out),
-                               rtol=0, atol=1e-8)
-    if "previous" in inspect.signature(simulate).parameters:
-        # the predictor's two states are restored too: the very same Newton iterations
-        assert [s["newton_iterations"] for s in data["steps"]] == \
-            [s["newton_iterations"] for s in ref["steps"]]
-        np.testing.assert_allclose(final_displacement(out), final_displacement(ref_out),
-                                   rtol=0, atol=1e-12)
+    # the checkpoint holds the whole continuation state (the predictor's two states, the
+    # step size, the force scale): the very same Newton iterations and result
+    assert [s["newton_iterations"] for s in data["steps"]] == \
+        [s["newton_iterations"] for s in ref["steps"]]
+    np.testing.assert_allclose(final_displacement(out, path),
+                               final_displacement(ref_out, path), rtol=0, atol=1e-12)
     times, disp, _ = series(out)
     assert times == [0.0, 0.5, 1.0]
     np.testing.assert_allclose(disp[-1], series(ref_out)[1][-1], atol=1e-8)
@@ -245,7 +253,7 @@ def fake_step(index, value, iterations=4, output=False):
     from hydrofold.solvers import StepRecord, StepState
 
     return StepState(StepRecord(index, value, iterations, -1.0, 1e-12, output), value, 1.0,
-                     np.zeros((2, 2)))
+                     np.zeros((2, 2)), ContinuationState(value, np.zeros(4), 1.0, ()))
 
 
 def schedule():
@@ -316,29 +324,48 @@ def test_help(capsys, command):
     assert info.value.code == 0 and command in capsys.readouterr().out
 
 
-def test_demo_runs_the_fallback_bilayer(capsys, tmp_path, monkeypatch, reference):
-    from hydrofold.commands import demo
-    from hydrofold.io import config
-
-    monkeypatch.setattr(config, "examples", lambda: {})
-    small = {"structure": {"builder": "bilayer", "n_length": 20, "cell_type": "quad"},
-             "schedule": {"stop": 299.5, "initial_step": 0.25},
-             "solver": {"linear_solver": "superlu"}}
-    monkeypatch.setattr(runner, "DEMO_FALLBACK", small)
-    assert demo.demo_source().source == "<demo: bilayer>"
-    assert main(["demo", "--out", str(tmp_path / "demo")]) == 0
+def test_demo_runs_the_heart(capsys, tmp_path):
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--smoke"]) == 0
     captured = capsys.readouterr()
-    assert "results in" in captured.out and "T = 299.5 K" in captured.err
-    assert summary(tmp_path / "demo")["structure"] == "bilayer"
+    assert "results in" in captured.out and "T = 284 K" in captured.err
+    data = summary(tmp_path / "demo")
+    assert data["structure"] == "heart" and data["status"] == "completed"
+    assert data["final_measures"]["end_rotation_deg"] > 200.0
 
 
 def test_examples_lists_name_and_description(capsys, tmp_path, monkeypatch):
-    from hydrofold.io import config
+    from hydrofold.commands import examples as command
 
     path = write(tmp_path, RUN, "bilayer.toml")
-    monkeypatch.setattr(config, "examples", lambda: {"bilayer": path})
+    monkeypatch.setattr(command, "examples", lambda: {"bilayer": path})
     assert main(["examples"]) == 0
     assert capsys.readouterr().out.strip() == "bilayer  20 x 2 bilayer cooled by one kelvin"
+
+
+def test_examples_copy_writes_editable_run_files(capsys, tmp_path):
+    from hydrofold.run import examples
+
+    assert main(["examples", "--copy", str(tmp_path / "mine"), "heart", "box"]) == 0
+    copied = sorted(p.name for p in (tmp_path / "mine").iterdir())
+    assert copied == ["box.toml", "heart.toml"]
+    assert (tmp_path / "mine" / "heart.toml").read_bytes() == examples()["heart"].read_bytes()
+    capsys.readouterr()
+    # never overwrites; an unknown name is a one-line error naming it
+    assert main(["examples", "--copy", str(tmp_path / "mine"), "heart"]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(["examples", "--copy", str(tmp_path / "other"), "hart"]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean 'heart'" in err and not (tmp_path / "other").exists()
+    assert main(["examples", "--copy", str(tmp_path / "all")]) == 0
+    assert len(list((tmp_path / "all").glob("*.toml"))) == len(examples())
+
+
+def test_a_folder_named_like_an_example_does_not_shadow_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "heart").mkdir()  # e.g. the output folder of an earlier `--out heart`
+    from hydrofold.run import examples, resolve_run_file
+
+    assert resolve_run_file("heart") == examples()["heart"]
 
 
 def test_info(capsys):
@@ -349,46 +376,44 @@ def test_info(capsys):
     assert isinstance(facts["pyvista"], bool) and facts["numba"]
 
 
-def test_step_size_mirror_follows_the_continuation():
-    """The nominal step the runner checkpoints is the size continuation tries next (so a
-    resumed run takes the same steps): checked at every attempt of a synthetic solve that
-    fails big steps and converges small ones easily."""
+def test_continuation_resumed_from_its_state_takes_the_same_steps():
+    """The state continuation yields is all it needs to go on: resumed from the state after
+    any step, it takes exactly the steps (values, iterations, cuts) the whole path took,
+    on a synthetic solve that fails big steps and converges small ones easily."""
     from hydrofold.errors import ConvergenceError
     from hydrofold.solvers import ContinuationOptions, NewtonResult, continuation
 
     opts = ContinuationOptions(initial_step=1.0, max_step=3.0, grow=1.5, cut=0.5,
                                easy_iterations=3)
-    mirror = runner._StepSize(opts, 20.0)
-    state = {"t": 0.0, "checked": 0, "failures": 0}
-    outputs = [5.0, 12.0, 20.0]
+    failures = []
 
-    def solve(value, value_old, x_old, guess):
-        if abs(value - value_old) > 2.0:
-            state["failures"] += 1
+    def solve(value, last, guess):
+        if abs(value - last.value) > 2.0:
+            failures.append(value)
             raise ConvergenceError("too big")
-        return NewtonResult(guess, True, 2 if abs(value - value_old) < 1.2 else 5, 0.0, 0.0)
+        return NewtonResult(guess + 1.0, True, 2 if abs(value - last.value) < 1.2 else 5,
+                            0.0, 0.0, [1.0])
 
-    def on_attempt(value, size):
-        mirror.attempt(size)  # learns of a failed previous attempt first
-        target = next(v for v in outputs if v > state["t"] + 1e-12)
-        assert size == pytest.approx(min(mirror.dt, target - state["t"]))
-        state["checked"] += 1
-
-    def on_step(rec, x):
-        mirror.converged(rec.iterations)
-        state["t"] = rec.value
-
-    continuation(solve, np.zeros(1), 0.0, 20.0, outputs[:2], opts, on_step, on_attempt)
-    assert state["t"] == 20.0 and state["failures"] > 1 and state["checked"] > 10
+    start = ContinuationState.start(np.zeros(1), 0.0, 20.0, [5.0, 12.0], opts)
+    whole = list(continuation(solve, start, 0.0, 20.0, opts))
+    assert whole[-1].state.value == 20.0 and len(failures) > 1 and len(whole) > 8
+    for k in (1, 3, len(whole) // 2):
+        state = whole[k].state
+        saved = ContinuationState.from_arrays(state.to_arrays())  # what a checkpoint keeps
+        rest = list(continuation(solve, saved, 0.0, 20.0, opts))
+        assert [(d.record.value, d.record.iterations, d.record.cuts) for d in rest] == \
+            [(d.record.value, d.record.iterations, d.record.cuts) for d in whole[k + 1:]]
+        assert rest[-1].state.cuts == whole[-1].state.cuts
+        np.testing.assert_array_equal(rest[-1].state.x, whole[-1].state.x)
 
 
 def test_a_failing_picture_does_not_stop_the_run(tmp_path, monkeypatch, reference):
-    import hydrofold.viz
+    from hydrofold.run import folder
 
     def broken(*args, **kwargs):
         raise RuntimeError("no renderer")
 
-    monkeypatch.setattr(hydrofold.viz, "plot_deformed_2d", broken)
+    monkeypatch.setattr(folder, "plot_deformed_2d", broken)
     out = tmp_path / "out"
     text = RUN.replace("stop = 299.0", "stop = 299.5").replace("outputs = [299.5]", "")
     assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 0
@@ -409,11 +434,11 @@ def test_out_folder_that_cannot_be_created_is_a_one_line_error(capsys, tmp_path)
 
 def test_surfaces_passing_through_each_other_are_reported(capsys, tmp_path, monkeypatch,
                                                           reference):
-    import hydrofold.analysis.shapes as shapes
+    from hydrofold.run import folder
 
-    monkeypatch.setattr(shapes, "measure",
-                        lambda model, u: {"structure": "x", "intersecting": True,
-                                          "min_surface_distance": 0.0})
+    monkeypatch.setattr(folder, "measure",
+                        lambda structure, u: {"structure": "x", "intersecting": True,
+                                              "min_surface_distance": 0.0})
     out = tmp_path / "out"
     code = main(["run", str(write(tmp_path)), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err

@@ -6,12 +6,13 @@ import textwrap
 import numpy as np
 import pytest
 
-from hydrofold import runner
+from hydrofold import structures
 from hydrofold.cli import main
 from hydrofold.errors import ConfigError
-from hydrofold.io import config
-from hydrofold.io.config import (RunFileError, build_model, config_from_dict, load_config,
-                                 newton_options, schedule)
+from hydrofold.run import bundled as run_examples
+from hydrofold.run import (RunFileError, build_structure, config_from_dict, example_description,
+                           linear_solver, load_config, newton_options, resolve_run_file,
+                           schedule)
 
 BASE = """\
 # a small bilayer
@@ -87,7 +88,8 @@ def test_good_file_maps_onto_the_api(tmp_path):
         dhat = 0.02
         """))
     cfg = load_config(path)
-    model = build_model(cfg)
+    built = build_structure(cfg)
+    model = built.model
     assert model.mesh.n_cells == 16 and model.mesh.cell_type == "quad"
     gel, passive = model.materials["gel"], model.materials["passive"]
     assert (gel.lambda0, gel.nv, gel.b0) == (1.6, 0.02, 0.04496)  # preset + overrides
@@ -96,19 +98,19 @@ def test_good_file_maps_onto_the_api(tmp_path):
     assert model.constraints[1].value == 0.1 and model.constraints[1].component == 1
     assert model.gravity.acceleration == (0.0, -1e-4) and model.gravity.density == {"gel": 1.0}
     assert model.contact.enabled and model.contact.dhat == 0.02
-    sched = schedule(cfg, model)
+    sched = schedule(cfg, built)
     assert (sched.parameter, sched.start, sched.stop, sched.outputs) == \
         ("temperature", 300.0, 299.0, (299.5,))
     assert sched.steps.initial_step == 0.5  # the builder's default, not overridden
     opts = newton_options(cfg)
     assert (opts.rtol, opts.max_iterations, opts.atol) == (1e-9, 12, 1e-10)
-    assert config.linear_solver(cfg) == "superlu"
+    assert linear_solver(cfg) == "superlu"
 
 
 def test_builder_defaults_fill_the_schedule_and_drop_outputs_outside(tmp_path):
     cfg = config_from_dict({"structure": {"builder": "bilayer"},
                             "schedule": {"stop": 299.0}})
-    sched = schedule(cfg, build_model(cfg))
+    sched = schedule(cfg, build_structure(cfg))
     # bilayer's default outputs (298.75, ...) lie beyond the new stop and are dropped
     assert sched.stop == 299.0 and sched.outputs == ()
 
@@ -130,7 +132,7 @@ def test_per_cell_modulus_and_user_energy(tmp_path):
         function = "W"
         params = { mu = 0.5, lmbda = 2.0 }
         """)
-    model = build_model(load_config(write(tmp_path, text)))
+    model = build_structure(load_config(write(tmp_path, text)))
     np.testing.assert_allclose(model.materials["passive"].E[-1], 0.3)
     user = model.materials["gel"]
     F = np.array([[1.1, 0.2, 0.0], [0.0, 0.9, 0.0], [0.0, 0.0, 1.0]])
@@ -153,10 +155,10 @@ def test_mesh_file_groups_become_regions(tmp_path):
         type = "clamp"
         region = "left"
         """
-    model = build_model(load_config(write(tmp_path, text)))
+    model = build_structure(load_config(write(tmp_path, text)))
     assert mesh_path.is_file() and model.mesh.n_cells == 8
     assert sorted(model.materials) == ["gel", "passive"]
-    assert model.metadata["structure"] == "mesh:part.msh"
+    assert model.name == "mesh:part.msh"
 
 
 def _msh(tmp_path):
@@ -306,20 +308,20 @@ def test_builder_parameter_of_wrong_kind(capsys, tmp_path):
 
 
 def test_builder_own_error_is_located(capsys, tmp_path, monkeypatch):
-    def tiny(size: float = 1.0):
+    def tiny(size: float = 1.0, smoke: bool = False):
         raise ConfigError("size", "must be below 2")
 
-    monkeypatch.setitem(runner.BUILTIN_BUILDERS, "tiny", tiny)
+    monkeypatch.setitem(structures.BUILDERS, "tiny", tiny)
     bad(capsys, tmp_path, '[structure]\nbuilder = "tiny"\nsize = 3.0\n', "structure.size",
         "must be below 2")
 
 
 def test_unknown_example_did_you_mean(capsys, tmp_path, monkeypatch):
     example = write(tmp_path, BASE, "heart.toml")
-    monkeypatch.setattr(config, "examples", lambda: {"heart": example})
+    monkeypatch.setattr(run_examples, "examples", lambda: {"heart": example})
     line = cli_error(capsys, ["run", "hart", "--out", str(tmp_path / "o")])
     assert "'hart'" in line and "did you mean 'heart'" in line and "examples: heart" in line
-    assert config.resolve_run_file("heart") == example
+    assert resolve_run_file("heart") == example
 
 
 def test_user_module_errors(capsys, tmp_path):
@@ -357,7 +359,7 @@ def test_run_file_error_keeps_field_and_message():
 
 
 def test_example_description(tmp_path):
-    assert config.example_description(write(tmp_path, BASE)) == "a small bilayer"
+    assert example_description(write(tmp_path, BASE)) == "a small bilayer"
 
 
 def test_the_documented_example_is_valid(monkeypatch):
@@ -368,13 +370,7 @@ def test_the_documented_example_is_valid(monkeypatch):
 
     doc = (Path(__file__).parents[1] / "docs" / "runfiles.md").read_text()
     data = tomllib.loads(re.search(r"```toml\n(.*?)```", doc, re.S).group(1))
-    if data["structure"]["builder"] not in config.builders():
-        try:
-            from hydrofold.structures.beams import layered_beam
-        except ImportError:
-            pytest.skip("layered_beam is not written yet")
-        monkeypatch.setitem(runner.BUILTIN_BUILDERS, "layered_beam", layered_beam)
     cfg = config_from_dict(data, source="runfiles.md")
-    model = build_model(cfg)
-    assert model.materials["polymer"].E == 0.05 and model.contact.enabled
-    assert schedule(cfg, model).outputs == (296.0, 293.0)
+    built = build_structure(cfg)
+    assert built.materials["polymer"].E == 0.05 and built.model.contact.enabled
+    assert schedule(cfg, built).outputs == (296.0, 293.0)

@@ -2,14 +2,12 @@
 CCD-safe steps, the floor plane, adaptive stiffness, two blocks pressed together (force
 balance) and a gel bilayer that rolls past a full turn onto itself."""
 
-import subprocess
-import sys
 
 import ipctk
 import numpy as np
 import pytest
 
-from hydrofold.assembly import build_system
+from hydrofold.solvers import build_potential
 from hydrofold.contact import ContactTerm, contact_surface, make_contact_term
 from hydrofold.contact.floor import (FloorPlane, floor_gradient, floor_hessian_blocks,
                                      floor_max_step, floor_value)
@@ -17,7 +15,7 @@ from hydrofold.errors import ConfigError, ConvergenceError
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
 from hydrofold.mesh import Mesh, box, grid, rectangle
-from hydrofold.model import Clamp, ContactOptions, Gravity, Model, Prescribed
+from hydrofold.model import Clamp, ContactOptions, Gravity, LoadState, Model, Prescribed
 from hydrofold.solvers import ContinuationOptions, Schedule, simulate
 
 
@@ -121,13 +119,13 @@ def test_barrier_value_gradient_hessian_vs_finite_differences(cell_type):
         v[~np.isin(np.arange(u.size) // mesh.dim, term.surface.nodes)] = 0.0
         fd = central_difference(term.value, u, v, 1e-7)
         assert fd == pytest.approx(g @ v, rel=1e-6)
-        H = term.hessian(u, project=False)
+        H = term.barrier_hessian(u, project=False)
         fd_g = central_difference(term.gradient, u, v, 1e-7)
         assert np.linalg.norm(fd_g - H @ v) <= 1e-5 * np.linalg.norm(H @ v)
     # the Newton Hessian is the PSD projection of every pair's block; it differs from the
     # exact one here (non-vacuous) and is positive semi-definite
-    Hp = term.hessian(u).toarray()
-    He = term.hessian(u, project=False).toarray()
+    Hp = term.barrier_hessian(u).toarray()
+    He = term.barrier_hessian(u, project=False).toarray()
     assert np.allclose(Hp, Hp.T) and np.allclose(He, He.T, atol=1e-9 * np.abs(He).max())
     assert np.linalg.eigvalsh(Hp).min() >= -1e-10 * np.abs(Hp).max()
     assert np.abs(Hp - He).max() > 1e-6 * np.abs(He).max()
@@ -143,7 +141,7 @@ def test_gradient_and_hessian_map_like_ipctk_to_full_dof():
     H_surface = term.potential.hessian(collisions, term.mesh, V,
                                        project_hessian_to_psd=ipctk.PSDProjectionMethod.CLAMP)
     H_full = 10.0 * term.mesh.to_full_dof(H_surface)
-    assert abs(term.hessian(u) - H_full).max() < 1e-12 * abs(H_full).max()
+    assert abs(term.barrier_hessian(u) - H_full).max() < 1e-12 * abs(H_full).max()
 
 
 def test_floor_barrier_is_ipctk_barrier_on_squared_distance():
@@ -181,7 +179,7 @@ def test_floor_term_derivatives_and_ccd():
     assert central_difference(term.value, u, v, 1e-8) == pytest.approx(term.gradient(u) @ v,
                                                                          rel=1e-6)
     fd_g = central_difference(term.gradient, u, v, 1e-8)
-    Hv = term.hessian(u, project=False) @ v
+    Hv = term.barrier_hessian(u, project=False) @ v
     assert np.linalg.norm(fd_g - Hv) <= 1e-5 * np.linalg.norm(Hv)
     down = np.zeros((mesh.n_nodes, 2))
     down[:, 1] = -0.1  # would put the whole body below the floor
@@ -197,8 +195,8 @@ def test_block_resting_on_the_floor_carries_its_weight():
     model = Model(mesh, {"all": NeoHookean(1.0, 0.3)}, [Clamp("left", (0,))],
                   gravity=Gravity((0.0, -g), {"all": rho}),
                   contact=ContactOptions(floor=((0.0, 0.0), (0.0, 1.0))))
-    system = build_system(model)
-    term = system.extra_terms[0]
+    system = build_potential(model)
+    term = system.term("contact")
     result = simulate(system, Schedule("load", 0.0, 1.0, temperature=300.0,
                                        steps=ContinuationOptions(initial_step=0.5)),
                       linear_solver="superlu")
@@ -247,7 +245,7 @@ def test_intersecting_start_is_refused_before_newton():
     u = np.zeros((mesh.n_nodes, 2))
     u[mesh.nodes_of("upper_nodes"), 1] = -0.3
     with pytest.raises(ConvergenceError, match="passing through"):
-        term.begin_solve(u.ravel(), np.zeros(term.n_dofs))
+        term.begin_solve(u.ravel(), None, lambda: np.zeros(term.n_dofs))
 
 
 # ---------------------------------------------------------------- adaptive stiffness
@@ -260,16 +258,16 @@ def test_adaptive_stiffness_balances_elastic_forces_on_the_first_solve():
     u = active_state(mesh, -0.04)
     g_unit = term.gradient(u) / term.stiffness
     target = 7.0 * kappa_min  # elastic forces that kappa = target balances exactly
-    term.begin_solve(u, -target * g_unit)
+    term.begin_solve(u, None, lambda: -target * g_unit)
     assert term.stiffness == pytest.approx(target, rel=1e-12)
-    term.begin_solve(u, -1e6 * target * g_unit)  # later solves only update
+    term.begin_solve(u, None, lambda: -1e6 * target * g_unit)  # later solves only update
     assert term.stiffness == pytest.approx(target, rel=1e-12)
     flat = make_contact_term(model)  # first solve without contact: kappa_min, and it stays
-    flat.begin_solve(np.zeros(flat.n_dofs), np.ones(flat.n_dofs))
-    flat.begin_solve(u, -target * g_unit)
+    flat.begin_solve(np.zeros(flat.n_dofs), None, lambda: np.ones(flat.n_dofs))
+    flat.begin_solve(u, None, lambda: -target * g_unit)
     assert flat.stiffness == kappa_min
     fixed = make_contact_term(block_model(mesh, dhat=0.02, stiffness=3.0))
-    fixed.begin_solve(u, -target * g_unit)
+    fixed.begin_solve(u, None, lambda: -target * g_unit)
     assert fixed.stiffness == 3.0
 
 
@@ -285,14 +283,14 @@ def test_adaptive_stiffness_doubles_while_the_gap_keeps_closing():
         return u.ravel()
 
     zero = np.zeros(term.n_dofs)
-    term.begin_solve(zero, zero)
-    term.begin_solve(closed_to(0.5 * eps), zero)  # first time below: no doubling yet
+    term.begin_solve(zero, None, lambda: zero)
+    term.begin_solve(closed_to(0.5 * eps), None, lambda: zero)  # first time below: no doubling yet
     assert term.stiffness == kappa_min
-    term.begin_solve(closed_to(0.25 * eps), zero)
+    term.begin_solve(closed_to(0.25 * eps), None, lambda: zero)
     assert term.stiffness == 2 * kappa_min
-    term.begin_solve(closed_to(0.25 * eps), zero)  # not shrinking: unchanged
+    term.begin_solve(closed_to(0.25 * eps), None, lambda: zero)  # not shrinking: unchanged
     assert term.stiffness == 2 * kappa_min
-    term.begin_solve(closed_to(0.4 * eps), zero)  # opening: unchanged
+    term.begin_solve(closed_to(0.4 * eps), None, lambda: zero)  # opening: unchanged
     assert term.stiffness == 2 * kappa_min
 
 
@@ -320,14 +318,13 @@ def test_touching_bodies_at_rest_raise_config_error():
     assert err.value.field == "mesh"
 
 
-def test_contact_off_does_not_import_ipctk():
-    code = ("import sys; from hydrofold.mesh import rectangle; from hydrofold.model import "
-            "Model, ContactOptions; from hydrofold.materials import NeoHookean; "
-            "from hydrofold.assembly import build_system; m = rectangle(1, 1, 1, 1, 'quad'); "
-            "[build_system(Model(m, {'all': NeoHookean(1.0)}, contact=c)) for c in "
-            "(None, ContactOptions(enabled=False))]; "
-            "assert 'ipctk' not in sys.modules and 'hydrofold.contact' not in sys.modules")
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+def test_contact_off_builds_no_contact_term():
+    m = rectangle(1, 1, 1, 1, "quad")
+    for options in (None, ContactOptions(enabled=False)):
+        pot = build_potential(Model(m, {"all": NeoHookean(1.0)}, contact=options))
+        assert [t.name for t in pot.terms] == ["elastic"]
+    pot = build_potential(Model(m, {"all": NeoHookean(1.0)}, contact=ContactOptions()))
+    assert [t.name for t in pot.terms] == ["elastic", "contact"]
 
 
 # ------------------------------------------------------------------ pressed blocks
@@ -336,14 +333,14 @@ def test_pressed_blocks_contact_force_balances_the_applied_load():
     model = Model(mesh, {"lower": NeoHookean(1.0, 0.3), "upper": NeoHookean(2.0, 0.3)},
                   [Clamp("lower_bottom"), Clamp("upper_top", (0,)),
                    Prescribed("upper_top", 1, -0.05)], contact=ContactOptions())
-    system = build_system(model)
-    term = system.extra_terms[0]
+    system = build_potential(model)
+    term = system.term("contact")
     distances = []
     hessian = term.hessian
 
-    def recording_hessian(u, project=None):  # called at every Newton iterate
+    def recording_hessian(u, load, projected=False, storage="upper"):  # at every iterate
         distances.append(term.min_distance(u, within=1.0))
-        return hessian(u, project)
+        return hessian(u, load, projected, storage)
 
     term.hessian = recording_hessian
     result = simulate(system, Schedule("load", 0.0, 1.0, temperature=300.0,
@@ -359,7 +356,7 @@ def test_pressed_blocks_contact_force_balances_the_applied_load():
         assert not term.has_intersections(u)
     u = result.steps[-1].displacement.ravel()
     assert term.n_active(u) > 0 and 0.0 < term.min_distance(u) < term.dhat
-    reactions = system.reactions(u, 300.0, 1.0)
+    reactions = system.reactions(u, LoadState(300.0, 1.0))
     load = reactions[top, 1].sum()
     contact = term.gradient(u).reshape(-1, 2)
     on_upper = contact[upper].sum(axis=0)
@@ -390,24 +387,24 @@ def test_bilayer_without_contact_passes_through_itself():
 def test_bilayer_rolls_past_a_full_turn_onto_itself():
     model = bilayer_model(contact=True)
     mesh = model.mesh
-    system = build_system(model)
-    term = system.extra_terms[0]
+    system = build_potential(model)
+    term = system.term("contact")
     distances, energies = [], []
     solve = [0]
     hessian, begin_solve, gradient_and_tangent = (term.hessian, term.begin_solve,
                                                   system.gradient_and_tangent)
 
-    def recording_begin_solve(u, g):
+    def recording_begin_solve(u, load, force):
         solve[0] += 1
-        begin_solve(u, g)
+        begin_solve(u, load, force)
 
-    def recording_hessian(u, project=None):  # at every Newton iterate
+    def recording_hessian(u, load, projected=False, storage="upper"):  # at every iterate
         distances.append(term.min_distance(u, within=1.0))
-        return hessian(u, project)
+        return hessian(u, load, projected, storage)
 
-    def recording_gt(u, T, load_factor=1.0, projected=False, storage="upper"):
-        energies.append((solve[0], system.energy(u, T, load_factor)))
-        return gradient_and_tangent(u, T, load_factor, projected, storage)
+    def recording_gt(u, load, projected=False, storage="upper"):
+        energies.append((solve[0], system.energy(u, load)))
+        return gradient_and_tangent(u, load, projected, storage)
 
     term.begin_solve, term.hessian = recording_begin_solve, recording_hessian
     system.gradient_and_tangent = recording_gt

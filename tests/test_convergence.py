@@ -10,7 +10,9 @@ import pytest
 
 from conftest import neo_hookean_W
 from hydrofold._jax import jax, jnp
-from hydrofold.assembly import System
+from hydrofold.assembly import ElasticEnergy, ExternalForce
+from hydrofold.model import LoadState
+from hydrofold.solvers import TotalPotential
 from hydrofold.fem.kinematics import cell_geometry
 from hydrofold.fem.quadrature import simplex_rule, tensor_rule
 from hydrofold.materials import UserMaterial
@@ -41,16 +43,16 @@ def _body_force(X):
 def errors(cell_type, n):
     mesh = rectangle(1.0, 1.0, n, n, cell_type)
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, PARAMS)}, [Clamp("boundary")])
-    system = System(model)
-    geo = system.geometry
+    elastic = ElasticEnergy(model)
+    geo = elastic.geometry
     Xq = geo.X.reshape(-1, 2)
     b = np.asarray(jax.vmap(_body_force)(Xq)).reshape(geo.X.shape)
-    f = np.zeros(system.n_dofs)
+    f = np.zeros(elastic.n_dofs)
     nodal = np.einsum("qa,cq,cqi->cai", geo.N, geo.dV, b)
-    np.add.at(f, system.cell_dofs.ravel(), nodal.reshape(mesh.n_cells, -1).ravel())
-    system.f_ext = f
+    np.add.at(f, elastic.cell_dofs.ravel(), nodal.reshape(mesh.n_cells, -1).ravel())
+    system = TotalPotential(elastic, [ExternalForce(f, "body force")])
     solver = Solver(system, NewtonOptions(tangent="exact", rtol=1e-12, atol=1e-14))
-    res = solver.solve(300.0, 1.0, np.zeros(system.n_free))
+    res = solver.solve(LoadState(300.0), np.zeros(system.n_free))
     assert res.converged
     u = system.full_vector(res.x).reshape(-1, 2)
     # errors with a rich rule, not at the (possibly superconvergent) stiffness points

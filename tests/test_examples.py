@@ -5,51 +5,43 @@ also asserts the physically meaningful facts of its figure (mirror symmetry, opp
 equal arms, hinge angles growing on cooling). Every example runs here at smoke size (CI).
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from hydrofold.analysis.shapes import measure
-from hydrofold.solvers import ContinuationOptions, Schedule, simulate
-from hydrofold.structures import BUILDERS, EXAMPLES
+from hydrofold.run import build_structure, examples, load_config, schedule
+from hydrofold.solvers import simulate
+from hydrofold.structures import BUILDERS
 
-ROOT = Path(__file__).resolve().parent.parent
 NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box"]
 
 
-def test_every_example_is_bundled_and_identical():
-    assert sorted(EXAMPLES) == sorted(NAMES)
+def test_every_example_is_bundled_with_a_description():
+    assert sorted(examples()) == sorted(NAMES)
     for name in NAMES:
-        bundled = EXAMPLES[name]
+        bundled = examples()[name]
         assert bundled.is_file(), bundled
-        top = ROOT / "examples" / f"{name}.toml"
-        assert top.read_bytes() == bundled.read_bytes(), f"{name}: examples/ and bundled differ"
         first = bundled.read_text().splitlines()[0]
         assert first.startswith("# ") and name in first  # the one-line description
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_every_example_loads_and_builds_at_smoke_size(name):
-    from hydrofold.io.config import build_model, load_config, schedule
-
-    cfg = load_config(EXAMPLES[name])
-    model = build_model(cfg, smoke=True)
+    cfg = load_config(examples()[name])
+    built = build_structure(cfg, smoke=True)
     assert cfg.structure.builder in BUILDERS
-    assert model.metadata["structure"] == cfg.structure.builder
-    sched = schedule(cfg, model)
+    assert built.name == cfg.structure.builder
+    sched = schedule(cfg, built)
     assert sched.start == 300.0 and sched.stop in (284.0, 273.0)
 
 
 def run(builder: str, **params):
-    """Smoke-size run through the Python API with the builder's schedule; returns the model
-    and the measures at every output temperature."""
-    model = BUILDERS[builder](smoke=True, **params)
-    sd = model.metadata["schedule"]
-    sched = Schedule("temperature", sd["start"], sd["stop"], sd["outputs"],
-                     steps=ContinuationOptions(initial_step=sd["initial_step"]))
-    result = simulate(model, sched, linear_solver="superlu" if model.mesh.dim == 2 else "auto")
-    return model, {round(st.temperature, 6): measure(model, st.displacement)
+    """Smoke-size run through the Python API with the builder's schedule; returns the
+    structure and the measures at every output temperature."""
+    built = BUILDERS[builder](smoke=True, **params)
+    result = simulate(built.model, built.schedule,
+                      linear_solver="superlu" if built.mesh.dim == 2 else "auto")
+    return built, {round(st.temperature, 6): measure(built, st.displacement)
                    for st in result.outputs}
 
 
@@ -135,9 +127,9 @@ def test_box_smoke():
 
 def test_heart_example_through_the_runner(tmp_path):
     """``hydrofold run heart --smoke``: the runner stores the shape measures of every output."""
-    from hydrofold.runner import run as run_file
+    from hydrofold.run import run as run_file
 
-    summary = run_file(EXAMPLES["heart"], tmp_path / "heart", smoke=True)
+    summary = run_file(examples()["heart"], tmp_path / "heart", smoke=True)
     assert summary.status == "completed"
     final = summary.data["final_measures"]
     assert final["structure"] == "heart"

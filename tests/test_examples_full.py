@@ -5,19 +5,16 @@ import numpy as np
 import pytest
 
 from hydrofold.analysis.shapes import measure
-from hydrofold.solvers import ContinuationOptions, Schedule, simulate
+from hydrofold.solvers import simulate
 from hydrofold.structures import BUILDERS
 
 pytestmark = pytest.mark.slow
 
 
 def run_full(builder: str):
-    model = BUILDERS[builder]()
-    sd = model.metadata["schedule"]
-    sched = Schedule("temperature", sd["start"], sd["stop"], sd["outputs"],
-                     steps=ContinuationOptions(initial_step=sd["initial_step"]))
-    result = simulate(model, sched)
-    return measure(model, result.outputs[-1].displacement)
+    built = BUILDERS[builder]()
+    result = simulate(built.model, built.schedule)
+    return measure(built, result.outputs[-1].displacement)
 
 
 def test_heart_full_size():

@@ -14,7 +14,8 @@ import scipy.sparse as sp
 from conftest import distort, neo_hookean_W
 
 from hydrofold._jax import jnp
-from hydrofold.assembly import System, cpu
+from hydrofold.assembly import cpu
+from hydrofold.solvers import build_potential
 from hydrofold.materials import IsotropicEnergy, NeoHookean, PNIPAMGel, UserMaterial, invariants
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, Model
@@ -47,9 +48,9 @@ def _mesh(cell_type):
 
 
 def _pair(mesh, iso, plain):
-    a = System(Model(mesh, {"all": iso}, [Clamp("left")]))
-    b = System(Model(mesh, {"all": plain}, [Clamp("left")]))
-    assert a.groups[0].isotropic and not b.groups[0].isotropic
+    a = build_potential(Model(mesh, {"all": iso}, [Clamp("left")]))
+    b = build_potential(Model(mesh, {"all": plain}, [Clamp("left")]))
+    assert a.elastic.groups[0].isotropic and not b.elastic.groups[0].isotropic
     return a, b
 
 
@@ -108,12 +109,12 @@ def test_isotropic_path_equals_the_path_in_F_gel(cell_type):
 def test_isotropic_tangent_matches_finite_differences_of_its_residual(cell_type):
     """The chain rule checked without JAX in F: K d vs central differences of the residual."""
     mesh = _mesh(cell_type)
-    system = System(Model(mesh, {"all": UserMaterial(IsotropicEnergy(mooney_rivlin), MR)},
+    system = build_potential(Model(mesh, {"all": UserMaterial(IsotropicEnergy(mooney_rivlin), MR)},
                           [Clamp("left")]))
-    assert system.groups[0].isotropic
+    assert system.elastic.groups[0].isotropic
     rng = np.random.default_rng(5)
     u = 0.02 * rng.normal(size=system.n_dofs)
-    u[system.prescribed_dofs] = 0.0
+    u[system.dofs.prescribed] = 0.0
     d = np.zeros(system.n_dofs)
     d[system.free_dofs] = rng.normal(size=system.n_free)
     h = 1e-6
@@ -148,14 +149,14 @@ def test_isotropic_stress_kernel_is_the_closed_form_neo_hookean_stress(dim):
 @pytest.mark.parametrize("cell_type", ["quad9", "hexahedron"])
 def test_deformation_invariants_kernel_matches_the_definitions(cell_type):
     mesh = _mesh(cell_type)
-    system = System(Model(mesh, {"all": NeoHookean(E=2.0, nu=0.3)}))
-    grp = system.groups[0]
+    system = build_potential(Model(mesh, {"all": NeoHookean(E=2.0, nu=0.3)}))
+    grp = system.elastic.groups[0]
     u = 0.1 * np.random.default_rng(9).normal(size=system.n_dofs)
     n_cells, n_qp, _, dim = grp.dNdX.shape
     F = np.empty((n_cells, n_qp, dim, dim))
     out = np.full((n_cells + 3, n_qp, 3), -7.0)  # padded rows are left alone
     cpu.deformation_invariants(u.reshape(-1, dim), grp.conn, grp.dNdX, F, out)
-    assert np.array_equal(F, system._F(grp, u))
+    assert np.array_equal(F, system.elastic._deformation_gradients(grp, u))
     assert np.all(out[n_cells:] == -7.0)
     F3 = np.tile(np.eye(3), (n_cells, n_qp, 1, 1))
     F3[..., :dim, :dim] = F

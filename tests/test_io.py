@@ -9,12 +9,12 @@ import meshio
 import numpy as np
 import pytest
 
-from hydrofold.assembly import System
+from hydrofold.solvers import build_potential
 from hydrofold.errors import ConfigError
-from hydrofold.io import (XdmfSeriesWriter, cell_fields, read_series_info, read_xdmf_series,
-                          resume_series, write_json_atomic, write_text_atomic, write_vtu)
+from hydrofold.assembly import cell_fields, von_mises
+from hydrofold.io import (XdmfSeriesWriter, read_series_info, read_xdmf_series, resume_series,
+                          write_json_atomic, write_text_atomic, write_vtu)
 from hydrofold.io import atomic, xdmf
-from hydrofold.io.fields import von_mises
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
 from hydrofold.mesh import grid
@@ -244,7 +244,7 @@ def _neo_hookean_cauchy(F3):
 
 def _block_3d(material=None):
     mesh = grid([[0, 1], [0, 1], [0, 1]], [2, 1, 1], "hexahedron")
-    return System(Model(mesh, {"all": material or NeoHookean(E, NU)}))
+    return build_potential(Model(mesh, {"all": material or NeoHookean(E, NU)}))
 
 
 def _rotation(angle, axis):
@@ -259,7 +259,7 @@ def _rotation(angle, axis):
                          ids=["uniaxial", "equibiaxial", "triaxial", "rotated"])
 def test_cauchy_stress_of_homogeneous_stretch_3d(F):
     system = _block_3d()
-    out = cell_fields(system, _affine(system.mesh, F), 300.0)
+    out = cell_fields(system.model, _affine(system.mesh, F), 300.0)
     expected = _neo_hookean_cauchy(F)
     assert np.abs(expected).max() > 0.05  # non-vacuous
     for cell in range(system.mesh.n_cells):
@@ -272,9 +272,9 @@ def test_cauchy_stress_of_homogeneous_stretch_3d(F):
 
 def test_plane_strain_out_of_plane_stress():
     mesh = grid([[0, 2], [0, 1]], [2, 1], "quad9")
-    system = System(Model(mesh, {"all": NeoHookean(E, NU)}))
+    system = build_potential(Model(mesh, {"all": NeoHookean(E, NU)}))
     F2 = np.array([[1.25, 0.1], [0.0, 0.9]])
-    out = cell_fields(system, _affine(mesh, F2), 300.0)
+    out = cell_fields(system.model, _affine(mesh, F2), 300.0)
     F3 = np.eye(3)
     F3[:2, :2] = F2
     expected = _neo_hookean_cauchy(F3)
@@ -288,8 +288,8 @@ def test_plane_strain_out_of_plane_stress():
 def test_zero_stress_at_reference_and_gel_swelling():
     mesh = grid([[0, 1, 2], [0, 1], [0, 1]], [[1, 1], 1, 1], "hexahedron")
     gel = PNIPAMGel.pnipam()
-    system = System(Model(mesh, {"x0": NeoHookean(E, NU), "x1": gel}))
-    out = cell_fields(system, np.zeros(system.n_dofs), 300.0)
+    system = build_potential(Model(mesh, {"x0": NeoHookean(E, NU), "x1": gel}))
+    out = cell_fields(system.model, np.zeros(system.n_dofs), 300.0)
     np.testing.assert_allclose(out["cauchy_stress"], 0.0, atol=1e-12)
     np.testing.assert_allclose(out["von_mises"], 0.0, atol=1e-12)
     np.testing.assert_allclose(out["volume_ratio"], 1.0)
@@ -306,11 +306,11 @@ def test_gel_freely_swollen_at_284K_is_stress_free():
     assert stretch_dry == pytest.approx(1.9359, abs=1e-4)  # DESIGN §1.2
     system = _block_3d(gel)
     s = stretch_dry / gel.lambda0
-    out = cell_fields(system, _affine(system.mesh, s * np.eye(3)), 284.0)
+    out = cell_fields(system.model, _affine(system.mesh, s * np.eye(3)), 284.0)
     np.testing.assert_allclose(out["swelling_ratio"], stretch_dry**3, rtol=1e-12)
     np.testing.assert_allclose(out["polymer_fraction"], stretch_dry**-3, rtol=1e-12)
     # a nearby state is stressed: the zero above is not vacuous
-    off = cell_fields(system, _affine(system.mesh, 1.02 * s * np.eye(3)), 284.0)
+    off = cell_fields(system.model, _affine(system.mesh, 1.02 * s * np.eye(3)), 284.0)
     assert np.abs(off["cauchy_stress"]).max() > 1e-4
     assert np.abs(out["cauchy_stress"]).max() < 1e-9
 
@@ -326,16 +326,16 @@ def test_von_mises_of_shear():
     system = _block_3d()
     F = np.eye(3)
     F[0, 1] = g
-    out = cell_fields(system, _affine(system.mesh, F), 300.0)
+    out = cell_fields(system.model, _affine(system.mesh, F), 300.0)
     np.testing.assert_allclose(out["von_mises"], MU * math.sqrt(g**4 + 3 * g**2), rtol=1e-10)
 
 
 def test_volume_ratio_is_deformed_over_reference_cell_volume():
     mesh = grid([[0, 1, 2], [0, 1]], [[1, 1], 1], "quad9")
-    system = System(Model(mesh, {"all": NeoHookean(E, NU)}))
+    system = build_potential(Model(mesh, {"all": NeoHookean(E, NU)}))
     X, Y = mesh.points.T
     u = np.stack([0.2 * X * Y, 0.15 * X**2], axis=1)  # J = 1 + 0.2 y - 0.06 x^2, exact in 3x3
-    out = cell_fields(system, u.ravel(), 300.0)
+    out = cell_fields(system.model, u.ravel(), 300.0)
     for cell in range(mesh.n_cells):
         x0, x1 = X[mesh.cells[cell]].min(), X[mesh.cells[cell]].max()
         exact = 1.0 + 0.1 - 0.02 * (x1**3 - x0**3) / (x1 - x0)  # mean of J over the cell

@@ -8,7 +8,7 @@ from hydrofold._jax import jax, jnp
 from hydrofold.errors import ConfigError
 from hydrofold.materials import NeoHookean
 from hydrofold.mesh import box
-from hydrofold.model import Clamp, Model, Prescribed
+from hydrofold.model import Clamp, LoadState, Model, Prescribed
 from hydrofold.solvers import ContinuationOptions, NewtonOptions, Schedule, simulate
 
 
@@ -66,10 +66,10 @@ def test_uniaxial_stretch_of_a_block_matches_closed_form():
     res = simulate(model, Schedule("load", 0.0, 1.0, outputs=[0.5],
                                    steps=ContinuationOptions(initial_step=0.25)),
                    NewtonOptions(tangent="exact"))
-    system = res.system
+    system = res.potential
     for st in res.outputs[1:]:
         stretch = 1.0 + 1.0 * st.load_factor / 2.0
-        R = system.reactions(st.displacement.ravel(), 300.0, st.load_factor)
+        R = system.reactions(st.displacement.ravel(), LoadState(300.0, st.load_factor))
         force = R[mesh.nodes_of("xmax"), 0].sum()
         mu, lam = (float(v) for v in mat.parameters().values())
         assert force == pytest.approx(_uniaxial_closed_form(stretch, mu, lam) * 1.0, rel=1e-9)

@@ -5,13 +5,13 @@ import pytest
 
 from conftest import neo_hookean_W
 from hydrofold._jax import jnp
-from hydrofold.assembly import System
+from hydrofold.solvers import build_potential
 from hydrofold.errors import ConvergenceError
 from hydrofold.materials import UserMaterial
 from hydrofold.mesh import box, grid
-from hydrofold.model import Clamp, Model, Prescribed
-from hydrofold.solvers import (ContinuationOptions, NewtonOptions, Schedule, Solver,
-                               continuation, simulate)
+from hydrofold.model import Clamp, LoadState, Model, Prescribed
+from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
+                               Solver, continuation, simulate)
 from hydrofold.solvers.newton import NewtonResult
 
 
@@ -25,9 +25,9 @@ def test_linear_problem_converges_in_one_iteration(linear_solver):
     mesh = grid([[0, 4.0], [0, 1.0]], [8, 2], "quad9")
     model = Model(mesh, {"all": UserMaterial(linear_elastic_W, {"mu": 1.0, "lmbda": 2.0})},
                   [Clamp("left"), Prescribed("right", 1, 0.3)])
-    solver = Solver(System(model), NewtonOptions(tangent="exact", rtol=1e-9),
+    solver = Solver(build_potential(model), NewtonOptions(tangent="exact", rtol=1e-9),
                     linear_solver=linear_solver)
-    res = solver.solve(300.0, 1.0, np.zeros(solver.system.n_free))
+    res = solver.solve(LoadState(300.0, 1.0), np.zeros(solver.potential.n_free))
     assert res.converged and res.iterations == 1
 
 
@@ -35,10 +35,10 @@ def test_newton_converges_quadratically():
     mesh = box(1, 1, 1, 3, 3, 3, "hexahedron")
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 10.0})},
                   [Clamp("xmin"), Prescribed("xmax", 0, 0.3), Prescribed("xmax", 1, 0.1)])
-    system = System(model)
+    system = build_potential(model)
     solver = Solver(system, NewtonOptions(tangent="exact", rtol=1e-13, atol=1e-14))
-    x, _ = solver.dirichlet_predictor(300.0, 0.0, 1.0, np.zeros(system.n_free))
-    res = solver.solve(300.0, 1.0, x)
+    x, _ = solver.dirichlet_predictor(LoadState(300.0, 1.0), 0.0, np.zeros(system.n_free))
+    res = solver.solve(LoadState(300.0, 1.0), x)
     r = np.array(res.residual_history)
     assert res.converged and len(r) >= 4
     # r_{k+1} <= C r_k^2 over the last iterations: the ratio stays bounded while r drops
@@ -59,7 +59,7 @@ def test_neo_hookean_cube_benchmark_reaction():
     res = simulate(model, Schedule("load", 0.0, 1.0, outputs=[0.2, 0.4, 0.6, 0.8],
                                    steps=ContinuationOptions(initial_step=0.2, max_step=0.2)),
                    NewtonOptions(tangent="exact", rtol=1e-8))
-    R = res.system.reactions(res.displacement.ravel(), 300.0)
+    R = res.potential.reactions(res.displacement.ravel(), LoadState(300.0, 1.0))
     assert R[mesh.nodes_of("xmax"), 0].sum() == pytest.approx(1.12847357, rel=1e-7)
     assert [s.record.iterations for s in res.steps[1:]] == [4, 4, 4, 4, 4]
 
@@ -67,17 +67,18 @@ def test_neo_hookean_cube_benchmark_reaction():
 def test_continuation_cuts_failed_steps_and_recovers():
     calls = []
 
-    def solve(t, t_old, x_old, guess):
-        calls.append((t_old, t))
-        if abs(t - t_old) > 0.1:  # steps longer than 0.1 fail
+    def solve(t, last, guess):
+        calls.append((last.value, t))
+        if abs(t - last.value) > 0.1:  # steps longer than 0.1 fail
             raise ConvergenceError("too long")
         return NewtonResult(np.array([t]), True, 3, -t, 0.0)
 
-    steps = []
-    res = continuation(solve, np.array([0.0]), 0.0, 1.0, outputs=[0.5],
-                       options=ContinuationOptions(initial_step=0.4, min_step=1e-3),
-                       on_step=lambda rec, x: steps.append(rec))
-    assert res.x[0] == pytest.approx(1.0)
+    options = ContinuationOptions(initial_step=0.4, min_step=1e-3)
+    start = ContinuationState.start(np.array([0.0]), 0.0, 1.0, [0.5], options)
+    done = list(continuation(solve, start, 0.0, 1.0, options))
+    steps = [d.record for d in done]
+    assert done[-1].state.x[0] == pytest.approx(1.0)
+    assert done[-1].state.cuts == sum(s.cuts for s in steps) > 0
     values = [s.value for s in steps]
     assert 0.5 in values and values[-1] == 1.0  # landed exactly on the outputs
     assert np.all(np.diff([0.0] + values) <= 0.1 + 1e-12)
@@ -86,14 +87,15 @@ def test_continuation_cuts_failed_steps_and_recovers():
 
 
 def test_continuation_reports_where_it_failed():
-    def solve(t, t_old, x_old, guess):
+    def solve(t, last, guess):
         if t > 0.3:
             raise ConvergenceError("line search failed")
         return NewtonResult(np.array([t]), True, 2, 0.0, 0.0)
 
+    options = ContinuationOptions(initial_step=0.1, min_step=0.01)
     with pytest.raises(ConvergenceError) as info:
-        continuation(solve, np.array([0.0]), 0.0, 1.0,
-                     options=ContinuationOptions(initial_step=0.1, min_step=0.01))
+        list(continuation(solve, ContinuationState.start(np.array([0.0]), 0.0, 1.0, (),
+                                                         options), 0.0, 1.0, options))
     assert info.value.step is not None and 0.3 < info.value.value <= 0.4
     assert "line search failed" in str(info.value)
 
@@ -102,20 +104,20 @@ def test_energy_decreases_over_accepted_newton_steps():
     mesh = grid([[0, 10.0], [0, 1.0]], [10, 2], "quad9")
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 5.0})},
                   [Clamp("left"), Prescribed("right", 1, 3.0)])
-    system = System(model)
+    system = build_potential(model)
     energies = []
     orig = system.energy
 
-    def recording(u, T, s=1.0):
-        e = orig(u, T, s)
+    def recording(u, load):
+        e = orig(u, load)
         energies.append(e)
         return e
 
     system.energy = recording
     solver = Solver(system, NewtonOptions())
-    x, _ = solver.dirichlet_predictor(300.0, 0.0, 1.0, np.zeros(system.n_free))
+    x, _ = solver.dirichlet_predictor(LoadState(300.0, 1.0), 0.0, np.zeros(system.n_free))
     energies.clear()
-    res = solver.solve(300.0, 1.0, x)
+    res = solver.solve(LoadState(300.0, 1.0), x)
     assert res.converged
     # the accepted energies are the running minima of the evaluated ones
     accepted = [energies[0]]
@@ -165,7 +167,7 @@ def test_tangent_at_the_same_state_is_reused():
     mesh = grid([[0, 4.0], [0, 1.0]], [4, 1], "quad9")
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 2.0})},
                   [Clamp("left")])
-    system = System(model)
+    system = build_potential(model)
     u = np.zeros(system.n_dofs)
     g1, K1 = system.gradient_and_tangent(u, 300.0)
     g2, K2 = system.gradient_and_tangent(u.copy(), 300.0)

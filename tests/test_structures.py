@@ -19,7 +19,6 @@ from hydrofold.structures import (
     BUILDERS,
     box,
     box_net,
-    figure_eight,
     heart,
     hinged_beam,
     hinged_square,
@@ -64,7 +63,7 @@ def test_layered_beam_regions_materials_and_volumes():
     pin, roller = m.mesh.nodes_of("support_pin"), m.mesh.nodes_of("support_roller")
     np.testing.assert_allclose(m.mesh.points[pin], [[10.0, 0.0]])
     np.testing.assert_allclose(m.mesh.points[roller], [[10.0, 1.0]])
-    assert m.metadata["segments"] == [0.0, 5.0, 15.0, 20.0]
+    assert m.geometry.segments == (0.0, 5.0, 15.0, 20.0)
 
 
 def test_layered_beam_any_number_of_layers_and_named_segments():
@@ -74,7 +73,7 @@ def test_layered_beam_any_number_of_layers_and_named_segments():
     v = volumes(m)
     assert v["a"] == pytest.approx(2.4) and v["b"] == pytest.approx(3.6)
     assert v["c_0"] == pytest.approx(2.0) and v["c_1"] == pytest.approx(4.0)
-    assert m.metadata["thickness"] == pytest.approx(1.0)
+    assert m.geometry.thickness == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -107,11 +106,11 @@ def test_parallel_beams_gap_joint_and_tips():
     # the gels face the gap: upper gel just above it, lower gel just below
     assert np.all(c[m.mesh.cells_of("upper_gel")][:, 1] < 2.0)
     assert np.all(c[m.mesh.cells_of("lower_gel")][:, 1] > 0.5)
-    for beam, (y0, y1) in m.metadata["beams"].items():
+    for beam, y0, y1 in m.geometry.beams:
         tip = m.mesh.points[m.mesh.nodes_of(f"{beam}_tip")]
         np.testing.assert_allclose(tip[:, 0], 11.0)
         assert tip[:, 1].min() == pytest.approx(y0) and tip[:, 1].max() == pytest.approx(y1)
-    assert m.constraints[0].region == "left"
+    assert m.model.constraints[0].region == "left"
 
 
 def test_hinged_beam_hinge_positions_depths_and_clamp():
@@ -127,7 +126,7 @@ def test_hinged_beam_hinge_positions_depths_and_clamp():
         assert v[f"hinge{k}"] == pytest.approx(width * depth)
     assert np.all(c[m.mesh.cells_of("clamped")][:, 0] < 4.0)
     assert v["clamped"] == pytest.approx(4.0)
-    assert m.metadata["hinges"] == [[10.0, 2.0, 0.5], [20.0, 3.0, 0.75]]
+    assert m.geometry.hinges == ((10.0, 2.0, 0.5), (20.0, 3.0, 0.75))
     top = hinged_beam(30.0, 1.0, hinges, gel_side="top", clamp_portion=None, cells_along=30)
     assert np.all(top.mesh.cell_centroids()[top.mesh.cells_of("hinge1")][:, 1] > 0.25)
 
@@ -146,16 +145,16 @@ def test_hinged_beam_rejects_bad_hinges(hinges, field):
 @pytest.mark.parametrize("n_arms", [4, 5])
 def test_starfish_has_n_equal_symmetric_arms(n_arms):
     m = starfish(n_arms=n_arms, smoke=True)
-    md = m.metadata
+    g = m.geometry
     v = volumes(m)
     arms = [v[f"arm{k}"] for k in range(n_arms)]
-    trapezoid = 0.5 * (md["arm_width"] + md["tip_width"]) * md["arm_length"]
-    np.testing.assert_allclose(arms, trapezoid * md["thickness"], rtol=1e-12)
-    polygon = n_arms * md["centre_inradius"] * md["arm_width"] / 2
+    trapezoid = 0.5 * (g.arm_width + g.tip_width) * g.arm_length
+    np.testing.assert_allclose(arms, trapezoid * g.thickness, rtol=1e-12)
+    polygon = n_arms * g.centre_inradius * g.arm_width / 2
     assert v["gel"] == pytest.approx((polygon + n_arms * trapezoid) * 0.5)
-    assert v["tips"] == pytest.approx(n_arms * 0.5 * 0.4 * md["arm_length"]
-                                      * (md["tip_width"] + 0.6 * md["tip_width"]
-                                         + 0.4 * md["arm_width"]) * 0.5)
+    assert v["tips"] == pytest.approx(n_arms * 0.5 * 0.4 * g.arm_length
+                                      * (g.tip_width + 0.6 * g.tip_width
+                                         + 0.4 * g.arm_width) * 0.5)
     # the mesh maps onto itself under a rotation by 2 pi / n about z
     P = m.mesh.points
     a = 2 * np.pi / n_arms
@@ -171,7 +170,7 @@ def test_box_net_is_a_cross_of_six_panels():
     m = box_net(cell_size=2.5, cells_per_hinge=2, cell_type="hexahedron", contact=False)
     v = volumes(m)
     s, w, e = 10.0, 2.3, 1.3
-    assert m.metadata["panels"] == ["base", "front", "back", "left", "right", "lid"]
+    assert m.geometry.panels == ("base", "front", "back", "left", "right", "lid")
     assert v["base"] == pytest.approx(s * s)
     for wall in ("front", "left", "right"):
         assert v[wall] == pytest.approx(s * (s + 2 * e))
@@ -182,23 +181,24 @@ def test_box_net_is_a_cross_of_six_panels():
     for cx, cy in ((-w / 2, -w / 2), (s + w / 2, -w / 2), (-w / 2, s + w / 2),
                    (s + w / 2, s + w / 2)):  # the corners between the fold lines are empty
         assert not np.any((np.abs(c[:, 0] - cx) < w / 2) & (np.abs(c[:, 1] - cy) < w / 2))
-    assert m.contact is None
-    assert box_net(cell_size=5.0, cells_per_hinge=2, cell_type="hexahedron").contact.enabled
+    assert m.model.contact is None
+    assert box_net(cell_size=5.0, cells_per_hinge=2, cell_type="hexahedron").model.contact.enabled
 
 
 def test_presets_are_registered_with_schedules():
     for name in ("heart", "heart_gravity", "figure_eight", "starfish", "hinged_square", "box",
-                 "layered_beam", "parallel_beams", "hinged_beam", "box_net"):
+                 "layered_beam", "parallel_beams", "hinged_beam", "box_net", "bilayer"):
         assert name in BUILDERS
-    for fn in (heart, figure_eight, hinged_square, starfish, box):
-        md = fn(smoke=True).metadata
-        assert md["schedule"]["start"] == 300.0 and md["schedule"]["stop"] < 300.0
-        assert md["structure"] and md["material_names"]
+    for name, fn in BUILDERS.items():  # every builder has a smoke size and a schedule
+        built = fn(smoke=True)
+        assert built.schedule.start == 300.0 and built.schedule.stop < 300.0
+        assert built.name and set(built.labels) == set(built.materials)
+        assert built.kinds and set(built.kinds.values()) <= {"gel", "polymer", "user"}
 
 
 def test_hinged_square_geometry_closes_a_square():
     m = hinged_square(smoke=True)
-    pos = [p for p, _, _ in m.metadata["hinges"]]
+    pos = [p for p, _, _ in m.geometry.hinges]
     np.testing.assert_allclose(np.diff(pos), 10.0)
     assert pos[0] - 10.0 == pytest.approx(2.0)  # lands in the middle of the clamped portion
 
@@ -280,7 +280,7 @@ def fold_about(P, x_hinge, angle, pivot_y, moved):
 def test_hinge_angles_and_end_gap_of_a_hand_folded_beam():
     m = hinged_square(smoke=True, free_end=10.0 - 0.5 - 0.5)
     P = m.mesh.points
-    pos = [p for p, _, _ in m.metadata["hinges"]]
+    pos = [p for p, _, _ in m.geometry.hinges]
     # an L: fold only at the first hinge (about its centre on the mid-line)
     x = fold_about(P, pos[0], np.pi / 2, 0.5, P[:, 0] > pos[0])
     out = measure(m, x - P, surface_distance=False)
@@ -312,8 +312,10 @@ def test_min_surface_distance_between_two_strips():
         return None if i == 1 else ["all_strips", f"strip{i}"]
 
     from hydrofold.model import Model
+    from hydrofold.structures import MeshGeometry, Structure, default_schedule
     mesh = piece_mesh([0.0, 4.0], [0.0, 1.0, 1.1, 2.1], [4], [1, 1, 1], "quad9", region_of)
-    model = Model(mesh, {"all_strips": NeoHookean(1.0)})
+    model = Structure("strips", Model(mesh, {"all_strips": NeoHookean(1.0)}),
+                      default_schedule(), MeshGeometry())
     u = np.zeros((mesh.n_nodes, 2))
     out = min_surface_distance(mesh, u)
     assert out["min_surface_distance"] == pytest.approx(0.1) and not out["intersecting"]
@@ -382,7 +384,8 @@ def test_starfish_tip_heights_of_a_paraboloid_lift():
 
 def test_measure_of_an_unknown_structure_gives_the_distance_only():
     from dataclasses import replace
-    m = replace(heart(smoke=True), metadata={"structure": "mine"})
+    from hydrofold.structures import MeshGeometry
+    m = replace(heart(smoke=True), name="mine", geometry=MeshGeometry("mine.msh"))
     out = measure(m, np.zeros((m.mesh.n_nodes, 2)))
     assert set(out) == {"structure", "min_surface_distance", "intersecting"}
     assert out["min_surface_distance"] > 0

@@ -32,10 +32,16 @@ def _n_colours(path):
 
 
 def test_material_colours_gel_is_green_and_passive_distinct():
-    colours = material_colors(["passive A", "PNIPAM gel", "passive B"])
+    colours = material_colors(["passive A", "PNIPAM gel", "passive B"],
+                              ["polymer", "gel", "polymer"])
     assert colours[1] == GEL_COLOR
     assert len({*colours}) == 3
-    assert material_colors(["a"], {"a": "red"}) == ["red"]
+    # the kind decides, not the label: a polymer called "gel" is not green
+    assert GEL_COLOR not in material_colors(["gel", "polymer"], ["polymer", "user"])
+    assert material_colors(["my gel"], ["gel"]) == [GEL_COLOR]
+    assert material_colors(["a"], colors={"a": "red"}) == ["red"]
+    with pytest.raises(ConfigError):
+        material_colors(["a", "b"], ["gel"])
 
 
 def test_plot_2d_png_size_and_colours(tmp_path):

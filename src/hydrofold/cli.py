@@ -3,7 +3,9 @@
 Each subcommand lives in a module of :mod:`hydrofold.commands` that defines
 ``register(subparsers)``; the parser sets ``func(args) -> int``. Errors in the input
 (:class:`~hydrofold.errors.ConfigError`) print one line and exit with status 2; a failed solve
-exits with status 1 after saying where and why.
+exits with status 1 after saying where and why. The library names its inputs by their run-file
+or argument names (``out_dir``, ``resume``, ``run_file``); :data:`FLAGS` says which command-line
+argument each one is, so that an error names what the user typed.
 """
 
 from __future__ import annotations
@@ -14,8 +16,12 @@ import logging
 import pkgutil
 import sys
 
-from . import __version__
+from . import __version__, commands
 from .errors import ConfigError, ConvergenceError, HydrofoldError
+from .run import RunFileError
+
+#: Library field names of inputs that the command line takes as arguments.
+FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -24,8 +30,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import commands
-
     parser = _Parser(prog="hydrofold", description="Simulate and design self-folding "
                      "hydrogel/polymer structures.")
     parser.add_argument("--version", action="version", version=f"hydrofold {__version__}")
@@ -49,7 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
-        print(f"hydrofold {args.command}: error: {exc}", file=sys.stderr)
+        text = str(exc) if isinstance(exc, RunFileError) else \
+            f"{FLAGS.get(exc.field, exc.field)}: {exc.message}"
+        print(f"hydrofold {args.command}: error: {text}", file=sys.stderr)
         return 2
     except ConvergenceError as exc:
         print(f"hydrofold {args.command}: solve failed: {exc}", file=sys.stderr)

@@ -1,13 +1,16 @@
 """The Model: a mesh, a material per region, constraints, loads and contact options.
 
-A model is data (frozen dataclasses); :func:`hydrofold.assembly.build_system` turns it into the
-compiled energy, residual and tangent.
+A model is data (frozen dataclasses). :func:`hydrofold.solvers.build_potential` turns it into
+the total potential (elastic energy + gravity + contact) that the solvers minimize. This module
+also holds the two small values every energy term is evaluated with: the :class:`LoadState`
+(temperature and load factor) and the :class:`DofMap` (which unknowns are free).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -90,7 +93,6 @@ class Model:
     gravity: Gravity | None = None
     contact: ContactOptions | None = None
     volumetric_integration: str = "full"
-    metadata: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
         object.__setattr__(self, "constraints", tuple(self.constraints))
@@ -104,8 +106,8 @@ class Model:
                 hint = (" (an energy function: wrap it as UserMaterial(energy, params))"
                         if callable(material) else "")
                 raise ConfigError(f"materials.{region}", f"{type(material).__name__} is not a "
-                                  "material: it needs parameters(), energy_fn() and "
-                                  f"admissible_fn(){hint}")
+                                  "material: it needs name, kind, density, parameters(), "
+                                  f"energy_fn(), admissible_fn() and volumetric_split(){hint}")
         self.material_of_cell()  # validates coverage
         for c in self.constraints:
             self.mesh.nodes_of(c.region)
@@ -136,6 +138,12 @@ class Model:
                               "assign a material to every region (or to 'all')")
         return owner
 
+    @cached_property
+    def dofs(self) -> DofMap:
+        """The free and prescribed unknowns of the model (computed once)."""
+        dofs, values = self.prescribed()
+        return DofMap.of(self.mesh.n_nodes, self.mesh.dim, dofs, values)
+
     def prescribed(self) -> tuple[np.ndarray, np.ndarray]:
         """(dof indices, values at load factor 1) of all constrained dofs; later constraints
         win where two constrain the same dof."""
@@ -153,3 +161,65 @@ class Model:
                     values[d] = float(c.value)
         dofs = np.array(sorted(values), dtype=np.int64)
         return dofs, np.array([values[d] for d in dofs.tolist()], dtype=float)
+
+
+@dataclass(frozen=True)
+class LoadState:
+    """Where on a path the energy is evaluated: the temperature (K) and the load factor that
+    scales gravity and the prescribed displacements (1 in temperature continuation)."""
+
+    temperature: float
+    load_factor: float = 1.0
+
+
+def as_load(load: LoadState | float) -> LoadState:
+    """``load`` as a :class:`LoadState`; a bare number is a temperature (K) at load factor
+    1, so that ``potential.energy(u, 300.0)`` reads as it should."""
+    if isinstance(load, LoadState):
+        return load
+    return LoadState(float(load))
+
+
+@dataclass(frozen=True, eq=False)
+class DofMap:
+    """The unknowns of a model: nodal displacements flattened node-major
+    (dof = node * dim + component), split into free and prescribed.
+
+    Attributes
+    ----------
+    n_dofs, dim : number of unknowns, space dimension.
+    free : ``(n_free,)`` free dofs, ascending.
+    prescribed : ``(n_prescribed,)`` constrained dofs, ascending.
+    values : ``(n_prescribed,)`` their values at load factor 1.
+    free_index : ``(n_dofs,)`` position of each dof among the free ones (-1: prescribed).
+    """
+
+    n_dofs: int
+    dim: int
+    free: np.ndarray
+    prescribed: np.ndarray
+    values: np.ndarray
+    free_index: np.ndarray
+
+    @classmethod
+    def of(cls, n_nodes: int, dim: int, prescribed: np.ndarray, values: np.ndarray) -> DofMap:
+        n_dofs = n_nodes * dim
+        mask = np.ones(n_dofs, bool)
+        mask[prescribed] = False
+        free = np.flatnonzero(mask)
+        index = -np.ones(n_dofs, dtype=np.int64)
+        index[free] = np.arange(free.size)
+        return cls(n_dofs, dim, free, np.asarray(prescribed, np.int64),
+                   np.asarray(values, float), index)
+
+    @property
+    def n_free(self) -> int:
+        return int(self.free.size)
+
+    def full(self, x_free: np.ndarray, load_factor: float = 1.0) -> np.ndarray:
+        """The full dof vector ``(n_dofs,)`` from the free values and the prescribed values
+        at ``load_factor``."""
+        u = np.empty(self.n_dofs)
+        u[self.free] = x_free
+        u[self.prescribed] = load_factor * self.values
+        return u

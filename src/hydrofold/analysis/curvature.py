@@ -184,7 +184,7 @@ def result_curvature(result, region: str | np.ndarray, step: int = -1, trim: flo
     if not result.steps:
         raise ConfigError("result", "has no converged steps")
     state = result.steps[step]
-    return strip_curvature(result.system.mesh, state.displacement, region, trim, plane,
+    return strip_curvature(result.potential.mesh, state.displacement, region, trim, plane,
                            length_axis)
 
 
@@ -193,7 +193,7 @@ def curvature_history(result, region: str | np.ndarray, outputs_only: bool = Tru
                       length_axis: int | None = None) -> tuple[np.ndarray, list[CircleFit]]:
     """``(temperatures (n,) K, fits)`` over the output steps (or every step) of a result."""
     states = result.outputs if outputs_only else result.steps
-    mesh = result.system.mesh
+    mesh = result.potential.mesh
     fits = [strip_curvature(mesh, st.displacement, region, trim, plane, length_axis)
             for st in states]
     return np.array([st.temperature for st in states], dtype=float), fits

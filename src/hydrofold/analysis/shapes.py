@@ -1,7 +1,8 @@
 """Shape measures of the paper's self-folding structures.
 
-:func:`measure` dispatches on ``model.metadata["structure"]`` and returns a dict of plain
-floats (JSON serialisable). Angles are in degrees, counter-clockwise positive (2D) or between
+:func:`measure` dispatches on the type of the structure's geometry
+(:mod:`hydrofold.structures.structure`) and returns a dict of plain floats (JSON
+serialisable). Angles are in degrees, counter-clockwise positive (2D) or between
 plane normals (3D); distances are in the geometry's units unless the key says ``relative``.
 
 Beam rotations are measured from the cross-sections: at every station x along a beam the
@@ -12,16 +13,19 @@ theta(x); theta is unwrapped along the beam so that rolls beyond 180 deg are cou
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from functools import singledispatch
 from typing import Any
 
+import ipctk
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..fem.elements import facet_linear_pieces
 from ..mesh.mesh import Mesh, boundary_facets
+from ..structures.structure import (BeamGeometry, BoxNetGeometry, HingedBeamGeometry,
+                                    ParallelBeamsGeometry, StarGeometry, Structure)
 
 __all__ = [
-    "MEASURES",
     "boundary_primitives",
     "measure",
     "min_surface_distance",
@@ -76,8 +80,6 @@ def mirror_symmetry_error(points: np.ndarray, displacement: np.ndarray, x_mid: f
     """Max distance between the deformed shape and its mirror image about the deformed
     mid-span axis (the line through the deformed ``axis_nodes``), for a body symmetric about
     x = ``x_mid`` in the reference. Raises if a node has no mirror partner."""
-    from scipy.spatial import cKDTree
-
     x = points + displacement
     mirrored_ref = points.copy()
     mirrored_ref[:, 0] = 2.0 * x_mid - points[:, 0]
@@ -93,12 +95,20 @@ def mirror_symmetry_error(points: np.ndarray, displacement: np.ndarray, x_mid: f
     return float(np.max(np.linalg.norm(reflected - x[partner], axis=1)))
 
 
-def _beam_measures(model, u: np.ndarray) -> dict[str, Any]:
-    mesh, md = model.mesh, model.metadata
-    L = float(md["length"])
-    x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0, float(md["thickness"]))
+@singledispatch
+def shape_measures(geometry, mesh: Mesh, u: np.ndarray) -> dict[str, Any]:
+    """The measures of a structure of ``geometry``'s kind (none for a kind without its own)
+    at the nodal displacement ``u`` ``(n_nodes, dim)``."""
+    return {}
+
+
+@shape_measures.register
+def _beam_measures(geometry: BeamGeometry, mesh: Mesh, u: np.ndarray) -> dict[str, Any]:
+    L = float(geometry.length)
+    x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0,
+                               float(geometry.thickness))
     mid = int(np.argmin(np.abs(x_st - 0.5 * L)))
-    clamp = md.get("clamp")
+    clamp = geometry.clamp
     # rotations are counted from the support: the clamped end, or the mid-span of a free beam
     origin = {"left": 0, "right": len(x_st) - 1}.get(clamp, mid)
     theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=origin))
@@ -107,13 +117,13 @@ def _beam_measures(model, u: np.ndarray) -> dict[str, Any]:
         out["end_rotation_deg"] = float(theta[-1] if clamp == "left" else -theta[0])
     else:
         out["end_rotation_deg"] = float(0.5 * (abs(theta[0]) + abs(theta[-1])))
-    segs = md.get("segments")
+    segs = geometry.segments
     if segs and len(segs) > 2:
         # rotation accumulated within each segment (its mean curvature times its length)
         out["segment_turn_deg"] = [
             float(np.interp(b, x_st, theta) - np.interp(a, x_st, theta))
             for a, b in itertools.pairwise(segs)]
-    if md.get("clamp") in (None, "", "mid"):
+    if clamp in (None, "", "mid"):
         axis = np.flatnonzero(np.abs(mesh.points[:, 0] - x_st[mid]) < 1e-9 * max(1.0, L))
         out["symmetry_error_relative"] = mirror_symmetry_error(
             mesh.points, u, float(x_st[mid]), axis) / L
@@ -125,13 +135,14 @@ def _beam_measures(model, u: np.ndarray) -> dict[str, Any]:
     return out
 
 
-def _parallel_measures(model, u: np.ndarray) -> dict[str, Any]:
-    mesh, md = model.mesh, model.metadata
-    a, L = float(md["joint_length"]), float(md["length"])
+@shape_measures.register
+def _parallel_measures(geometry: ParallelBeamsGeometry, mesh: Mesh, u: np.ndarray
+                       ) -> dict[str, Any]:
+    a, L = float(geometry.joint_length), float(geometry.length)
     x = mesh.points + u
     out: dict[str, Any] = {}
     tips = {}
-    for beam, (y0, y1) in md["beams"].items():
+    for beam, y0, y1 in geometry.beams:
         nodes = np.unique(np.concatenate([mesh.nodes_of(beam), mesh.nodes_of("joint")]))
         _x_st, bot, top = _stations(mesh.points, nodes, y0, y1, (a, a + L))
         theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=0))
@@ -146,23 +157,25 @@ def _parallel_measures(model, u: np.ndarray) -> dict[str, Any]:
     return out
 
 
-def _hinged_measures(model, u: np.ndarray) -> dict[str, Any]:
-    mesh, md = model.mesh, model.metadata
+@shape_measures.register
+def _hinged_measures(geometry: HingedBeamGeometry, mesh: Mesh, u: np.ndarray
+                     ) -> dict[str, Any]:
+    length = float(geometry.length)
     x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0,
-                               float(md["thickness"]))
+                               float(geometry.thickness))
     theta = np.degrees(section_rotations(mesh.points, u, bot, top, origin=0))
-    hinges = md["hinges"]
-    edges = [0.0] + [v for p, w, _ in hinges for v in (p - w / 2, p + w / 2)] + [md["length"]]
+    hinges = geometry.hinges
+    edges = [0.0] + [v for p, w, _ in hinges for v in (p - w / 2, p + w / 2)] + [length]
     panel_mid = [0.5 * (edges[2 * k] + edges[2 * k + 1]) for k in range(len(hinges) + 1)]
     rot = [float(np.interp(xm, x_st, theta)) for xm in panel_mid]
     out: dict[str, Any] = {"hinge_angles_deg": [b - a for a, b in itertools.pairwise(rot)],
                            "panel_rotations_deg": rot}
     positions = [p for p, _, _ in hinges]
-    side = float(np.mean(np.diff(positions))) if len(positions) > 1 else float(md["length"])
+    side = float(np.mean(np.diff(positions))) if len(positions) > 1 else length
     out["side"] = side
-    if md.get("clamp_portion") is not None:
+    if geometry.clamp_portion is not None:
         x = mesh.points + u
-        end = np.flatnonzero(np.abs(mesh.points[:, 0] - md["length"]) < 1e-9 * md["length"])
+        end = np.flatnonzero(np.abs(mesh.points[:, 0] - length) < 1e-9 * length)
         segs = _region_boundary_segments(mesh, "clamped")
         gap = _point_segment_min_distance(x[end], x[segs[:, 0]], x[segs[:, 1]])
         out["end_gap"] = gap
@@ -203,11 +216,11 @@ def _angle(n1: np.ndarray, n2: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(np.dot(n1, n2), -1.0, 1.0))))
 
 
-def _starfish_measures(model, u: np.ndarray) -> dict[str, Any]:
-    mesh, md = model.mesh, model.metadata
+@shape_measures.register
+def _starfish_measures(geometry: StarGeometry, mesh: Mesh, u: np.ndarray) -> dict[str, Any]:
     x = mesh.points + u
     centre = x[mesh.nodes_of("centre_axis")][:, 2].min()
-    n_arms = int(md["n_arms"])
+    n_arms = int(geometry.n_arms)
     heights, angles = [], []
     for k in range(n_arms):
         tip = x[mesh.nodes_of(f"tip{k}")].mean(axis=0)
@@ -220,21 +233,21 @@ def _starfish_measures(model, u: np.ndarray) -> dict[str, Any]:
     mean = float(np.mean(heights))
     return {"tip_heights": heights, "tip_height_mean": mean, "tip_angles_deg": angles,
             "tip_height_spread_relative": float(np.ptp(heights) / max(abs(mean), 1e-12)),
-            "tip_height_relative": mean / float(md["arm_length"])}
+            "tip_height_relative": mean / float(geometry.arm_length)}
 
 
-def _box_measures(model, u: np.ndarray) -> dict[str, Any]:
-    mesh, md = model.mesh, model.metadata
+@shape_measures.register
+def _box_measures(geometry: BoxNetGeometry, mesh: Mesh, u: np.ndarray) -> dict[str, Any]:
     x = mesh.points + u
     frames = {}
-    for name in md["panels"]:
+    for name in geometry.panels:
         nodes = mesh.nodes_of(f"{name}_top")
         frames[name] = plane_frame(mesh.points[nodes], x[nodes])
     nb = frames["base"][1]
     angles = {name: _angle(nb, n) for name, (_, n) in frames.items() if name != "base"}
-    side = float(md["side"])
+    side = float(geometry.side)
     gaps = {}
-    for a, b in md["closure_pairs"]:
+    for a, b in geometry.closure_pairs:
         pa, pb = x[mesh.nodes_of(a)], x[mesh.nodes_of(b)]
         d = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
         gaps[f"{a}/{b}"] = float(d.min() / side)
@@ -266,8 +279,6 @@ def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]
     On a smooth surface, neighbouring-but-not-adjacent primitives are about one boundary edge
     apart, so the value is at most of the order of the boundary edge length; it drops below
     that where two parts of the surface approach (contact)."""
-    import ipctk
-
     used, prims = boundary_primitives(mesh)
     rest = np.asfortranarray(mesh.points[used], dtype=float)
     V = np.asfortranarray((mesh.points + displacement)[used], dtype=float)
@@ -293,26 +304,16 @@ def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]
 
 
 # ------------------------------------------------------------------------------ dispatch
-MEASURES: dict[str, Callable[[Any, np.ndarray], dict[str, Any]]] = {
-    "layered_beam": _beam_measures, "heart": _beam_measures, "heart_gravity": _beam_measures,
-    "parallel_beams": _parallel_measures, "figure_eight": _parallel_measures,
-    "hinged_beam": _hinged_measures, "hinged_square": _hinged_measures,
-    "starfish": _starfish_measures, "box_net": _box_measures, "box": _box_measures,
-}
-
-
-def measure(model, displacement: np.ndarray, surface_distance: bool = True) -> dict[str, Any]:
-    """Shape measures of ``model`` (built by :mod:`hydrofold.structures`) at the nodal
-    ``displacement`` ``(n_nodes, dim)``; dispatches on ``model.metadata["structure"]``.
-
-    Always contains ``structure``; ``min_surface_distance`` and ``intersecting`` unless
-    ``surface_distance`` is false. A structure without specific measures gets only those."""
-    u = np.asarray(displacement, dtype=float).reshape(model.mesh.n_nodes, model.mesh.dim)
-    structure = str(model.metadata.get("structure", ""))
-    out: dict[str, Any] = {"structure": structure}
-    fn = MEASURES.get(structure)
-    if fn is not None:
-        out.update(fn(model, u))
+def measure(structure: Structure, displacement: np.ndarray,
+            surface_distance: bool = True) -> dict[str, Any]:
+    """Shape measures of ``structure`` (a :class:`~hydrofold.structures.structure.Structure`)
+    at the nodal ``displacement`` ``(n_nodes, dim)``: those of its geometry's kind
+    (:func:`shape_measures`) after ``structure`` (its name), then ``min_surface_distance`` and
+    ``intersecting`` unless ``surface_distance`` is false."""
+    mesh = structure.model.mesh
+    u = np.asarray(displacement, dtype=float).reshape(mesh.n_nodes, mesh.dim)
+    out: dict[str, Any] = {"structure": structure.name}
+    out.update(shape_measures(structure.geometry, mesh, u))
     if surface_distance:
-        out.update(min_surface_distance(model.mesh, u))
+        out.update(min_surface_distance(mesh, u))
     return out

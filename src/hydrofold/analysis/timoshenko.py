@@ -39,6 +39,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, check_range
+from ..materials import NeoHookean, swelling
+from ..materials.gel import PNIPAMGel
+from ..mesh import grid
+from ..model import Clamp, Model
+from ..solvers import ContinuationOptions, Schedule, simulate
+from .curvature import strip_curvature
 
 log = logging.getLogger(__name__)
 
@@ -144,8 +150,6 @@ def linearize_gel(gel: Any, T: float) -> GelLinearization:
     """The swelling strains of ``gel`` (a :class:`~hydrofold.materials.gel.PNIPAMGel`) at
     ``T`` (the stable free-swelling state nearest the reference) and its small-strain moduli
     at the reference."""
-    from ..materials import swelling
-
     T = _positive("T", T)
     l0 = float(gel.lambda0)
 
@@ -198,8 +202,6 @@ def bilayer_strip_mesh(length: float, thickness_1: float, thickness_2: float,
     (``y = width/2``). The mid-span and mid-width nodes exist for quadratic
     cells with any division and for linear cells with even ``n_length``/``n_width``.
     """
-    from ..mesh import grid
-
     length = _positive("length", length)
     a1 = _positive("thickness_1", thickness_1)
     a2 = _positive("thickness_2", thickness_2)
@@ -241,8 +243,6 @@ def bilayer_strip_mesh(length: float, thickness_1: float, thickness_2: float,
 def bilayer_strip_model(mesh, material_1, material_2):
     """The free strip of :func:`bilayer_strip_mesh` with ``material_1`` in layer 1 (top),
     ``material_2`` in layer 2 (bottom), held by symmetry only (module docstring)."""
-    from ..model import Clamp, Model
-
     if mesh.dim == 2:
         constraints = [Clamp("midspan", (0,)), Clamp("pin", (1,))]
     else:
@@ -320,11 +320,6 @@ def gel_bilayer_chart(passive_moduli, temperatures, length: float = 10.0,
     The strip carries no contact: curvatures with ``curvature * length`` beyond ~2 pi would
     make it pass through itself (logged as a warning).
     """
-    from ..materials import NeoHookean
-    from ..materials.gel import PNIPAMGel
-    from ..solvers import ContinuationOptions, Schedule, simulate
-    from .curvature import strip_curvature
-
     gel = PNIPAMGel.pnipam() if gel is None else gel
     t_ref = float(gel.reference_temperature)
     moduli = np.array([_positive("passive_modulus", E) for E in np.atleast_1d(passive_moduli)])

@@ -1,5 +1,9 @@
-"""Assembly: JAX quadrature-point kernels, sparse pattern, energy/residual/tangent."""
+"""Assembly: quadrature-point kernels (JAX derivatives, numba contraction), the sparse pattern,
+the elastic energy and gravity as energy terms, and the output fields per cell."""
 
-from .system import EnergyTerm, System, build_system
+from .elastic import ElasticEnergy
+from .fields import FIELD_NAMES, cell_fields, von_mises
+from .gravity import ExternalForce, GravityPotential, nodal_body_force
 
-__all__ = ["EnergyTerm", "System", "build_system"]
+__all__ = ["FIELD_NAMES", "ElasticEnergy", "ExternalForce", "GravityPotential", "cell_fields",
+           "nodal_body_force", "von_mises"]

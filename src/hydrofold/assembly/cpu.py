@@ -724,7 +724,13 @@ def _greedy_coloring(cells, n_nodes):
             n = cells[c, a]
             adj[fill[n]] = c
             fill[n] += 1
-    used = np.full(256, -1, dtype=np.int64)
+    # a cell has at most npe * (largest node valence - 1) neighbours, so it never needs a
+    # colour beyond that count: the table is sized by the mesh (a fixed size would be read
+    # out of bounds, silently in numba, around a node shared by many cells)
+    valence = 0
+    for i in range(n_nodes):
+        valence = max(valence, counts[i + 1] - counts[i])
+    used = np.full(npe * valence + 1, -1, dtype=np.int64)
     n_colors = 0
     for c in range(n_cells):
         for a in range(npe):

@@ -1,6 +1,6 @@
 """Quadrature-point kernels: energy density, stress and tangent of a material by JAX AD.
 
-Differentiation happens at the quadrature point (DESIGN §2.1): P = dW/dF and A = d2W/dF2 of
+Differentiation happens at the quadrature point (docs/engine.md): P = dW/dF and A = d2W/dF2 of
 the in-plane block (2x2 in plane strain, 3x3 in 3D) by ``jax.grad`` and ``jax.jacfwd`` of the
 scalar density, vmapped over cells and quadrature points. Temperature and per-cell parameters
 are traced arguments, so changing them never recompiles.
@@ -48,7 +48,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     tangent) happens in the contraction kernel (:func:`hydrofold.assembly.cpu.tangent_into`).
     """
 
-    def W(Fd, T, p):
+    def W(Fd, T, p):  # noqa: N802 (the energy density, as in the docs)
         return energy(embed(Fd, dim), T, p)
 
     def ok(Fd, T, p):
@@ -72,7 +72,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     upper = np.triu_indices(n2)
     packed = jnp.asarray(upper[0] * n2 + upper[1])
 
-    def P_A_packed(Fd, T, p):
+    def P_A_packed(Fd, T, p):  # noqa: N802 (P and A, as in the docs)
         # A is major-symmetric (a Hessian): only its upper triangle leaves the kernel
         return P_fn(Fd, T, p), A_fn(Fd, T, p).reshape(n2 * n2)[packed]
 
@@ -131,13 +131,13 @@ def make_invariant_kernels(w: Callable, condition: Callable):
     v_w, v_ok, v_d = (_over_cells(f) for f in (w3, ok3, derivs))
 
     @jax.jit
-    def density(I, T, p):
-        good = v_ok(I, T, p)
-        return jnp.where(good, v_w(I, T, p), 0.0), good
+    def density(invs, T, p):
+        good = v_ok(invs, T, p)
+        return jnp.where(good, v_w(invs, T, p), 0.0), good
 
     @jax.jit
-    def derivatives(I, T, p):
-        return v_d(I, T, p)
+    def derivatives(invs, T, p):
+        return v_d(invs, T, p)
 
     class InvariantKernels:
         pass

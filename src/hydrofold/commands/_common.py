@@ -15,7 +15,7 @@ def plot_path(value: str | None, option: str = "--plot") -> Path | None:
     path = Path(value)
     if not path.parent.is_dir():
         raise ConfigError(option, f"directory {str(path.parent)!r} does not exist")
-    from matplotlib.backend_bases import FigureCanvasBase
+    from matplotlib.backend_bases import FigureCanvasBase  # noqa: PLC0415 (only when asked)
 
     kinds = FigureCanvasBase.get_supported_filetypes()
     if path.suffix.lower().lstrip(".") not in kinds:

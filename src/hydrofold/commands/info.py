@@ -8,6 +8,11 @@ import importlib.util
 import json
 import platform
 import sys
+from importlib.metadata import PackageNotFoundError, version
+
+from .. import __version__
+from .._jax import jax
+from ..solvers import pardiso_available
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -23,19 +28,13 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def _version(module: str) -> str | None:
     try:
-        from importlib.metadata import version
-
         return version(module)
-    except Exception:  # noqa: BLE001 (not installed, or no metadata)
+    except PackageNotFoundError:
         return None
 
 
 def collect() -> dict:
     """The facts printed by ``hydrofold info``."""
-    from .. import __version__
-    from .._jax import jax
-    from ..solvers.linear import pardiso_available
-
     devices = [str(d) for d in jax.devices()]
     return {"hydrofold": __version__, "python": platform.python_version(),
             "platform": platform.platform(), "jax": jax.__version__,

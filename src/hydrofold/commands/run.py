@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..io.config import resolve_run_file
+from ..run import ProgressReporter, resolve_run_file
+from ..run import run as run_file
 
 
 def add_common_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,9 +42,6 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def execute(source, args, again: str) -> int:
     """Run ``source`` (a path or a RunConfig) with the CLI arguments; report; exit code."""
-    from ..progress import ProgressReporter
-    from ..runner import run as run_file
-
     summary = run_file(source, args.out, resume=args.resume,
                        progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke)
     for text in summary.data.get("warnings", []):

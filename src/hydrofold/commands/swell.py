@@ -128,8 +128,9 @@ def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref:
                         temperatures: list[float] | None = None) -> None:
     """Draw lambda(T)/lambda0 at fixed mu over ``t_range``: stable branches solid, unstable
     dashed, the bistable range shaded and the Maxwell jump marked; writes ``path``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    # matplotlib is loaded only when a picture is asked for (it costs a second to import)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: PLC0415
+    from matplotlib.figure import Figure  # noqa: PLC0415
 
     fig = Figure(figsize=(6.4, 4.4), dpi=150)
     FigureCanvasAgg(fig)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.timoshenko import gel_bilayer_chart, timoshenko_curvature
 from ..errors import ConfigError, check_range
 from ._common import plot_path
 
@@ -78,8 +79,6 @@ def _finite(field: str, value: float, low: float | None = None,
 
 def formula_report(m: float, n: float, strain: float, thickness: float) -> dict[str, Any]:
     """``{"curvature": 1/rho, "radius": rho or None}`` (None for a straight strip)."""
-    from ..analysis.timoshenko import timoshenko_curvature
-
     k = timoshenko_curvature(m, n, strain, thickness)
     return {"curvature": k, "radius": None if k == 0.0 else 1.0 / abs(k)}
 
@@ -119,8 +118,9 @@ def _chart_table(chart) -> str:
 def plot_chart(path: Path, chart) -> None:
     """Draw the chart: curvature x thickness against temperature (FE markers, formula lines)
     and the ratio FE/formula; writes ``path``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    # matplotlib is loaded only when a picture is asked for (it costs a second to import)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: PLC0415
+    from matplotlib.figure import Figure  # noqa: PLC0415
 
     fig = Figure(figsize=(10.0, 4.4), dpi=150)
     FigureCanvasAgg(fig)
@@ -162,8 +162,6 @@ def plot_chart(path: Path, chart) -> None:
 
 
 def _run_gel(args) -> int:
-    from ..analysis.timoshenko import gel_bilayer_chart
-
     plot = plot_path(args.plot)
     moduli = [_finite("--passive-modulus", E, 0.0) for E in args.passive_modulus]
     temps = [_finite("--temperature", T, 0.0) for T in args.temperature]

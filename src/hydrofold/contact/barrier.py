@@ -14,6 +14,11 @@ kT/v / length^(4 - dim). The energy is C2, zero beyond ``dhat`` and infinite at 
 
 Within one Newton solve the term is a fixed function of ``u``. Only :meth:`ContactTerm.
 begin_solve` (called by the driver before every solve) may change the barrier stiffness.
+
+The term answers the energy-term protocol of the total potential
+(:mod:`hydrofold.solvers.potential`): ``value``, ``gradient``, ``hessian`` (exact or PSD
+projected, over the free dofs), ``max_step`` (the CCD bound) and ``begin_solve``. It does not
+depend on the load (temperature, load factor), which its methods accept and ignore.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ConvergenceError
+from ..model import LoadState
 from .floor import (FloorPlane, floor_gradient, floor_hessian_blocks, floor_max_step,
                     floor_min_distance, floor_value)
 from .surface import ContactSurface
@@ -36,7 +42,7 @@ MIN_STIFFNESS_SCALE = 1e11
 
 
 class ContactTerm:
-    """IPC barrier self-contact (and optional floor) as an extra energy of a System.
+    """IPC barrier self-contact (and optional floor) as an energy term of the total potential.
 
     Parameters
     ----------
@@ -58,9 +64,12 @@ class ContactTerm:
 
     Attributes
     ----------
+    name : ``"contact"`` (its name among the energy terms).
     stiffness : the kappa in use.
     max_stiffness : upper bound of the adaptive kappa (ipctk: 100 times its minimum).
     """
+
+    name = "contact"
 
     def __init__(self, points: np.ndarray, surface: ContactSurface, dhat: float,
                  ccd_tolerance: float, ccd_max_iterations: int,
@@ -147,7 +156,7 @@ class ContactTerm:
         return bool(ipctk.has_intersections(self.mesh, V))
 
     # ------------------------------------------------------------- the protocol
-    def value(self, u: np.ndarray) -> float:
+    def value(self, u: np.ndarray, load: LoadState | None = None) -> float:
         """Barrier energy at ``u`` ``(n_dofs,)`` (kT/v length^dim); see the module docstring."""
         V, collisions = self._state(u)
         e = 0.0
@@ -159,7 +168,7 @@ class ContactTerm:
             e += self.stiffness * float(self.potential(collisions, self.mesh, V))
         return e
 
-    def gradient(self, u: np.ndarray) -> np.ndarray:
+    def gradient(self, u: np.ndarray, load: LoadState | None = None) -> np.ndarray:
         """Gradient ``(n_dofs,)`` of :meth:`value` (node-major dofs)."""
         return self._gradient(u, self.stiffness)
 
@@ -174,9 +183,22 @@ class ContactTerm:
         out[self.vertex_dofs] = kappa * g.ravel()
         return out
 
-    def hessian(self, u: np.ndarray, project: bool = True) -> sp.csr_matrix:
-        """Hessian ``(n_dofs, n_dofs)`` of :meth:`value`; ``project`` (the default, used by
-        Newton) clamps the negative eigenvalues of every pair's local Hessian to zero
+    def hessian(self, u: np.ndarray, load: LoadState | None = None, projected: bool = False,
+                storage: str = "upper") -> sp.csr_matrix | None:
+        """The Hessian of :meth:`value` over the free dofs in CSR ``storage`` ("upper": its
+        upper triangle; "full"), exact or (``projected``) PSD projected pair by pair; None
+        while no pair is active. The exact Hessian is what Newton needs near convergence:
+        with only the projection a sliding contact converges linearly."""
+        H = self.barrier_hessian(u, project=projected)
+        if not H.nnz:
+            return None
+        f = self.free_dofs
+        H = sp.csr_matrix(H)[f][:, f]
+        return sp.triu(H, format="csr") if storage == "upper" else H
+
+    def barrier_hessian(self, u: np.ndarray, project: bool = True) -> sp.csr_matrix:
+        """Hessian ``(n_dofs, n_dofs)`` of :meth:`value` over all dofs; ``project`` clamps
+        the negative eigenvalues of every pair's local Hessian to zero
         (``ipctk.PSDProjectionMethod.CLAMP``), so the matrix is positive semi-definite."""
         V, collisions = self._state(u)
         n = self.n_dofs
@@ -223,9 +245,10 @@ class ContactTerm:
             grad, grad, MIN_STIFFNESS_SCALE)
         return max_kappa / 100.0
 
-    def begin_solve(self, u: np.ndarray, elastic_gradient: np.ndarray) -> None:
-        """Called once before every Newton solve, at its starting state ``u`` ``(n_dofs,)``
-        with ``elastic_gradient`` ``(n_dofs,)`` (internal force minus external load).
+    def begin_solve(self, u: np.ndarray, load: LoadState | None, force) -> None:
+        """Called once before every Newton solve, at its starting state ``u`` ``(n_dofs,)``;
+        ``force()`` returns the gradient ``(n_dofs,)`` of the rest of the potential there
+        (internal force minus external load), evaluated only when it is needed.
 
         1. Refuses a start whose surfaces intersect (a predictor that overshot through a
            contact): raises :class:`~hydrofold.errors.ConvergenceError`, so the continuation
@@ -253,7 +276,7 @@ class ContactTerm:
         old = self.stiffness
         if not self._initialized:
             g_barrier = self._gradient(u, 1.0)[self.free_dofs]
-            g_elastic = np.asarray(elastic_gradient, dtype=float)[self.free_dofs]
+            g_elastic = np.asarray(force(), dtype=float)[self.free_dofs]
             kappa, kappa_max = ipctk.initial_barrier_stiffness(
                 self.bbox_diagonal, self.potential.barrier, self.dhat, self.stiffness_scale,
                 g_elastic, g_barrier, MIN_STIFFNESS_SCALE)

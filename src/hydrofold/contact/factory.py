@@ -16,16 +16,16 @@ from .barrier import ContactTerm
 from .floor import FloorPlane, floor_min_distance
 from .surface import contact_surface
 
-#: CCD methods: ``ContactOptions.ccd`` (when the field exists) picks one.
+#: CCD methods: ``ContactOptions.ccd`` picks one.
 CCD_METHODS = ("tight_inclusion", "additive")
 
-#: Temperature (K) at which the elastic stiffness scale is evaluated when a material has no
-#: ``reference_temperature`` of its own.
+#: Temperature (K) at which the elastic stiffness scale is evaluated: the reference
+#: temperature of the gels (an estimate of the stiffness is all the barrier needs).
 SCALE_TEMPERATURE = 300.0
 
 
 def _ccd_method(options: ContactOptions) -> str:
-    method = getattr(options, "ccd", "tight_inclusion")
+    method = options.ccd
     if method not in CCD_METHODS:
         raise ConfigError("contact.ccd", f"{method!r} is not one of {', '.join(CCD_METHODS)}")
     return method
@@ -75,7 +75,7 @@ def elastic_stiffness_scale(model: Model) -> float:
     """Estimate of the mean diagonal entry of the elastic stiffness matrix (kT/v
     length^(dim-2)): ``sum_cells n_nodes_per_cell * c * V_cell^(1 - 2/dim) / n_nodes`` with
     ``c`` the largest in-plane diagonal entry of the material tangent ``d2W/dF2`` at
-    ``F = I`` (its reference temperature; per region, at mean parameters) and ``V_cell`` the
+    ``F = I`` (at :data:`SCALE_TEMPERATURE`; per region, at mean parameters) and ``V_cell`` the
     cell measure. It stands in for the "average mass" of ipctk's adaptive barrier stiffness in
     this static setting."""
     mesh = model.mesh
@@ -87,9 +87,8 @@ def elastic_stiffness_scale(model: Model) -> float:
         cells = mesh.cells_of(region)
         params = {k: jnp.asarray(float(np.mean(v))) for k, v in
                   broadcast_parameters(material, cells.size).items()}
-        T = float(getattr(material, "reference_temperature", SCALE_TEMPERATURE))
         energy = material.energy_fn()
-        A = np.asarray(_tangent_at_identity(energy, T, params)).reshape(9, 9)
+        A = np.asarray(_tangent_at_identity(energy, SCALE_TEMPERATURE, params)).reshape(9, 9)
         c = float(np.max(np.abs(np.diag(A)[plane])))
         total += c * float(np.sum(volume[cells] ** (1.0 - 2.0 / dim)))
     return mesh.element.n_nodes * total / mesh.n_nodes
@@ -124,11 +123,9 @@ def make_contact_term(model: Model) -> ContactTerm:
             raise ConfigError("contact.floor", f"the body must lie strictly in front of the "
                               f"floor (along its normal); closest surface node at {s_min:g}")
     scale = 1.0 if options.stiffness is not None else elastic_stiffness_scale(model)
-    prescribed, _ = model.prescribed()
-    free = np.setdiff1d(np.arange(mesh.n_nodes * mesh.dim), prescribed)
     term = ContactTerm(mesh.points, surface, dhat, options.ccd_tolerance,
-                       int(options.ccd_max_iterations), options.stiffness, floor, scale, free,
-                       _ccd_method(options))
+                       int(options.ccd_max_iterations), options.stiffness, floor, scale,
+                       model.dofs.free, _ccd_method(options))
     u0 = np.zeros(term.n_dofs)
     if term.has_intersections(u0) or not term.min_distance(u0) > 0.0:
         raise ConfigError("mesh", "surfaces touch or intersect in the reference "

@@ -1,5 +1,7 @@
-"""Input and output: atomic writes, XDMF/VTU result files, derived fields for output."""
+"""File formats: atomic writes, XDMF time series and VTU files (ParaView, meshio)."""
 
 from .atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
-from .fields import cell_fields
 from .xdmf import XdmfSeriesWriter, read_series_info, read_xdmf_series, resume_series, write_vtu
+
+__all__ = ["XdmfSeriesWriter", "read_series_info", "read_xdmf_series", "resume_series",
+           "write_bytes_atomic", "write_json_atomic", "write_text_atomic", "write_vtu"]

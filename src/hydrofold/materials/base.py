@@ -8,7 +8,10 @@ Stress and tangent come from automatic differentiation; no derivative is written
 ``parameters()`` returns the parameter dict; values may be arrays with one entry per cell of
 the region the material is assigned to (patterned properties). ``admissible(F, T, params)``
 says where the energy is defined (default: ``det F > 0``); the assembly reports inadmissible
-states to the line search instead of evaluating the energy there.
+states to the line search instead of evaluating the energy there. Besides the energy, a
+material declares everything else the assembly and the outputs ask of it: its ``kind``
+(:data:`MATERIAL_KINDS`: pictures colour gels green, outputs report swelling for gels), its
+mass ``density`` (gravity) and its ``volumetric_split()`` (selective reduced integration).
 """
 
 from __future__ import annotations
@@ -18,14 +21,26 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import ConfigError
 from .invariants import positive_volume
+
+#: What a material is, for pictures and outputs: a swelling ``"gel"``, a passive ``"polymer"``
+#: or another ``"user"`` material.
+MATERIAL_KINDS = ("gel", "polymer", "user")
 
 
 @runtime_checkable
 class Material(Protocol):
-    """What the assembly needs from a material."""
+    """What the assembly needs from a material.
+
+    name : a label for errors and outputs.
+    kind : one of :data:`MATERIAL_KINDS`.
+    density : mass per reference volume, for gravity (0: weightless).
+    """
 
     name: str
+    kind: str
+    density: float
 
     def parameters(self) -> Mapping[str, Any]:
         """Parameter name -> float, or array ``(n_cells_in_region,)``."""
@@ -33,12 +48,26 @@ class Material(Protocol):
 
     def energy_fn(self) -> Callable:
         """The pure function ``W(F, T, params) -> scalar``; the same object for all instances
-        of a material kind (cells of equal kind are assembled together)."""
+        of a material class (cells whose materials share an energy are assembled together)."""
         ...
 
     def admissible_fn(self) -> Callable:
         """The pure function ``ok(F, T, params) -> bool``."""
         ...
+
+    def volumetric_split(self) -> tuple[Callable, Callable] | None:
+        """(shear part, volumetric part) of the energy, two functions like ``energy_fn()``
+        summing to it, for selective reduced integration; None: the material has no split
+        (it is integrated in full)."""
+        ...
+
+
+def check_kind(name: str, kind: str) -> str:
+    """``kind`` if it is one of :data:`MATERIAL_KINDS`, else a one-line ConfigError."""
+    if kind not in MATERIAL_KINDS:
+        raise ConfigError(f"{name}.kind", f"{kind!r} is not one of "
+                          + ", ".join(repr(k) for k in MATERIAL_KINDS))
+    return kind
 
 
 #: Default admissibility: det F > 0 (written in the invariants, see
@@ -58,6 +87,10 @@ class UserMaterial:
     name : a label for outputs.
     admissible : optional ``ok(F, T, params) -> bool``; default det F > 0.
     density : mass density per reference volume, used by gravity.
+    kind : ``"user"`` (default), ``"gel"`` (a user-written gel: drawn green) or
+        ``"polymer"``.
+    split : optional (shear part, volumetric part) of ``energy`` for selective reduced
+        integration.
 
     Example
     -------
@@ -74,6 +107,11 @@ class UserMaterial:
     name: str = "user"
     admissible: Callable | None = None
     density: float = 0.0
+    kind: str = "user"
+    split: tuple[Callable, Callable] | None = None
+
+    def __post_init__(self):
+        check_kind(self.name, self.kind)
 
     def parameters(self) -> Mapping[str, Any]:
         return dict(self.params)
@@ -84,6 +122,9 @@ class UserMaterial:
     def admissible_fn(self) -> Callable:
         return self.admissible or positive_jacobian
 
+    def volumetric_split(self) -> tuple[Callable, Callable] | None:
+        return self.split
+
 
 def broadcast_parameters(material: Material, n_cells: int) -> dict[str, np.ndarray]:
     """The material's parameters as float arrays ``(n_cells,)``."""
@@ -93,8 +134,6 @@ def broadcast_parameters(material: Material, n_cells: int) -> dict[str, np.ndarr
         if arr.ndim == 0:
             arr = np.full(n_cells, float(arr))
         elif arr.shape != (n_cells,):
-            from ..errors import ConfigError
-
             raise ConfigError(f"{material.name}.{key}", f"per-cell values need shape "
                               f"({n_cells},), got {arr.shape}")
         out[key] = arr

@@ -90,6 +90,7 @@ class EigenstrainNeoHookean:
     reference_temperature: float = 300.0
     name: str = "eigenstrain-neo-hookean"
     density: float = 0.0
+    kind = "polymer"
 
     def __post_init__(self):
         _finite_array(f"{self.name}.E", self.E, 0.0)
@@ -119,3 +120,6 @@ class EigenstrainNeoHookean:
 
     def admissible_fn(self):
         return eigenstrain_admissible
+
+    def volumetric_split(self):
+        return None

@@ -119,6 +119,7 @@ class PNIPAMGel:
     entropic_factor: bool = ENTROPIC_FACTOR_DEFAULT
     name: str = "gel"
     density: float = 0.0
+    kind = "gel"
 
     def __post_init__(self):
         lower = {"nv": 0.0, "lambda0": 1.0, "reference_temperature": 0.0, "density": 0.0}
@@ -175,6 +176,9 @@ class PNIPAMGel:
 
     def admissible_fn(self):
         return gel_admissible
+
+    def volumetric_split(self):
+        return None
 
     # ----------------------------------------------------------------------------------------
 

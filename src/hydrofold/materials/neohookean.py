@@ -62,6 +62,7 @@ class NeoHookean:
     nu: float = 0.3
     name: str = "neo-hookean"
     density: float = 0.0
+    kind = "polymer"
 
     def __post_init__(self):
         E = np.asarray(self.E, dtype=float)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import meshio
 import numpy as np
 
 from ..errors import ConfigError
@@ -20,14 +21,12 @@ def read_mesh(path: str | Path, dim: int | None = None) -> Mesh:
     those of lower dimension become node regions. In 2D, points are cut to (x, y) when the
     file's z coordinates are all zero.
     """
-    import meshio
-
     path = Path(path)
     if not path.is_file():
         raise ConfigError("mesh.file", f"no such file: {path}")
     try:
         m = meshio.read(path)
-    except Exception as exc:  # meshio raises many types
+    except Exception as exc:  # noqa: BLE001 (meshio raises many types for a bad file)
         raise ConfigError("mesh.file", f"cannot read {path}: {exc}") from None
     blocks = [(b.type, b.data, i) for i, b in enumerate(m.cells) if b.type in ELEMENT_TYPES]
     if not blocks:

@@ -1,17 +1,23 @@
-"""Continuation in a load parameter with adaptive steps.
+"""Continuation in a load parameter with adaptive steps, its state handed back as a value.
 
 Steps are cut on failure and grown after easy steps; they land exactly on the requested output
-values. The predictor extrapolates linearly from the last two converged states (the tangent
-predictor overshoots large rotations of the gel bilayers; FIELD-NOTES). Every converged step is
-handed to ``on_step`` before the next one starts, so a caller can write it to disk.
+values. The predictor extrapolates linearly from the last two converged states (a tangent
+predictor overshoots the large rotations of the gel bilayers: ``docs/engine.md``).
+
+:func:`continuation` is a generator: it yields a :class:`ContinuationStep` (the step's record
+and the :class:`ContinuationState` after it) for every converged step, before it attempts the
+next one, so a caller can write each step to disk. The state is everything the path needs to
+go on (parameter, solution, previous solution, nominal step size, outputs still to reach,
+index, cuts, force scale): a run checkpoints exactly that value, and ``continuation(...,
+state=checkpointed)`` goes on as the uninterrupted path would have.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -39,10 +45,17 @@ class ContinuationOptions:
     easy_iterations: int = 5
     predictor: str = "extrapolate"
 
+    def sizes(self, length: float) -> tuple[float, float, float]:
+        """(initial, minimum, maximum) step for a path of ``length`` (absolute value)."""
+        dt_max = self.max_step or length / 4.0
+        dt_min = self.min_step or length / 2000.0
+        return min(self.initial_step or length / 8.0, dt_max), dt_min, dt_max
+
 
 @dataclass
 class StepRecord:
-    """One converged step."""
+    """One converged step: its index along the path, parameter value, Newton iterations,
+    energy, final residual norm, whether it is an output, and the cuts it took."""
 
     index: int
     value: float
@@ -53,75 +66,137 @@ class StepRecord:
     cuts: int = 0
 
 
-@dataclass
-class ContinuationResult:
+@dataclass(frozen=True, eq=False)
+class ContinuationState:
+    """Where a path stands after a converged step.
+
+    Attributes
+    ----------
+    value : the parameter of the last converged state.
+    x : its solution (the free unknowns).
+    step : the nominal size of the next step (a step shortened to land on an output does not
+        shrink it).
+    outputs : the output values still to reach, in path order (the stop is the last).
+    index : converged steps so far (0: the starting state).
+    previous_value, previous_x : the converged state before (the predictor's second point),
+        or None.
+    cuts : step cuts along the path so far.
+    force_scale : the path's residual reference (the first step's initial residual; None
+        until a step has converged).
+    """
+
+    value: float
     x: np.ndarray
-    steps: list = field(default_factory=list)
+    step: float
+    outputs: tuple[float, ...]
+    index: int = 0
+    previous_value: float | None = None
+    previous_x: np.ndarray | None = field(default=None, repr=False)
+    cuts: int = 0
+    force_scale: float | None = None
+
+    @classmethod
+    def start(cls, x0: np.ndarray, start: float, stop: float, outputs: Sequence[float] = (),
+              options: ContinuationOptions = ContinuationOptions()) -> ContinuationState:
+        """The state at ``start`` with the converged solution ``x0`` of the path from
+        ``start`` to ``stop`` through ``outputs`` (``stop`` is always an output)."""
+        span = stop - start
+        if span == 0:
+            raise ConfigError("schedule", "start and stop are equal")
+        direction = math.copysign(1.0, span)
+        length = abs(span)
+        outs = sorted({float(v) for v in outputs} | {float(stop)}, key=lambda v: direction * v)
+        for v in outs:
+            if not (0.0 < direction * (v - start) <= length + 1e-12 * length):
+                raise ConfigError("schedule.outputs", f"output value {v:g} is outside the "
+                                  f"schedule ({start:g} -> {stop:g})")
+        step, _, _ = options.sizes(length)
+        return cls(float(start), np.array(x0, dtype=float), step, tuple(outs))
+
+    # ------------------------------------------------------------------ serialisation
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The state as named arrays (``numpy.savez``); NaN and empty arrays stand for
+        None."""
+        none = np.nan
+        return {"value": np.float64(self.value), "x": self.x, "step": np.float64(self.step),
+                "outputs": np.asarray(self.outputs, float), "index": np.int64(self.index),
+                "previous_value": np.float64(none if self.previous_value is None
+                                             else self.previous_value),
+                "previous_x": (np.empty(0) if self.previous_x is None else self.previous_x),
+                "cuts": np.int64(self.cuts),
+                "force_scale": np.float64(none if self.force_scale is None
+                                          else self.force_scale)}
+
+    @classmethod
+    def from_arrays(cls, arrays) -> ContinuationState:
+        """The state :meth:`to_arrays` wrote."""
+        prev = float(arrays["previous_value"])
+        scale = float(arrays["force_scale"])
+        return cls(float(arrays["value"]), np.array(arrays["x"], dtype=float),
+                   float(arrays["step"]), tuple(float(v) for v in arrays["outputs"]),
+                   int(arrays["index"]), None if math.isnan(prev) else prev,
+                   None if math.isnan(prev) else np.array(arrays["previous_x"], dtype=float),
+                   int(arrays["cuts"]), None if math.isnan(scale) else scale)
 
 
-SolveFn = Callable[[float, float, np.ndarray, np.ndarray], NewtonResult]
+@dataclass(frozen=True)
+class ContinuationStep:
+    """A converged step: its record and the state after it."""
+
+    record: StepRecord
+    state: ContinuationState
 
 
-def continuation(solve: SolveFn, x0: np.ndarray, start: float, stop: float,
-                 outputs: Sequence[float] = (), options: ContinuationOptions = ContinuationOptions(),
-                 on_step: Callable[[StepRecord, np.ndarray], None] | None = None,
-                 on_attempt: Callable[[float, float], None] | None = None,
-                 previous: tuple[float, np.ndarray] | None = None) -> ContinuationResult:
-    """Follow the solution from ``start`` to ``stop``.
+#: (value, last converged state, guess) -> NewtonResult; raises ConvergenceError on failure.
+SolveFn = Callable[[float, ContinuationState, np.ndarray], NewtonResult]
+
+
+def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: float,
+                 options: ContinuationOptions = ContinuationOptions(),
+                 on_attempt: Callable[[float, float], None] | None = None
+                 ) -> Iterator[ContinuationStep]:
+    """Follow the path from ``state`` to ``stop``, yielding every converged step.
 
     Parameters
     ----------
-    solve : (value, previous value, previous state, guess) -> NewtonResult; raises
-        ConvergenceError on failure.
-    x0 : the converged state at ``start``.
-    outputs : values strictly between start and stop (inclusive of stop) where a step must
-        land; ``stop`` is always an output.
-    on_step : called with (record, state) after every converged step.
+    solve : solves at a new value from the last converged state and a guess (see
+        :data:`SolveFn`); the guess is the predictor's, then the last solution.
+    state : where to start (:meth:`ContinuationState.start`, or a state a previous call
+        yielded: the path then goes on exactly as it would have).
+    start, stop : the whole path's range (the step-size bounds follow from it).
+    options : step control.
     on_attempt : called with (value, step size) before every attempt (progress reporting).
-    previous : (value, state) converged before ``start`` (resuming a run): the predictor's
-        second point for the first step.
+
+    Raises ConvergenceError (with the step index and value) when the step size falls below
+    the minimum; every step before has been yielded.
     """
-    span = stop - start
-    if span == 0:
-        raise ConfigError("schedule", "start and stop are equal")
-    direction = math.copysign(1.0, span)
-    length = abs(span)
-    outs = sorted({float(v) for v in outputs} | {float(stop)}, key=lambda v: direction * v)
-    for v in outs:
-        if not (0.0 < direction * (v - start) <= length + 1e-12 * length):
-            raise ConfigError("schedule.outputs", f"output value {v:g} is outside the schedule "
-                              f"({start:g} -> {stop:g})")
-    dt = options.initial_step or length / 8.0
-    dt_min = options.min_step or length / 2000.0
-    dt_max = options.max_step or length / 4.0
-    dt = min(dt, dt_max)
-    t, x = float(start), np.array(x0, dtype=float)
-    t_prev, x_prev = (None, None) if previous is None else (float(previous[0]),
-                                                            np.asarray(previous[1], float))
-    result = ContinuationResult(x)
-    index = 0
-    cuts = 0
+    length = abs(stop - start)
+    _, dt_min, dt_max = options.sizes(length)
+    direction = math.copysign(1.0, stop - start)
+    outs = list(state.outputs)
+    dt = state.step
+    cuts = 0  # of the step in progress
     last_error = ""
     while outs:
+        t, x = state.value, state.x
         target = outs[0]
         t_new = t + direction * dt
         if direction * (t_new - target) >= -1e-9 * length:
             t_new = target
         guesses = []
-        if options.predictor == "extrapolate" and x_prev is not None:
-            ratio = (t_new - t) / (t - t_prev)
-            guesses.append(x + ratio * (x - x_prev))
+        if options.predictor == "extrapolate" and state.previous_x is not None:
+            ratio = (t_new - t) / (t - state.previous_value)
+            guesses.append(x + ratio * (x - state.previous_x))
         guesses.append(x)
-        res = None
         if on_attempt is not None:
             on_attempt(t_new, abs(t_new - t))
+        res = None
         for guess in guesses:
             try:
-                res = solve(t_new, t, x, guess)
+                res = solve(t_new, state, guess)
                 break
             except ConvergenceError as exc:
                 last_error = exc.reason
-                res = None
         if res is None:
             dt = abs(t_new - t) * options.cut
             cuts += 1
@@ -129,22 +204,21 @@ def continuation(solve: SolveFn, x0: np.ndarray, start: float, stop: float,
             if dt < dt_min:
                 raise ConvergenceError(f"step size {dt:.3g} fell below the minimum "
                                        f"{dt_min:.3g}; last failure: {last_error}",
-                                       step=index + 1, value=t_new)
+                                       step=state.index + 1, value=t_new)
             continue
-        index += 1
         is_output = t_new == target
-        rec = StepRecord(index, t_new, res.iterations, res.energy, res.residual_norm,
-                         is_output, cuts)
-        cuts = 0
-        t_prev, x_prev = t, x
-        t, x = t_new, res.x
-        result.x = x
-        result.steps.append(rec)
-        if on_step is not None:
-            on_step(rec, x)
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
         if res.iterations <= options.easy_iterations:
             dt = min(dt_max, dt * options.grow)
-    return result
+        scale = state.force_scale
+        if scale is None and res.residual_history and res.residual_history[0] > 0:
+            scale = res.residual_history[0]
+        record = StepRecord(state.index + 1, t_new, res.iterations, res.energy,
+                            res.residual_norm, is_output, cuts)
+        state = replace(state, value=t_new, x=res.x, step=dt, outputs=tuple(outs),
+                        index=state.index + 1, previous_value=t, previous_x=x,
+                        cuts=state.cuts + cuts, force_scale=scale)
+        cuts = 0
+        yield ContinuationStep(record, state)

@@ -9,12 +9,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..assembly.system import System, build_system
 from ..errors import ConfigError, ConvergenceError
-from ..model import Model
-from .continuation import ContinuationOptions, StepRecord, continuation
+from ..model import LoadState, Model
+from .continuation import (ContinuationOptions, ContinuationState, StepRecord,
+                           continuation)
 from .linear import NotPositiveDefinite, make_linear_solver
 from .newton import NewtonOptions, NewtonResult, newton
+from .potential import TotalPotential, build_potential
 
 log = logging.getLogger(__name__)
 
@@ -51,28 +52,38 @@ class Schedule:
                               "the allowed range (0, inf)")
         object.__setattr__(self, "outputs", tuple(float(v) for v in self.outputs))
 
+    def load(self, value: float) -> LoadState:
+        """The (temperature, load factor) at parameter ``value``."""
+        if self.parameter == "temperature":
+            return LoadState(float(value), 1.0)
+        return LoadState(float(self.temperature), float(value))
+
     def state(self, value: float) -> tuple[float, float]:
         """(temperature, load factor) at parameter ``value``."""
-        if self.parameter == "temperature":
-            return float(value), 1.0
-        return float(self.temperature), float(value)
+        load = self.load(value)
+        return load.temperature, load.load_factor
+
+    def where(self, value: float) -> str:
+        """A parameter value in words: ``T = 299.5 K`` or ``load factor 0.5``."""
+        return (f"T = {value:g} K" if self.parameter == "temperature"
+                else f"load factor {value:g}")
 
 
 @dataclass
 class StepState:
     """A converged step as handed to writers: the record, (T, load factor), displacement
-    ``(n_nodes, dim)``."""
+    ``(n_nodes, dim)`` and the continuation state after it (what a checkpoint keeps)."""
 
     record: StepRecord
     temperature: float
     load_factor: float
     displacement: np.ndarray
-    residual_reference: float | None = None  # the path's force scale (for resuming)
+    continuation: ContinuationState
 
 
 @dataclass
 class SimulationResult:
-    system: System
+    potential: TotalPotential
     schedule: Schedule
     steps: list = field(default_factory=list)  # StepState of every converged step
     outputs: list = field(default_factory=list)  # StepState at output values
@@ -82,44 +93,46 @@ class SimulationResult:
     @property
     def displacement(self) -> np.ndarray:
         return self.steps[-1].displacement if self.steps else np.zeros(
-            (self.system.mesh.n_nodes, self.system.dim))
+            (self.potential.mesh.n_nodes, self.potential.dim))
 
 
 class Solver:
-    """Newton solves of one system at given (temperature, load factor)."""
+    """Newton solves of one total potential at given loads."""
 
-    def __init__(self, system: System, newton_options: NewtonOptions = NewtonOptions(),
-                 linear_solver: str = "auto"):
-        self.system = system
+    def __init__(self, potential: TotalPotential,
+                 newton_options: NewtonOptions = NewtonOptions(), linear_solver: str = "auto"):
+        self.potential = potential
         self.options = newton_options
-        self.linear = make_linear_solver(linear_solver, system.mesh.points, system.free_dofs,
-                                         system.dim)
+        self.linear = make_linear_solver(linear_solver, potential.mesh.points,
+                                         potential.free_dofs, potential.dim)
         self.on_iteration: Callable[[int, float], None] | None = None
         self.total_iterations = 0
 
-    def solve(self, T: float, load_factor: float, x_guess: np.ndarray,
+    def solve(self, load: LoadState, x_guess: np.ndarray,
               residual_reference: float | None = None) -> NewtonResult:
-        sysm = self.system
+        """Minimize the potential at ``load`` from the free values ``x_guess``."""
+        pot = self.potential
         storage = self.linear.storage
-        free = sysm.free_dofs
+        free = pot.free_dofs
+        s = load.load_factor
 
         def full(xf):
-            return sysm.full_vector(xf, load_factor)
+            return pot.full_vector(xf, s)
 
         def energy(xf):
-            return sysm.energy(full(xf), T, load_factor)
+            return pot.energy(full(xf), load)
 
         def gradient(xf):
-            return sysm.gradient(full(xf), T, load_factor)[free]
+            return pot.gradient(full(xf), load)[free]
 
         def grad_tangent(xf, projected):
-            g, K = sysm.gradient_and_tangent(full(xf), T, load_factor, projected, storage)
+            g, K = pot.gradient_and_tangent(full(xf), load, projected, storage)
             return g[free], K
 
         def max_step(xf, df):
-            du = np.zeros(sysm.n_dofs)
+            du = np.zeros(pot.n_dofs)
             du[free] = df
-            return sysm.max_step(full(xf), du)
+            return pot.max_step(full(xf), du)
 
         def count(it, r):
             if it > 0:
@@ -127,35 +140,34 @@ class Solver:
             if self.on_iteration is not None:
                 self.on_iteration(it, r)
 
-        u0 = full(x_guess)
-        for term in sysm.extra_terms:
-            if hasattr(term, "begin_solve"):
-                # e.g. adapt the barrier stiffness: only between solves, never inside one
-                term.begin_solve(u0, sysm.internal_force(u0, T) - load_factor * sysm.f_ext)
-        res = newton(x_guess, energy, gradient, grad_tangent, self.linear.solve, self.options,
-                     max_step if sysm.extra_terms else None, residual_reference, count)
-        return res
+        # e.g. adapt the barrier stiffness: only between solves, never inside one
+        pot.begin_solve(full(x_guess), load)
+        return newton(x_guess, energy, gradient, grad_tangent, self.linear.solve, self.options,
+                      max_step, residual_reference, count)
 
-    def dirichlet_predictor(self, T: float, s_old: float, s_new: float,
+    def dirichlet_predictor(self, load: LoadState, s_old: float,
                             x_old: np.ndarray) -> tuple[np.ndarray, int]:
-        """Free dofs after the linearized response to the change of the prescribed values.
+        """Free dofs after the linearized response to the change of the prescribed values
+        from load factor ``s_old`` to ``load.load_factor``.
 
         Solves K_ff dx = -(g_f + K_fp du_p) at the old state (one Newton iteration that
         includes the jump of the prescribed dofs), with the exact tangent or, where that is
         indefinite (past a buckling or limit point), the projected one. Returns (x, 1), or
         (x_old, 0) when there is nothing to predict or neither tangent can be factorized."""
-        sysm = self.system
-        dvals = (s_new - s_old) * sysm.prescribed_values
+        pot = self.potential
+        dofs = pot.dofs
+        dvals = (load.load_factor - s_old) * dofs.values
         if not np.any(dvals):
             return x_old, 0
-        u_old = sysm.full_vector(x_old, s_old)
-        du = np.zeros(sysm.n_dofs)
-        du[sysm.prescribed_dofs] = dvals
+        old = LoadState(load.temperature, s_old)
+        u_old = pot.full_vector(x_old, s_old)
+        du = np.zeros(pot.n_dofs)
+        du[dofs.prescribed] = dvals
         rhs = None
         for projected in (False, True):
-            g, K = sysm.gradient_and_tangent(u_old, T, s_old, projected, self.linear.storage)
+            g, K = pot.gradient_and_tangent(u_old, old, projected, self.linear.storage)
             if rhs is None:  # K_fp du_p from the exact quadrature-point tangents
-                rhs = -(g + sysm.tangent_action(u_old, T, du))[sysm.free_dofs]
+                rhs = -(g + pot.tangent_action(u_old, old, du))[dofs.free]
             try:
                 dx = self.linear.solve(K, rhs)
             except NotPositiveDefinite:
@@ -165,114 +177,99 @@ class Solver:
         return x_old, 0
 
 
-def _collision_free_guess(system: System, x_old: np.ndarray, s_old: float,
+def _collision_free_guess(potential: TotalPotential, x_old: np.ndarray, s_old: float,
                           guess: np.ndarray, s: float) -> np.ndarray:
     """The predictor's guess, shortened so that the straight path from the last converged
-    state to it is collision free (CCD through ``System.max_step``). With a change of the
-    prescribed values the guess is taken whole or not at all (falling back to the old free
-    values); if even that path collides the step fails and the continuation cuts it."""
-    u_old = system.full_vector(x_old, s_old)
-    if s == s_old or not np.any(system.prescribed_values):
-        alpha = system.max_step(u_old, system.full_vector(guess, s) - u_old)
-        return x_old + alpha * (guess - x_old)
+    state to it is admissible for every term (the CCD bound of contact). With a change of
+    the prescribed values the guess is taken whole or not at all (falling back to the old
+    free values); if even that path collides the step fails and the continuation cuts it."""
+    u_old = potential.full_vector(x_old, s_old)
+    if s == s_old or not np.any(potential.dofs.values):
+        alpha = potential.max_step(u_old, potential.full_vector(guess, s) - u_old)
+        return guess if alpha >= 1.0 else x_old + alpha * (guess - x_old)
     for x in (guess, x_old):
-        if system.max_step(u_old, system.full_vector(x, s) - u_old) >= 1.0:
+        if potential.max_step(u_old, potential.full_vector(x, s) - u_old) >= 1.0:
             return x
     raise ConvergenceError("the prescribed displacements of this step move surfaces "
                            "through each other")
 
 
-def simulate(model: Model | System, schedule: Schedule,
+def simulate(model: Model | TotalPotential, schedule: Schedule,
              newton_options: NewtonOptions = NewtonOptions(), linear_solver: str = "auto",
              on_step: Callable[[StepState], None] | None = None,
              on_iteration: Callable[[int, float], None] | None = None,
              on_attempt: Callable[[float, float], None] | None = None,
-             initial: StepState | None = None,
-             previous: StepState | None = None,
-             residual_reference: float | None = None) -> SimulationResult:
+             state: ContinuationState | None = None) -> SimulationResult:
     """Follow ``model`` along ``schedule``.
 
-    The state at ``schedule.start`` is the undeformed reference (or ``initial``, to resume)
-    and is solved for first (it need not be stress free). ``on_step`` receives every
-    converged step, in order, before the next step begins. ``previous`` (with ``initial``)
-    is the converged step before it, so that a resumed run's first predictor extrapolates
-    as the uninterrupted run's did; ``residual_reference`` the force scale of the Newton
-    tolerance (``StepState.residual_reference`` of the step resumed from; None: the first
-    step's initial residual).
+    Without ``state`` the path starts from the undeformed reference at ``schedule.start``,
+    which is solved for first (it need not be stress free) and delivered as step 0; with a
+    :class:`~hydrofold.solvers.continuation.ContinuationState` (a checkpoint's) it goes on
+    from there exactly as the uninterrupted path would have. ``on_step`` receives every
+    converged step, in order, before the next step begins.
 
     Raises ConvergenceError (with the step and value) when the step size falls below the
     minimum; every step converged before stays delivered through ``on_step``.
     """
     t0 = time.perf_counter()
-    system = model if isinstance(model, System) else build_system(model)
-    solver = Solver(system, newton_options, linear_solver)
+    potential = model if isinstance(model, TotalPotential) else build_potential(model)
+    solver = Solver(potential, newton_options, linear_solver)
     solver.on_iteration = on_iteration
-    result = SimulationResult(system, schedule, linear_solver=solver.linear.name)
-    free = system.free_dofs
+    result = SimulationResult(potential, schedule, linear_solver=solver.linear.name)
 
-    load_scale: list = [residual_reference]
-
-    def record(rec: StepRecord, xf: np.ndarray):
-        T, s = schedule.state(rec.value)
-        st = StepState(rec, T, s, system.full_vector(xf, s).reshape(-1, system.dim),
-                       load_scale[0])
+    def record(rec: StepRecord, cstate: ContinuationState):
+        load = schedule.load(rec.value)
+        u = potential.full_vector(cstate.x, load.load_factor).reshape(-1, potential.dim)
+        st = StepState(rec, load.temperature, load.load_factor, u, cstate)
         result.steps.append(st)
         if rec.output:
             result.outputs.append(st)
         if on_step is not None:
             on_step(st)
 
-    if initial is None:
-        T0, s0 = schedule.state(schedule.start)
-        x0 = np.zeros(system.n_free)
+    if state is None:
+        x0 = np.zeros(potential.n_free)
         try:
-            first = solver.solve(T0, s0, x0)
+            first = solver.solve(schedule.load(schedule.start), x0)
         except ConvergenceError as exc:
             raise ConvergenceError(f"initial state: {exc.reason}", step=0,
                                    value=schedule.start) from None
+        state = ContinuationState.start(first.x, schedule.start, schedule.stop,
+                                        schedule.outputs, schedule.steps)
         record(StepRecord(0, float(schedule.start), first.iterations, first.energy,
-                          first.residual_norm, True), first.x)
-        x_start, v_start = first.x, float(schedule.start)
-    else:
-        x_start = initial.displacement.ravel()[free]
-        v_start = initial.record.value
-    prior = None
-    if initial is not None and previous is not None:
-        prior = (float(previous.record.value), previous.displacement.ravel()[free])
+                          first.residual_norm, True), state)
+    elif state.x.shape != (potential.n_free,):
+        raise ConfigError("state", f"the continuation state has {state.x.size} unknowns; "
+                          f"the model has {potential.n_free}")
 
-
-    def step(value, value_old, x_old, guess):
-        T, s = schedule.state(value)
-        T_old, s_old = schedule.state(value_old)
+    def step(value: float, last: ContinuationState, guess: np.ndarray) -> NewtonResult:
+        load = schedule.load(value)
+        s_old = schedule.load(last.value).load_factor
         extra = 0
-        if s != s_old and np.any(system.prescribed_values):
-            guess, extra = solver.dirichlet_predictor(T, s_old, s, x_old)
-        if system.extra_terms:
-            guess = _collision_free_guess(system, x_old, s_old, guess, s)
+        if load.load_factor != s_old and np.any(potential.dofs.values):
+            guess, extra = solver.dirichlet_predictor(load, s_old, last.x)
+        guess = _collision_free_guess(potential, last.x, s_old, guess, load.load_factor)
         # one force scale for the whole path: the first step's initial residual. A step's own
         # initial residual would loosen the tolerance exactly where it is large (a contact
         # barrier switching on) and tighten it below round-off after a very good predictor.
-        res = solver.solve(T, s, guess, residual_reference=load_scale[0])
-        if load_scale[0] is None and res.residual_history and res.residual_history[0] > 0:
-            load_scale[0] = res.residual_history[0]
+        res = solver.solve(load, guess, residual_reference=last.force_scale)
         res.iterations += extra
         return res
 
-    if v_start != schedule.stop:
-        continuation(step, x_start, v_start, schedule.stop,
-                     [v for v in schedule.outputs
-                      if (v - v_start) * (schedule.stop - v_start) > 0],
-                     schedule.steps, record, on_attempt, previous=prior)
+    for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
+                             on_attempt):
+        record(done.record, done.state)
     result.wall_time_s = time.perf_counter() - t0
     return result
 
 
-def solve_static(model: Model | System, temperature: float = 300.0, load_factor: float = 1.0,
-                 newton_options: NewtonOptions = NewtonOptions(), linear_solver: str = "auto",
-                 x0: np.ndarray | None = None) -> tuple[np.ndarray, NewtonResult]:
+def solve_static(model: Model | TotalPotential, temperature: float = 300.0,
+                 load_factor: float = 1.0, newton_options: NewtonOptions = NewtonOptions(),
+                 linear_solver: str = "auto", x0: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, NewtonResult]:
     """One Newton solve; returns (displacement ``(n_nodes, dim)``, NewtonResult)."""
-    system = model if isinstance(model, System) else build_system(model)
-    solver = Solver(system, newton_options, linear_solver)
-    res = solver.solve(temperature, load_factor,
-                       np.zeros(system.n_free) if x0 is None else x0)
-    return system.full_vector(res.x, load_factor).reshape(-1, system.dim), res
+    potential = model if isinstance(model, TotalPotential) else build_potential(model)
+    solver = Solver(potential, newton_options, linear_solver)
+    res = solver.solve(LoadState(temperature, load_factor),
+                       np.zeros(potential.n_free) if x0 is None else x0)
+    return potential.full_vector(res.x, load_factor).reshape(-1, potential.dim), res

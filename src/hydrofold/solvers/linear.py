@@ -43,8 +43,9 @@ class SolveStats:
 
 
 def pardiso_available() -> bool:
+    """Whether pypardiso (MKL PARDISO; x86-64 only) can be loaded here."""
     try:
-        import pypardiso  # noqa: F401
+        import pypardiso  # noqa: F401, PLC0415 (optional: absent on other platforms)
     except Exception:  # noqa: BLE001  (MKL load errors are not ImportError)
         return False
     return True
@@ -61,7 +62,7 @@ class PardisoSolver:
     storage = "upper"
 
     def __init__(self):
-        import pypardiso
+        import pypardiso  # noqa: PLC0415 (optional: absent on other platforms)
 
         self._errors = pypardiso.pardiso_wrapper.PyPardisoError
         self._ps = pypardiso.PyPardisoSolver(mtype=2)
@@ -171,7 +172,7 @@ class AMGSolver:
         return modes[self.free_dofs]
 
     def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-        import pyamg
+        import pyamg  # noqa: PLC0415 (loaded on first use: most runs never need it)
 
         K = sp.csr_matrix(K)
         t0 = time.perf_counter()

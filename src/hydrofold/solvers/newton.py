@@ -1,7 +1,7 @@
 """Newton's method on a total energy with an energy line search.
 
 The solver takes functions (energy, gradient-and-tangent, linear solve, step cap) and knows
-nothing of finite elements. Safeguards (DESIGN §2.2):
+nothing of finite elements. Safeguards (docs/engine.md, "Newton"):
 
 - far from convergence the tangent is the quadrature-point PSD projection (positive
   semi-definite by construction); near convergence (relative residual below
@@ -98,6 +98,7 @@ def newton(x0: np.ndarray,
     history: list[float] = []
     ref = residual_reference
     mode = options.tangent
+    last_update = np.inf
     for it in range(options.max_iterations + 1):
         projected = mode == "projected"
         if mode == "auto":

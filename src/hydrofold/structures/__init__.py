@@ -1,36 +1,36 @@
 """Structure builders: the paper's self-folding structures and the pieces to design your own.
 
-Each builder returns a complete :class:`~hydrofold.model.Model` (mesh with named regions,
-default materials, supports, contact options and ``metadata`` with the structure name, the
-default temperature schedule and material labels). :data:`BUILDERS` names them for run files
-(``[structure] builder = "heart"``); :data:`EXAMPLES` lists the bundled run files of the six
-examples (``hydrofold examples``, ``hydrofold run heart --out DIR``). The shape measures of
-each structure are :func:`hydrofold.analysis.shapes.measure`. See ``docs/structures.md``.
+Each builder returns a :class:`~hydrofold.structures.structure.Structure`: the model (mesh with
+named regions, default materials, supports, contact options), its default temperature
+schedule, material labels and a geometry value of its kind (:class:`BeamGeometry`,
+:class:`HingedBeamGeometry`, :class:`ParallelBeamsGeometry`, :class:`StarGeometry`,
+:class:`BoxNetGeometry`), on whose type the shape measures of
+:func:`hydrofold.analysis.shapes.measure` dispatch. :data:`BUILDERS` names the builders for run
+files (``[structure] builder = "heart"``); every one of them takes ``smoke=True`` for a coarse,
+fast version. See ``docs/structures.md``.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import Callable
 
 from .beams import hinged_beam, layered_beam, parallel_beams, piece_mesh
 from .plates import block_mesh_2d, box_net, extrude, starfish
-from .presets import box, figure_eight, heart, heart_gravity, hinged_square
+from .presets import bilayer, box, figure_eight, heart, heart_gravity, hinged_square
+from .structure import (BeamGeometry, BoxNetGeometry, Geometry, HingedBeamGeometry,
+                        MeshGeometry, ParallelBeamsGeometry, StarGeometry, Structure,
+                        default_schedule)
 
-#: Builder name -> function ``(**params) -> Model``.
-BUILDERS = {
+#: Builder name -> function ``(**params, smoke=False) -> Structure``.
+BUILDERS: dict[str, Callable[..., Structure]] = {
     "layered_beam": layered_beam, "parallel_beams": parallel_beams, "hinged_beam": hinged_beam,
-    "starfish": starfish, "box_net": box_net,
+    "starfish": starfish, "box_net": box_net, "bilayer": bilayer,
     "heart": heart, "heart_gravity": heart_gravity, "figure_eight": figure_eight,
     "hinged_square": hinged_square, "box": box,
 }
 
-_EXAMPLE_DIR = Path(__file__).resolve().parent.parent / "examples"
-
-#: Example name -> bundled run file (``src/hydrofold/examples/NAME.toml``).
-EXAMPLES = {name: _EXAMPLE_DIR / f"{name}.toml"
-            for name in ("heart", "heart-gravity", "figure-eight", "starfish", "hinged-square",
-                         "box")}
-
-__all__ = ["BUILDERS", "EXAMPLES", "block_mesh_2d", "box", "box_net", "extrude", "figure_eight",
+__all__ = ["BUILDERS", "BeamGeometry", "BoxNetGeometry", "Geometry", "HingedBeamGeometry",
+           "MeshGeometry", "ParallelBeamsGeometry", "StarGeometry", "Structure", "bilayer",
+           "block_mesh_2d", "box", "box_net", "default_schedule", "extrude", "figure_eight",
            "heart", "heart_gravity", "hinged_beam", "hinged_square", "layered_beam",
            "parallel_beams", "piece_mesh", "starfish"]

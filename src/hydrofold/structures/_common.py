@@ -1,4 +1,4 @@
-"""Helpers shared by the structure builders: material specs, supports, metadata."""
+"""Helpers shared by the structure builders: material specs, labels, checks, supports."""
 
 from __future__ import annotations
 
@@ -59,18 +59,14 @@ def make_material(spec: MaterialSpec, name: str, field: str) -> Material:
     raise ConfigError(field, f"expected a material, a Young's modulus or 'gel', got {spec!r}")
 
 
-def is_gel(material: Material) -> bool:
-    return isinstance(material, PNIPAMGel)
-
-
 def label_of(material: Material) -> str:
-    """A short label for pictures: ``"gel"`` or ``"E = 3"``."""
-    if is_gel(material):
+    """A short legend label: ``"PNIPAM gel"``, ``"polymer E = 3"`` (a neo-Hookean polymer of
+    one modulus) or the material's name."""
+    if isinstance(material, PNIPAMGel):
         return "PNIPAM gel"
-    E = getattr(material, "E", None)
-    if E is not None and np.ndim(E) == 0:
-        return f"polymer E = {float(E):g}"
-    return str(getattr(material, "name", "material"))
+    if isinstance(material, NeoHookean) and np.ndim(material.E) == 0:
+        return f"polymer E = {float(material.E):g}"
+    return str(material.name)
 
 
 def positive(field: str, value: float) -> float:
@@ -114,14 +110,6 @@ def contact_options(contact: bool | ContactOptions | Mapping | None,
                               f"{sorted(known)}")
         return replace(base, **dict(contact))
     raise ConfigError("contact", f"expected true, false or a table of options, got {contact!r}")
-
-
-def schedule_dict(stop: float, outputs: Sequence[float], initial_step: float,
-                  start: float = 300.0, **extra: float) -> dict:
-    """The default schedule stored in ``model.metadata["schedule"]`` (TOML [schedule] keys)."""
-    return {"parameter": "temperature", "start": float(start), "stop": float(stop),
-            "outputs": [float(v) for v in outputs], "initial_step": float(initial_step),
-            **{k: float(v) for k, v in extra.items()}}
 
 
 def nearest_node(mesh: Mesh, point: Sequence[float]) -> int:

@@ -1,10 +1,11 @@
 """Plane-strain beam builders: layered (patterned) beams, parallel beams, hinged beams.
 
-Every builder returns a complete :class:`~hydrofold.model.Model`: a structured mesh (x along
-the beam, y through the thickness) whose pieces carry meaningful cell-region names, a material
-per region, supports, contact options and ``metadata`` (structure name, default schedule,
-material labels, and the geometry the shape measures need). Lengths are in the geometry's
-units (the paper gives none); moduli in kT/v.
+Every builder returns a :class:`~hydrofold.structures.structure.Structure`: the model (a
+structured mesh, x along the beam and y through the thickness, whose pieces carry meaningful
+cell-region names, a material per region, supports and contact options), its default
+schedule, material labels and a geometry value (:class:`BeamGeometry`,
+:class:`ParallelBeamsGeometry`, :class:`HingedBeamGeometry`) that the shape measures dispatch
+on. Lengths are in the geometry's units (the paper gives none); moduli in kT/v.
 """
 
 from __future__ import annotations
@@ -19,18 +20,19 @@ from ..errors import ConfigError
 from ..mesh.generators import grid, with_box_boundary_regions
 from ..mesh.mesh import Mesh
 from ..model import Clamp, ContactOptions, Gravity, Model
+from ..solvers import Schedule
 from ._common import (
     check_cell_type,
     contact_options,
     divisions_by_length,
-    is_gel,
     label_of,
     make_material,
     nearest_node,
     positive,
     positive_int,
-    schedule_dict,
 )
+from .structure import (BeamGeometry, HingedBeamGeometry, ParallelBeamsGeometry, Structure,
+                        default_schedule)
 
 BEAM_CELL_TYPES = ("quad", "quad8", "quad9", "triangle", "triangle6")
 
@@ -173,8 +175,9 @@ def layered_beam(length: float = 20.0, layers: Sequence = DEFAULT_BILAYER,
                  cells_per_layer: int | Sequence[int] = 1, cell_type: str = "quad9",
                  clamp: str | None = None, gravity: Any = None,
                  contact: bool | ContactOptions | Mapping | None = None,
-                 structure: str = "layered_beam", schedule: Mapping | None = None,
-                 description: str = "a layered (bilayer) beam") -> Model:
+                 name: str = "layered_beam", schedule: Schedule | None = None,
+                 description: str = "a layered (bilayer) beam", smoke: bool = False
+                 ) -> Structure:
     """A straight plane-strain beam of any number of layers, each split into segments of
     their own material.
 
@@ -197,13 +200,17 @@ def layered_beam(length: float = 20.0, layers: Sequence = DEFAULT_BILAYER,
         mid-span only (a free, mirror-symmetric beam); ``"none"`` adds no support.
     gravity : a Gravity, an acceleration vector, or None.
     contact : contact options (True, False, ContactOptions or a dict of its fields).
-    structure, schedule, description : metadata (the name the shape measures dispatch on).
+    name, schedule, description : the structure's name, default schedule (cooling 300 ->
+        284 K through 296, 292, 288 K) and description.
+    smoke : a coarse version (about one cell per unit length, one per layer).
 
-    Each layer is also a cell region under its own name; ``metadata["layers"]`` lists
-    ``(name, y_bottom, y_top)``.
+    Each layer is also a cell region under its own name; the geometry
+    (:class:`BeamGeometry`) lists ``(name, y_bottom, y_top)`` per layer.
     """
     length = positive("length", length)
     check_cell_type(cell_type, BEAM_CELL_TYPES)
+    if smoke:
+        cells_along, cells_per_layer = max(4, round(length)), 1
     layer_list = _layer_list(layers, "layers")
     interior = sorted(float(x) for x in (segments or ()) if 0.0 < float(x) < length)
     for x in segments or ():
@@ -219,30 +226,27 @@ def layered_beam(length: float = 20.0, layers: Sequence = DEFAULT_BILAYER,
     piece_names: dict[tuple[int, int], list[str]] = {}
     region_specs: dict[str, list[Any]] = {}
     layer_names = {n for n, _, _ in layer_list}
-    for i, (name, _, spec) in enumerate(layer_list):
+    for i, (layer, _, spec) in enumerate(layer_list):
         field = f"layers[{i}].material"
-        for j, (region, seg_spec) in enumerate(_segment_regions(name, spec, n_seg, field)):
+        for j, (region, seg_spec) in enumerate(_segment_regions(layer, spec, n_seg, field)):
             if isinstance(spec, (list, tuple)) and region in layer_names:
                 raise ConfigError(field, f"segment region {region!r} reuses a layer name")
-            piece_names[(j, i)] = [region] if region == name else [region, name]
+            piece_names[(j, i)] = [region] if region == layer else [region, layer]
             region_specs.setdefault(region, []).append(seg_spec)
     materials = _materials(region_specs, "layers")
     mesh = piece_mesh(x_breaks, y_breaks, _along_divisions(np.diff(x_breaks), cells_along),
                       _layer_divisions([t for _, t, _ in layer_list], cells_per_layer),
                       cell_type, lambda j, i: piece_names[(j, i)])
     mesh, constraints = _supports(mesh, clamp, 0.5 * length, y_breaks[0], y_breaks[-1])
-    metadata = {
-        "structure": structure, "description": description,
-        "schedule": dict(schedule or schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5)),
-        "material_names": _labels(materials),
-        "gel_regions": [r for r, m in materials.items() if is_gel(m)],
-        "length": length, "thickness": float(y_breaks[-1]),
-        "layers": [(n, float(y_breaks[i]), float(y_breaks[i + 1]))
-                   for i, (n, _, _) in enumerate(layer_list)],
-        "segments": [float(x) for x in x_breaks], "clamp": clamp,
-    }
-    return Model(mesh, materials, constraints, gravity=_gravity(gravity),
-                 contact=contact_options(contact, None), metadata=metadata)
+    geometry = BeamGeometry(
+        length, float(y_breaks[-1]),
+        tuple((n, float(y_breaks[i]), float(y_breaks[i + 1]))
+              for i, (n, _, _) in enumerate(layer_list)),
+        tuple(float(x) for x in x_breaks), clamp)
+    model = Model(mesh, materials, constraints, gravity=_gravity(gravity),
+                  contact=contact_options(contact, None))
+    return Structure(name, model, schedule or default_schedule(), geometry,
+                     _labels(materials), description)
 
 
 DEFAULT_LOWER = (("lower_polymer", 0.5, 0.05), ("lower_gel", 0.5, "gel"))
@@ -254,9 +258,9 @@ def parallel_beams(length: float = 20.0, lower: Sequence = DEFAULT_LOWER,
                    joint_length: float = 1.0, joint: Any = 1.0, cells_along: int = 40,
                    cells_per_layer: int = 1, cell_type: str = "quad9",
                    contact: bool | ContactOptions | Mapping | None = None,
-                   structure: str = "parallel_beams", schedule: Mapping | None = None,
-                   description: str = "two parallel bilayer beams joined at the left end"
-                   ) -> Model:
+                   name: str = "parallel_beams", schedule: Schedule | None = None,
+                   description: str = "two parallel bilayer beams joined at the left end",
+                   smoke: bool = False) -> Structure:
     """Two layered beams, one above the other with a ``gap``, joined by a block
     (x in [0, ``joint_length``], cell region ``"joint"``, material ``joint``) whose left face
     is clamped; the beams run from ``joint_length`` to ``joint_length + length``.
@@ -265,8 +269,10 @@ def parallel_beams(length: float = 20.0, lower: Sequence = DEFAULT_LOWER,
     material per layer). The defaults put both gels next to the gap, so that the upper beam
     curls up and the lower one down: opposite senses. Regions: each layer's name, ``joint``,
     ``lower`` and ``upper`` (all layers of one beam); node regions ``lower_tip``,
-    ``upper_tip`` (the free end faces)."""
+    ``upper_tip`` (the free end faces). ``smoke``: about one cell per unit length."""
     length = positive("length", length)
+    if smoke:
+        cells_along, cells_per_layer = max(4, round(length)), 1
     gap = positive("gap", gap)
     a = positive("joint_length", joint_length)
     check_cell_type(cell_type, BEAM_CELL_TYPES)
@@ -301,17 +307,12 @@ def parallel_beams(length: float = 20.0, lower: Sequence = DEFAULT_LOWER,
     specs = {n: [s] for n, _, s in low + up}
     specs["joint"] = [joint]
     materials = _materials(specs, "materials")
-    metadata = {
-        "structure": structure, "description": description,
-        "schedule": dict(schedule or schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5)),
-        "material_names": _labels(materials),
-        "gel_regions": [r for r, m in materials.items() if is_gel(m)],
-        "length": length, "joint_length": a, "gap": gap,
-        "beams": {"lower": [float(y_breaks[0]), float(y_breaks[n_low])],
-                  "upper": [float(y_breaks[n_low + 1]), float(y_breaks[-1])]},
-    }
-    return Model(mesh, materials, [Clamp("left")], contact=contact_options(contact, None),
-                 metadata=metadata)
+    geometry = ParallelBeamsGeometry(length, a, gap, (
+        ("lower", float(y_breaks[0]), float(y_breaks[n_low])),
+        ("upper", float(y_breaks[n_low + 1]), float(y_breaks[-1]))))
+    model = Model(mesh, materials, [Clamp("left")], contact=contact_options(contact, None))
+    return Structure(name, model, schedule or default_schedule(), geometry,
+                     _labels(materials), description)
 
 
 def _hinge_list(hinges: Any, length: float, thickness: float) -> list[tuple[float, float, float]]:
@@ -345,8 +346,9 @@ def hinged_beam(length: float = 42.0, thickness: float = 1.0,
                 clamp_portion: float | Sequence[float] | None = 4.0,
                 cells_along: int = 84, cells_through: int = 2, cell_type: str = "quad9",
                 contact: bool | ContactOptions | Mapping | None = None,
-                structure: str = "hinged_beam", schedule: Mapping | None = None,
-                description: str = "a polymer beam with gel hinges") -> Model:
+                name: str = "hinged_beam", schedule: Schedule | None = None,
+                description: str = "a polymer beam with gel hinges", smoke: bool = False
+                ) -> Structure:
     """A passive polymer beam with inserted gel hinges.
 
     Parameters
@@ -364,8 +366,11 @@ def hinged_beam(length: float = 42.0, thickness: float = 1.0,
 
     Regions: ``gel`` (all hinge inserts), ``hinge0``, ``hinge1``, ... (each insert),
     ``polymer``, ``panel0`` ... (the full-thickness polymer between hinges), ``clamped``.
+    ``smoke``: 2 cells per unit length and 2 through the thickness.
     """
     length = positive("length", length)
+    if smoke:
+        cells_along, cells_through = max(4, round(2 * length)), 2
     thickness = positive("thickness", thickness)
     check_cell_type(cell_type, BEAM_CELL_TYPES)
     if gel_side not in ("bottom", "top"):
@@ -421,14 +426,10 @@ def hinged_beam(length: float = 42.0, thickness: float = 1.0,
         mesh, constraints = _supports(mesh, None, 0.5 * length, 0.0, thickness)
     else:
         constraints = [Clamp("clamped")]
-    metadata = {
-        "structure": structure, "description": description,
-        "schedule": dict(schedule or schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5)),
-        "material_names": _labels(materials), "gel_regions": ["gel"],
-        "length": length, "thickness": thickness,
-        "hinges": [[float(p), float(w), float(d)] for p, w, d in hinge_list],
-        "gel_side": gel_side,
-        "clamp_portion": None if clamp_range is None else [float(v) for v in clamp_range],
-    }
-    return Model(mesh, materials, constraints, contact=contact_options(contact, None),
-                 metadata=metadata)
+    geometry = HingedBeamGeometry(
+        length, thickness, tuple((float(p), float(w), float(d)) for p, w, d in hinge_list),
+        gel_side, None if clamp_range is None else (float(clamp_range[0]),
+                                                    float(clamp_range[1])))
+    model = Model(mesh, materials, constraints, contact=contact_options(contact, None))
+    return Structure(name, model, schedule or default_schedule(), geometry,
+                     _labels(materials), description)

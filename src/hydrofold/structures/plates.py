@@ -20,6 +20,7 @@ from ..fem.elements import get_element
 from ..mesh.generators import grid, with_box_boundary_regions
 from ..mesh.mesh import Mesh
 from ..model import Clamp, ContactOptions, Model
+from ..solvers import Schedule
 from ._common import (
     check_cell_type,
     contact_options,
@@ -28,8 +29,8 @@ from ._common import (
     nearest_node,
     positive,
     positive_int,
-    schedule_dict,
 )
+from .structure import BoxNetGeometry, StarGeometry, Structure, default_schedule
 
 PLATE_CELL_TYPES = ("hexahedron", "hexahedron27")
 
@@ -146,7 +147,7 @@ def starfish(n_arms: int = 5, arm_length: float = 6.0, arm_width: float = 2.0,
              cells_across: int = 4, cells_inner: int = 6, cells_outer: int = 4,
              cells_per_layer: int = 1, cell_type: str = "hexahedron27",
              contact: bool | ContactOptions | Mapping | None = None, smoke: bool = False
-             ) -> Model:
+             ) -> Structure:
     """The star-fish bilayer membrane of the paper's Fig. 2 (3D).
 
     A regular ``n_arms``-gon (side ``arm_width``) with a trapezoidal arm on each side (length
@@ -160,7 +161,8 @@ def starfish(n_arms: int = 5, arm_length: float = 6.0, arm_width: float = 2.0,
     rigid modes only, at the centre (node regions ``support_pin``, ``support_top``,
     ``support_roller``). Cell regions: ``gel``, ``centre``, ``tips`` (the materials),
     ``arm0`` ... (each arm, both layers); node regions ``tip0`` ... (each arm's end face),
-    ``tip_base0`` ... (the section where its stiff tip begins), ``centre_axis``. ``smoke``: 2 cells across, 3 + 2 along (a coarse check).
+    ``tip_base0`` ... (the section where its stiff tip begins), ``centre_axis``. ``smoke``: 2
+    cells across, 3 + 2 along (a coarse check).
     """
     n_arms = positive_int("n_arms", n_arms, 3)
     arm_length, arm_width = positive("arm_length", arm_length), positive("arm_width", arm_width)
@@ -214,17 +216,11 @@ def starfish(n_arms: int = 5, arm_length: float = 6.0, arm_width: float = 2.0,
                  "tips": make_material(E_tips, "tips", "E_tips")}
     constraints = [Clamp("support_pin"), Clamp("support_top", (0, 1)),
                    Clamp("support_roller", (1,))]
-    metadata = {
-        "structure": "starfish",
-        "description": f"{n_arms}-arm star-fish bilayer (Guo et al. 2013, Fig. 2)",
-        "schedule": schedule_dict(284.0, (295.0, 290.0), 0.5),
-        "material_names": {r: label_of(m) for r, m in materials.items()},
-        "gel_regions": ["gel"], "n_arms": n_arms, "arm_length": arm_length,
-        "arm_width": arm_width, "tip_width": tip_width, "thickness": top,
-        "centre_inradius": float(r_in), "smoke": bool(smoke),
-    }
-    return Model(mesh, materials, constraints, contact=contact_options(contact, None),
-                 metadata=metadata)
+    geometry = StarGeometry(n_arms, arm_length, arm_width, tip_width, top, float(r_in))
+    model = Model(mesh, materials, constraints, contact=contact_options(contact, None))
+    return Structure("starfish", model, default_schedule(284.0, (295.0, 290.0)), geometry,
+                     {r: label_of(m) for r, m in materials.items()},
+                     f"{n_arms}-arm star-fish bilayer (Guo et al. 2013, Fig. 2)")
 
 
 # ----------------------------------------------------------------------------- box net
@@ -241,7 +237,8 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
             cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
             cell_type: str = "hexahedron27",
             contact: bool | ContactOptions | Mapping | None = True,
-            structure: str = "box_net", schedule: Mapping | None = None) -> Model:
+            name: str = "box_net", schedule: Schedule | None = None, smoke: bool = False
+            ) -> Structure:
     """A box net (the paper's Fig. 4, 3D): six polymer squares in a cross (front wall, base,
     back wall and lid in a column along y; left and right walls beside the base) joined by gel
     fold lines, cooled until the walls stand up and the lid closes.
@@ -261,13 +258,16 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
     ``polymer``, ``gel`` (materials), panels ``base``, ``front``, ``back``, ``left``,
     ``right``, ``lid``, the fold lines ``membrane_front`` ... ``lid_hinge``; node regions
     ``<panel>_top`` (top face of each panel) and the edges that meet when the box is closed.
+    ``smoke``: cells of size 5 and two across each fold line.
     """
+    if smoke:
+        cell_size, cells_per_hinge = 5.0, 2
     s, t = positive("side", side), positive("thickness", thickness)
     w, wl = positive("hinge_width", hinge_width), positive("lid_hinge_width", lid_hinge_width)
     d, dl = positive("hinge_depth", hinge_depth), positive("lid_hinge_depth", lid_hinge_depth)
-    for name, v in (("hinge_depth", d), ("lid_hinge_depth", dl)):
+    for key, v in (("hinge_depth", d), ("lid_hinge_depth", dl)):
         if v >= t:
-            raise ConfigError(name, f"{v:g} is outside the allowed range (0, {t:g}) "
+            raise ConfigError(key, f"{v:g} is outside the allowed range (0, {t:g}) "
                               "(below the thickness)")
     e = float(wall_overhang)
     if not 0.0 <= e < w:
@@ -317,12 +317,12 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
         keep |= mask
     gel_mask = np.zeros(base.n_cells, bool)
     regions = {}
-    for name, mask in pieces.items():
-        if name.startswith("membrane"):
+    for piece, mask in pieces.items():
+        if piece.startswith("membrane"):
             gel_mask |= mask & (Z < d)
-        elif name == "lid_hinge":
+        elif piece == "lid_hinge":
             gel_mask |= mask & (Z < dl)
-        regions[name] = np.flatnonzero(mask)
+        regions[piece] = np.flatnonzero(mask)
     regions["gel"] = np.flatnonzero(gel_mask)
     regions["polymer"] = np.flatnonzero(keep & ~gel_mask)
     mesh = Mesh(base.points, base.cells, cell_type, regions).submesh(keep)
@@ -330,12 +330,12 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
     tol = 1e-9 * s
     nodes = {}
     panels = ("base", "front", "back", "left", "right", "lid")
-    for name in panels:
-        pn = np.unique(mesh.cells[mesh.cells_of(name)])
-        nodes[f"{name}_top"] = pn[np.abs(P[pn, 2] - t) < tol]
-        if name == "base":
+    for panel in panels:
+        pn = np.unique(mesh.cells[mesh.cells_of(panel)])
+        nodes[f"{panel}_top"] = pn[np.abs(P[pn, 2] - t) < tol]
+        if panel == "base":
             nodes["base_bottom"] = pn[np.abs(P[pn, 2]) < tol]
-        nodes[f"{name}_nodes"] = pn
+        nodes[f"{panel}_nodes"] = pn
     def face(panel, axis, value):
         pn = nodes[f"{panel}_nodes"]
         return pn[np.abs(P[pn, axis] - value) < tol]
@@ -355,13 +355,9 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
     pairs = [("front_left_edge", "left_front_edge"), ("front_right_edge", "right_front_edge"),
              ("back_left_edge", "left_back_edge"), ("back_right_edge", "right_back_edge"),
              ("lid_free_edge", "front_top_edge")]
-    metadata = {
-        "structure": structure,
-        "description": "box net: six squares in a cross with gel fold lines (Fig. 4)",
-        "schedule": dict(schedule or schedule_dict(273.0, (290.0, 280.0), 0.5)),
-        "material_names": {r: label_of(m) for r, m in materials.items()},
-        "gel_regions": ["gel"], "panels": list(panels), "side": s, "thickness": t,
-        "closure_pairs": [list(p) for p in pairs],
-    }
-    return Model(mesh, materials, [Clamp("base_bottom")],
-                 contact=contact_options(contact, ContactOptions()), metadata=metadata)
+    geometry = BoxNetGeometry(s, t, tuple(panels), tuple(pairs))
+    model = Model(mesh, materials, [Clamp("base_bottom")],
+                  contact=contact_options(contact, ContactOptions()))
+    return Structure(name, model, schedule or default_schedule(273.0, (290.0, 280.0)),
+                     geometry, {r: label_of(m) for r, m in materials.items()},
+                     "box net: six squares in a cross with gel fold lines (Fig. 4)")

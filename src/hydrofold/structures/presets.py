@@ -15,9 +15,11 @@ from dataclasses import replace
 from typing import Any
 
 from ..errors import ConfigError
-from ..model import Clamp, ContactOptions, Gravity, Model
+from ..materials.neohookean import NeoHookean
+from ..model import Clamp, ContactOptions, Gravity
 from . import beams, plates
-from ._common import positive, schedule_dict
+from ._common import positive
+from .structure import Structure, default_schedule
 
 
 def _bilayer_ends_centre(length, end_length, gel_thickness, polymer_thickness, E_centre,
@@ -37,7 +39,7 @@ def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 
           polymer_thickness: float = 0.5, E_centre: float = 3.0, E_ends: float = 0.05,
           cells_along: int = 50, cells_per_layer: int = 1, cell_type: str = "quad9",
           contact: bool | ContactOptions | Mapping | None = None, smoke: bool = False
-          ) -> Model:
+          ) -> Structure:
     """Fig. 1b: a straight bilayer (gel under a patterned polymer: ``E_centre`` over the
     middle, ``E_ends`` over ``end_length`` at both ends) cooled from 300 to 284 K folds into a
     heart: the soft ends roll up by about 270 deg while the stiff centre bends gently. Free
@@ -49,8 +51,8 @@ def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 
         cells_along = max(6, round(length) + 1)
     return beams.layered_beam(
         length, layers, segments, cells_along, cells_per_layer, cell_type, clamp=None,
-        contact=contact, structure="heart",
-        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        contact=contact, name="heart",
+        schedule=default_schedule(),
         description="heart (Guo et al. 2013, Fig. 1b): stiff centre, soft ends")
 
 
@@ -60,7 +62,7 @@ def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: 
                   floor_gap: float = 0.05, cells_along: int = 50, cells_per_layer: int = 1,
                   cell_type: str = "quad9",
                   contact: bool | ContactOptions | Mapping | None = None,
-                  smoke: bool = False) -> Model:
+                  smoke: bool = False) -> Structure:
     """Fig. 1c: the heart beam of :func:`heart` under its own weight (acceleration
     ``gravity`` along -y, every material of mass ``density`` per reference volume).
 
@@ -75,21 +77,21 @@ def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: 
         raise ConfigError("support", f"{support!r} is not one of 'mid', 'floor'")
     if smoke:
         cells_along = max(6, round(length) + 1)
-    model = beams.layered_beam(
+    built = beams.layered_beam(
         length, layers, segments, cells_along, cells_per_layer, cell_type, clamp=None,
         gravity=Gravity((0.0, -g), {"gel": rho, "ends": rho, "centre": rho}),
-        contact=contact, structure="heart_gravity",
-        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        contact=contact, name="heart_gravity",
+        schedule=default_schedule(),
         description=f"heart under gravity (Fig. 1c), support {support}")
     if support == "mid":
-        return model
+        return built
     gap = positive("floor_gap", floor_gap)
     floor = ((0.0, -gap), (0.0, 1.0))
+    model = built.model
     options = model.contact or ContactOptions()
-    meta = {**model.metadata, "support": "floor", "floor": [list(floor[0]), list(floor[1])]}
-    return replace(model, constraints=(Clamp("support_pin", (0,)),
-                                       Clamp("support_roller", (0,))),
-                   contact=replace(options, enabled=True, floor=floor), metadata=meta)
+    return built.with_model(replace(model, constraints=(Clamp("support_pin", (0,)),
+                                                        Clamp("support_roller", (0,))),
+                                    contact=replace(options, enabled=True, floor=floor)))
 
 
 def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float = 0.5,
@@ -97,7 +99,7 @@ def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float 
                  E_joint: float = 1.0, cells_along: int = 21, cells_per_layer: int = 1,
                  cell_type: str = "quad9",
                  contact: bool | ContactOptions | Mapping | None = None,
-                 smoke: bool = False) -> Model:
+                 smoke: bool = False) -> Structure:
     """Fig. 1d-e: two parallel bilayer beams joined by a block at the clamped left end. The
     gels face the gap (upper beam: gel under polymer ``E_upper``; lower: gel over polymer
     ``E_lower``), so on cooling to 284 K the upper beam curls up and the lower one down into
@@ -110,8 +112,8 @@ def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float 
         cells_along = max(4, round(length))
     return beams.parallel_beams(
         length, lower, upper, gap, joint_length, E_joint, cells_along, cells_per_layer,
-        cell_type, contact=contact, structure="figure_eight",
-        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        cell_type, contact=contact, name="figure_eight",
+        schedule=default_schedule(),
         description="figure eight (Fig. 1d-e): parallel bilayers curling in opposite senses")
 
 
@@ -120,7 +122,7 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
                   clamp_length: float = 4.0, free_end: float | None = None,
                   cells_per_unit: int = 4, cells_through: int = 4, cell_type: str = "quad9",
                   contact: bool | ContactOptions | Mapping | None = True,
-                  smoke: bool = False) -> Model:
+                  smoke: bool = False) -> Structure:
     """Fig. 3: a polymer beam (``E_polymer``) with three gel hinges (width ``hinge_width``,
     gel depth ``hinge_depth`` from the bottom face) ``side`` apart; the first ``clamp_length``
     is clamped. At 284 K each hinge has folded by 90 deg and the free end lands on the
@@ -141,8 +143,8 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
     return beams.hinged_beam(
         length, t, hinges, E_polymer, "gel", "bottom", c,
         cells_along=round(cells_per_unit * length), cells_through=cells_through,
-        cell_type=cell_type, contact=contact, structure="hinged_square",
-        schedule=schedule_dict(284.0, (296.0, 292.0, 288.0), 0.5),
+        cell_type=cell_type, contact=contact, name="hinged_square",
+        schedule=default_schedule(),
         description="hinged square (Fig. 3): three gel hinges fold a clamped beam shut")
 
 
@@ -152,7 +154,7 @@ def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
         E_polymer: float = 1.0,
         cell_size: float = 2.0, cells_per_hinge: int = 4, cells_through: int = 2,
         cell_type: str = "hexahedron27",
-        contact: bool | ContactOptions | Mapping | None = True, smoke: bool = False) -> Model:
+        contact: bool | ContactOptions | Mapping | None = True, smoke: bool = False) -> Structure:
     """Fig. 4: the box net of :func:`~hydrofold.structures.plates.box_net` cooled from 300 to
     273 K (frames at 290 and 280 K) folds into a closed box. ``smoke``: cells of size 5 and two
     across each fold line."""
@@ -160,9 +162,33 @@ def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
         cell_size, cells_per_hinge = 5.0, 2
     return plates.box_net(
         side, thickness, hinge_width, hinge_depth, lid_hinge_width, lid_hinge_depth,
-        wall_overhang, lid_offset, lid_length, E_polymer, "gel", cell_size, cells_per_hinge, cells_through,
-        cell_type, contact, structure="box",
-        schedule=schedule_dict(273.0, (290.0, 280.0), 0.5))
+        wall_overhang, lid_offset, lid_length, E_polymer, "gel", cell_size, cells_per_hinge,
+        cells_through, cell_type, contact, name="box",
+        schedule=default_schedule(273.0, (290.0, 280.0)))
+
+
+def bilayer(length: float = 20.0, gel_thickness: float = 0.5, passive_thickness: float = 0.5,
+            passive_E: float = 0.05, nu: float = 0.3, n_length: int = 40, n_layer: int = 1,
+            cell_type: str = "quad9", stop: float = 295.0, contact: bool = False,
+            smoke: bool = False) -> Structure:
+    """A clamped plane-strain gel/polymer bilayer: the passive layer ``passive`` (neo-Hookean,
+    ``passive_E`` kT/v) under the PNIPAM gel ``gel``; clamped on ``left``; cooled from 300 K
+    to ``stop`` (it rolls up; without contact keep ``stop`` above ~293 K, where it meets
+    itself). ``smoke``: 10 cells along, cooled by 1 K."""
+    if smoke:
+        n_length, stop = 10, 299.0
+    span = 300.0 - positive("stop", stop)
+    if not span > 0:
+        raise ConfigError("stop", f"{stop:g} is outside the allowed range (0, 300) K (the "
+                          "bilayer is cooled from 300 K)")
+    schedule = default_schedule(stop, [300.0 - span * k / 4 for k in (1, 2, 3)],
+                                min(0.5, span / 4))
+    layers = [("passive", passive_thickness, NeoHookean(passive_E, nu, name="passive")),
+              ("gel", gel_thickness, "gel")]
+    return beams.layered_beam(length, layers, None, n_length, n_layer, cell_type,
+                              clamp="left", contact=bool(contact), name="bilayer",
+                              schedule=schedule,
+                              description="a clamped gel/polymer bilayer")
 
 
 PRESETS: dict[str, Any] = {"heart": heart, "heart_gravity": heart_gravity,

@@ -1,6 +1,7 @@
 """Deformed 2D meshes filled by material, like the figures of Guo et al. (2013).
 
-The gel is green, the passive polymers take other fixed colours (:func:`material_colors`).
+Materials of kind ``"gel"`` are green, the others take fixed colours in turn
+(:func:`material_colors`).
 Quadratic cells are drawn with curved edges: each edge is sampled through its own
 shape functions (the trace of the element map on the edge), so a coarse quad9 mesh bent into
 an arc looks like an arc. Rendering uses matplotlib's Agg canvas directly (no pyplot state),
@@ -34,17 +35,21 @@ _EDGE_COLOR = "#2b2b2b"
 _REFERENCE_COLOR = "#b5b5b5"
 
 
-def material_colors(material_names: Sequence[str],
+def material_colors(material_names: Sequence[str], material_kinds: Sequence[str] | None = None,
                     colors: Mapping[str, str] | None = None) -> list[str]:
-    """One colour per material name: ``colors[name]`` if given, else green for a name
-    containing "gel" (case-insensitive) and the passive palette, in order, for the others
-    (regions with equal names share a colour)."""
+    """One colour per material name: ``colors[name]`` if given, else green for a material of
+    kind ``"gel"`` (``material_kinds``, one per name; None: no gels) and the passive palette,
+    in order, for the others (regions with equal names share a colour)."""
     colors = dict(colors or {})
+    kinds = list(material_kinds) if material_kinds is not None else [""] * len(material_names)
+    if len(kinds) != len(material_names):
+        raise ConfigError("material_kinds", f"needs one kind per material name "
+                          f"({len(material_names)}), got {len(kinds)}")
     out, k = [], 0
-    for name in material_names:
+    for name, kind in zip(material_names, kinds):
         if name in colors:
             out.append(colors[name])
-        elif "gel" in name.lower():
+        elif kind == "gel":
             out.append(GEL_COLOR)
         else:
             colors[name] = PASSIVE_COLORS[k % len(PASSIVE_COLORS)]  # equal names, one colour
@@ -172,6 +177,7 @@ def _emptiest_corner(ax, points: np.ndarray) -> str:
 def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndarray,
                      material_names: Sequence[str], path: str | os.PathLike | None,
                      title: str | None = None, show_undeformed: bool = False, ax=None, *,
+                     material_kinds: Sequence[str] | None = None,
                      colors: Mapping[str, str] | None = None,
                      figsize: tuple[float, float] | None = None, dpi: float = 100,
                      limits=None, samples_per_edge: int = 8, cell_edges: bool = True,
@@ -183,11 +189,12 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     mesh : a 2D mesh (any 2D cell type; quadratic edges are drawn curved).
     displacement : ``(n_nodes, 2)`` (or flattened) nodal displacement, length units.
     material_ids : ``(n_cells,)`` index into ``material_names`` per cell.
-    material_names : legend labels; a name containing "gel" is green.
+    material_names : legend labels.
     path : PNG to write (atomically); None to only draw.
     title : optional axes title.
     show_undeformed : draw the reference outline in light grey behind.
     ax : draw into this matplotlib Axes instead of a new figure.
+    material_kinds : the kind of each material (``"gel"`` is drawn green).
     colors : optional name -> colour overrides.
     figsize : figure size in inches (the PNG has ``figsize * dpi`` pixels); None: 8 inches
         wide and as tall as the shape's aspect needs (2.4 to 7 inches).
@@ -211,7 +218,7 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         raise ConfigError("mesh", f"plot_deformed_2d needs a 2D mesh, got {mesh.cell_type}")
     u, ids = _check_inputs(mesh, displacement, material_ids, material_names, 2)
     x = mesh.points + u
-    palette = material_colors(material_names, colors)
+    palette = material_colors(material_names, material_kinds, colors)
     boundary = boundary_facets(mesh)
     outlines = cell_outlines(mesh, x, samples_per_edge)
     pts = outlines.reshape(-1, 2)

@@ -96,6 +96,7 @@ def _shade(rgb: np.ndarray, normals: np.ndarray, view: np.ndarray) -> np.ndarray
 def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndarray,
                      material_names: Sequence[str], path: str | os.PathLike | None,
                      title: str | None = None, view: tuple[float, float] = (25.0, -60.0), *,
+                     material_kinds: Sequence[str] | None = None,
                      colors: Mapping[str, str] | None = None,
                      figsize: tuple[float, float] = (8.0, 6.0), dpi: float = 100,
                      backend: str = "auto", samples_per_edge: int = 4):
@@ -106,10 +107,11 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     mesh : a 3D mesh.
     displacement : ``(n_nodes, 3)`` (or flattened) nodal displacement.
     material_ids : ``(n_cells,)`` index into ``material_names``.
-    material_names : legend labels; a name containing "gel" is green.
+    material_names : legend labels.
     path : PNG to write atomically (``figsize * dpi`` pixels); None to only draw (matplotlib).
     title : optional title.
     view : ``(elevation, azimuth)`` in degrees, as matplotlib's ``view_init``.
+    material_kinds : the kind of each material (``"gel"`` is drawn green).
     colors : optional name -> colour overrides.
     backend : "auto" (pyvista if importable, else matplotlib), "matplotlib" or "pyvista".
     samples_per_edge : points per quadratic edge of the matplotlib facet outlines.
@@ -123,7 +125,7 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     u, ids = _check_inputs(mesh, displacement, material_ids, material_names, 3)
     x = mesh.points + u
     facets = boundary_facets(mesh)
-    rgb = _rgb(material_colors(material_names, colors))
+    rgb = _rgb(material_colors(material_names, material_kinds, colors))
     face_rgb = rgb[ids[facets[:, 0]]]
     use_pyvista = backend == "pyvista" or (backend == "auto" and path is not None
                                            and pyvista_available())

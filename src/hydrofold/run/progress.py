@@ -1,7 +1,7 @@
 """The progress reporter of long runs (the one place where the library writes to a terminal).
 
 Fed by the callbacks of :func:`hydrofold.solvers.simulate` (``on_attempt``, ``on_iteration``,
-``on_step``) through :func:`hydrofold.runner.run`:
+``on_step``) through :func:`hydrofold.run.runner.run`:
 
 - on a terminal (``stream.isatty()``): one live line, rewritten with a carriage return, with
   the parameter value being attempted, the step number, the Newton iteration and residual, the
@@ -87,10 +87,10 @@ class ProgressReporter:
         self._iteration, self._residual = int(iteration), float(residual)
         self._draw()
 
-    def on_step(self, state, index: int | None = None) -> None:
-        """A converged step; ``index`` overrides ``state.record.index`` (resumed runs)."""
+    def on_step(self, state) -> None:
+        """A converged step (a :class:`~hydrofold.solvers.StepState`)."""
         rec = state.record
-        self._step = int(rec.index if index is None else index)
+        self._step = int(rec.index)
         self._value = self._done = float(rec.value)
         if self._first is None:
             self._first = (self.clock(), self.fraction())

@@ -1,36 +1,35 @@
-"""Building from a validated run file: the :class:`~hydrofold.model.Model`, the
-:class:`~hydrofold.solvers.Schedule`, the Newton options and the linear solver name.
+"""Building from a validated run file: the :class:`~hydrofold.structures.Structure` (model,
+default schedule, geometry, labels), the :class:`~hydrofold.solvers.Schedule`, the Newton
+options and the linear solver name.
 
-:func:`build_model` builds the model and checks every region name against the mesh;
-:func:`schedule` merges the builder's default schedule with the file's and checks the output
-values. Errors are :class:`~hydrofold.io.config.RunFileError`. The schema and the checks of
-the file itself live in :mod:`hydrofold.io.config`, which re-exports these functions.
+:func:`build_structure` calls the file's builder (or reads its mesh file), applies the file's
+materials, constraints, gravity and contact and checks every region name against the mesh;
+:func:`schedule` merges the structure's default schedule with the file's ``[schedule]`` and
+checks the output values. Errors are :class:`~hydrofold.run.config.RunFileError`.
 """
 
 from __future__ import annotations
 
-import inspect
+import dataclasses
 from dataclasses import replace
-from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..errors import ConfigError
+from ..materials import NeoHookean, UserMaterial
+from ..materials.gel import PNIPAMGel
+from ..mesh import read_mesh
+from ..model import Clamp, ContactOptions, Gravity, Model, Prescribed
+from ..solvers import ContinuationOptions, NewtonOptions, Schedule, pardiso_available
+from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule
+from ..structures._common import label_of
+from .config import (STEP_KEYS, ClampSection, GelSection, NeoHookeanSection, RunConfig,
+                     did_you_mean, listing)
 
-if TYPE_CHECKING:
-    from .config import RunConfig
-
-# hydrofold.io.config imports this module to re-export its functions, so the schema is
-# imported inside the functions (when it is complete), not here.
-
-__all__ = ["build_model", "linear_solver", "newton_options", "schedule"]
+__all__ = ["build_structure", "linear_solver", "newton_options", "schedule"]
 
 
 def _material(cfg: RunConfig, region: str, sec):
-    import numpy as np
-
-    from ..materials import NeoHookean, UserMaterial
-    from ..materials.gel import PNIPAMGel
-    from .config import GelSection, NeoHookeanSection
-
     def arr(v):
         return np.asarray(v, dtype=float) if isinstance(v, list) else v
     try:
@@ -48,53 +47,34 @@ def _material(cfg: RunConfig, region: str, sec):
         raise cfg.error(field, exc.message) from None
 
 
-def _label(material, region: str) -> str:
-    """A legend label: ``PNIPAM gel``, ``polymer E = 3`` or the region name."""
-    E = getattr(material, "E", None)
-    if hasattr(material, "lambda0"):
-        return "PNIPAM gel"
-    if E is not None and getattr(E, "ndim", 0) == 0:
-        return f"polymer E = {float(E):g}"
-    return region
-
-
-def _call_builder(cfg: RunConfig, smoke: bool):
-    from ..model import Model
-    from .config import builders
-
+def _call_builder(cfg: RunConfig, smoke: bool) -> Structure:
     name = cfg.structure.builder
-    fn = builders()[name]
     params = cfg.structure.params()
-    if smoke:
-        sig = inspect.signature(fn).parameters
-        if "smoke" in sig or any(p.kind is p.VAR_KEYWORD for p in sig.values()):
-            params["smoke"] = True
     try:
-        model = fn(**params)
+        built = BUILDERS[name](**params, smoke=smoke)
     except ConfigError as exc:
         field = exc.field if exc.field.startswith("structure") else f"structure.{exc.field}"
         raise cfg.error(field, exc.message) from None
-    if not isinstance(model, Model):
+    if not isinstance(built, Structure):
         raise cfg.error("structure.builder", f"builder {name!r} returned "
-                        f"{type(model).__name__}, not a Model")
-    return model
+                        f"{type(built).__name__}, not a Structure")
+    return built
 
 
-def build_model(cfg: RunConfig, smoke: bool = False):
-    """The :class:`~hydrofold.model.Model` of a run file: the builder's model (``smoke``
-    asks builders that accept it for their smoke size) or the mesh file's, with the file's
-    materials, constraints, gravity and contact options applied. Raises
-    :class:`RunFileError` for unknown regions and mismatched sizes."""
-    from ..mesh import read_mesh
-    from ..model import Clamp, ContactOptions, Gravity, Model, Prescribed
-    from .config import ClampSection, _did_you_mean, _listing
-
+def build_structure(cfg: RunConfig, smoke: bool = False) -> Structure:
+    """The :class:`~hydrofold.structures.Structure` of a run file: the builder's (``smoke``:
+    its smoke size) or the mesh file's, with the file's materials, constraints, gravity and
+    contact options applied. Raises :class:`RunFileError` for unknown regions and mismatched
+    sizes."""
     if cfg.structure is not None:
         base = _call_builder(cfg, smoke)
-        mesh, materials = base.mesh, dict(base.materials)
-        constraints, gravity, contact = base.constraints, base.gravity, base.contact
-        volumetric = getattr(base, "volumetric_integration", "full")
-        meta = dict(base.metadata)
+        model = base.model
+        mesh, materials = model.mesh, dict(model.materials)
+        constraints, gravity, contact = model.constraints, model.gravity, model.contact
+        volumetric = model.volumetric_integration
+        labels = dict(base.labels)
+        name, default, geometry, description = (base.name, base.schedule, base.geometry,
+                                                base.description)
     else:
         file = cfg.base_dir / cfg.mesh.file
         try:
@@ -102,23 +82,25 @@ def build_model(cfg: RunConfig, smoke: bool = False):
         except ConfigError as exc:
             raise cfg.error("mesh.file", exc.message) from None
         materials, constraints, gravity, contact, volumetric = {}, (), None, None, "full"
-        meta = {"structure": f"mesh:{cfg.mesh.file}", "schedule": {}}
-    overridden = []
+        labels = {}
+        name, default, geometry = f"mesh:{cfg.mesh.file}", default_schedule(), \
+            MeshGeometry(cfg.mesh.file)
+        description = f"the mesh of {cfg.mesh.file}"
     for region, sec in cfg.materials.items():
         field = f"materials.{region}"
         if region not in materials:
             if cfg.mesh is not None and region != "all" and region not in mesh.cell_regions:
                 raise cfg.error(field, f"the mesh file {cfg.mesh.file!r} has no physical group "
-                                f"{region!r} of cells{_did_you_mean(region, mesh.cell_regions)}"
-                                f"; groups: {_listing(mesh.cell_regions)}")
+                                f"{region!r} of cells{did_you_mean(region, mesh.cell_regions)}"
+                                f"; groups: {listing(mesh.cell_regions)}")
             if cfg.structure is not None:
                 owned = (" has no material of its own in this structure"
                          if region in mesh.cell_regions else
-                         f" is unknown{_did_you_mean(region, materials)}")
+                         f" is unknown{did_you_mean(region, materials)}")
                 raise cfg.error(field, f"region {region!r}{owned}; regions with materials: "
-                                f"{_listing(materials)}")
+                                f"{listing(materials)}")
         materials[region] = _material(cfg, region, sec)
-        overridden.append(region)
+        labels[region] = label_of(materials[region])
 
     known = set(mesh.region_names()) | {"all"}
     if cfg.constraints is not None:
@@ -127,7 +109,7 @@ def build_model(cfg: RunConfig, smoke: bool = False):
             field = f"constraints[{i}]"
             if c.region not in known:
                 raise cfg.error(f"{field}.region", f"unknown region {c.region!r}"
-                                f"{_did_you_mean(c.region, known)}; known: {_listing(known)}")
+                                f"{did_you_mean(c.region, known)}; known: {listing(known)}")
             comps = c.components if isinstance(c, ClampSection) else [c.component]
             for k in comps or ():
                 if k >= mesh.dim:
@@ -144,8 +126,8 @@ def build_model(cfg: RunConfig, smoke: bool = False):
         for region in cfg.gravity.density or {}:
             if region not in materials:
                 raise cfg.error(f"gravity.density.{region}", "unknown region"
-                                f"{_did_you_mean(region, materials)}; regions with "
-                                f"materials: {_listing(materials)}")
+                                f"{did_you_mean(region, materials)}; regions with "
+                                f"materials: {listing(materials)}")
         gravity = Gravity(tuple(cfg.gravity.acceleration), cfg.gravity.density)
     if cfg.contact is not None:
         given = cfg.contact.model_dump(exclude_unset=True)
@@ -156,30 +138,30 @@ def build_model(cfg: RunConfig, smoke: bool = False):
                                 f"{mesh.dim} numbers, got {floor!r}")
             given["floor"] = (tuple(floor[0]), tuple(floor[1]))
         contact = ContactOptions(**given) if contact is None else replace(contact, **given)
-    names = dict(meta.get("material_names") or {})
-    for region in materials:
-        if region in overridden or region not in names:
-            names[region] = _label(materials[region], region)
-    meta["material_names"] = names
-    meta["run_file"] = cfg.source
     integration = cfg.solver.volumetric_integration or volumetric
     try:
-        return Model(mesh=mesh, materials=materials, constraints=constraints, gravity=gravity,
-                     contact=contact, volumetric_integration=integration, metadata=meta)
+        model = Model(mesh=mesh, materials=materials, constraints=constraints, gravity=gravity,
+                      contact=contact, volumetric_integration=integration)
     except ConfigError as exc:
         raise cfg.error(exc.field, exc.message) from None
+    return Structure(name, model, default, geometry,
+                     {r: labels.get(r) or label_of(m) for r, m in materials.items()},
+                     description)
 
 
+def _schedule_keys(sched: Schedule) -> dict:
+    """A schedule as run-file ``[schedule]`` keys (the step control's unset sizes left out)."""
+    out = {"parameter": sched.parameter, "start": sched.start, "stop": sched.stop,
+           "outputs": list(sched.outputs), "temperature": sched.temperature}
+    out.update({k: v for k, v in dataclasses.asdict(sched.steps).items() if v is not None})
+    return out
 
-def schedule(cfg: RunConfig, model=None):
-    """The :class:`~hydrofold.solvers.Schedule`: the builder's default schedule
-    (``model.metadata["schedule"]``) overridden key by key by ``[schedule]``. Builder
-    default outputs outside a changed range are dropped; the file's own are checked."""
-    from ..solvers import ContinuationOptions, Schedule
-    from .config import _STEP_KEYS
 
-    defaults = dict((model.metadata.get("schedule") or {}) if model is not None else {})
-    defaults.update(defaults.pop("steps", None) or {})
+def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule:
+    """The :class:`~hydrofold.solvers.Schedule`: the structure's default schedule overridden
+    key by key by ``[schedule]``. Default outputs outside a changed range are dropped; the
+    file's own are checked."""
+    defaults = _schedule_keys(structure.schedule) if structure is not None else {}
     given = cfg.schedule.model_dump(exclude_unset=True)
     merged = {**defaults, **given}
     temp = merged.get("parameter", "temperature") == "temperature"
@@ -201,7 +183,7 @@ def schedule(cfg: RunConfig, model=None):
                             f"allowed: between start {start:g} (excluded) and stop {stop:g}")
         if inside:
             outputs.append(float(v))
-    steps = ContinuationOptions(**{k: merged[k] for k in _STEP_KEYS if k in merged})
+    steps = ContinuationOptions(**{k: merged[k] for k in STEP_KEYS if k in merged})
     try:
         return Schedule(parameter="temperature" if temp else "load", start=start, stop=stop,
                         outputs=tuple(outputs), temperature=float(merged.get("temperature",
@@ -211,10 +193,8 @@ def schedule(cfg: RunConfig, model=None):
         raise cfg.error(exc.field, exc.message) from None
 
 
-def newton_options(cfg: RunConfig):
+def newton_options(cfg: RunConfig) -> NewtonOptions:
     """:class:`~hydrofold.solvers.NewtonOptions` from ``[solver]``."""
-    from ..solvers import NewtonOptions
-
     return NewtonOptions(**cfg.solver.model_dump(exclude={"linear_solver",
                                                            "volumetric_integration"}))
 
@@ -222,8 +202,6 @@ def newton_options(cfg: RunConfig):
 def linear_solver(cfg: RunConfig) -> str:
     """The linear solver name of ``[solver]`` (``auto``, ``pardiso``, ``superlu``, ``amg``);
     ``pardiso`` needs pypardiso installed."""
-    from ..solvers.linear import pardiso_available
-
     name = cfg.solver.linear_solver
     if name == "pardiso" and not pardiso_available():
         raise cfg.error("solver.linear_solver", "'pardiso' needs pypardiso (x86-64 only), "

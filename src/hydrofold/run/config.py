@@ -19,13 +19,10 @@ TOML               Python
 =================  ==========================================================================
 
 :func:`load_config` reads and checks the file (types, ranges, unknown keys, builder name and
-parameters, files, user energies); :func:`build_model` builds the model and checks every
-region name against the mesh; :func:`schedule` merges the builder's default schedule with the
-file's and checks the output values (these two, :func:`newton_options` and
-:func:`linear_solver` live in :mod:`hydrofold.io.build` and are re-exported here). Every
-error is a :class:`RunFileError` (a :class:`~hydrofold.errors.ConfigError`) whose one-line
-message names the file, the field as a dotted path (``materials.centre.E``) and what is
-allowed.
+parameters, files, user energies). Building the structure from it, the schedule, the Newton
+options and the linear solver are :mod:`hydrofold.run.build`'s. Every error is a
+:class:`RunFileError` (a :class:`~hydrofold.errors.ConfigError`) whose one-line message names
+the file, the field as a dotted path (``materials.centre.E``) and what is allowed.
 """
 
 from __future__ import annotations
@@ -38,18 +35,18 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Callable, Literal, Mapping, Union
+from typing import Annotated, Any, Literal, Mapping, Union
 
 from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr,
                       ValidationError, model_validator)
 from pydantic_core import PydanticCustomError
 
+from .._jax import jnp
 from ..errors import ConfigError
-from .build import build_model, linear_solver, newton_options, schedule
+from ..structures import BUILDERS
 
-__all__ = ["RunConfig", "RunFileError", "build_model", "builders", "config_from_dict",
-           "config_hash", "example_description", "examples", "linear_solver", "load_config",
-           "newton_options", "resolve_run_file", "schedule"]
+__all__ = ["STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
+           "did_you_mean", "listing", "load_config"]
 
 
 class RunFileError(ConfigError):
@@ -64,12 +61,14 @@ class RunFileError(ConfigError):
         self.args = (f"{self.source}: {field}: {message}",)
 
 
-def _did_you_mean(word: str, choices) -> str:
+def did_you_mean(word: str, choices) -> str:
+    """`` (did you mean 'x'?)`` for the choice closest to ``word``, or an empty string."""
     close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def _listing(choices) -> str:
+def listing(choices) -> str:
+    """The choices, sorted, comma separated (``(none)`` if there are none)."""
     return ", ".join(sorted(str(c) for c in choices)) or "(none)"
 
 
@@ -160,8 +159,8 @@ class _Section(BaseModel):
                 if key not in allowed:
                     raise PydanticCustomError(
                         "unknown_key", "unknown key{hint}; allowed: {allowed}",
-                        {"key": key, "hint": _did_you_mean(key, allowed),
-                         "allowed": _listing(allowed)})
+                        {"key": key, "hint": did_you_mean(key, allowed),
+                         "allowed": listing(allowed)})
         elif not isinstance(data, dict):
             raise PydanticCustomError("type", "expected a table, got {got}",
                                       {"got": f"{data!r} ({_kind(data)})"})
@@ -362,63 +361,6 @@ def _from_validation(exc: ValidationError, data: dict, source: str) -> RunFileEr
     return RunFileError(source, field or "(top level)", message)
 
 
-# --------------------------------------------------------------------------- registries
-def builders() -> dict[str, Callable]:
-    """Every structure builder by name: :data:`hydrofold.structures.BUILDERS` merged over the
-    runner's built-in ones (``bilayer``)."""
-    from ..runner import BUILTIN_BUILDERS
-
-    out = dict(BUILTIN_BUILDERS)
-    try:
-        from ..structures import BUILDERS
-    except ImportError:
-        BUILDERS = {}
-    out.update(BUILDERS)
-    return out
-
-
-def examples() -> dict[str, Path]:
-    """Bundled example run files by name (:data:`hydrofold.structures.EXAMPLES`)."""
-    try:
-        from ..structures import EXAMPLES
-    except ImportError:
-        return {}
-    return {name: Path(path) for name, path in EXAMPLES.items()}
-
-
-def example_description(path: str | Path) -> str:
-    """The first comment line of a run file, without the ``#`` (its one-line description)."""
-    try:
-        lines = Path(path).read_text(encoding="utf-8").splitlines()
-    except OSError:
-        return ""
-    for line in lines:
-        text = line.strip()
-        if text.startswith("#"):
-            text = text.lstrip("#").strip()
-            if text:
-                return text
-        elif text:
-            break
-    return ""
-
-
-def resolve_run_file(name: str | Path) -> Path:
-    """``name`` if it is an existing file, else the bundled example of that name."""
-    path = Path(name)
-    if path.is_file():
-        return path
-    if path.exists():
-        raise ConfigError("FILE", f"{str(name)!r} is not a file")
-    known = examples()
-    if str(name) in known:
-        return known[str(name)]
-    if path.suffix == ".toml" or len(path.parts) > 1:
-        raise ConfigError("FILE", f"no such file: {str(name)!r}")
-    raise ConfigError("FILE", f"{str(name)!r} is neither a file nor an example"
-                      f"{_did_you_mean(name, known)}; examples: {_listing(known)}")
-
-
 # --------------------------------------------------------------------------- loading
 def load_config(path: str | Path) -> RunConfig:
     """Read and validate a run file (see the module docstring)."""
@@ -467,10 +409,10 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
 
 def _check_builder(cfg: RunConfig) -> None:
     name = cfg.structure.builder
-    known = builders()
+    known = BUILDERS
     if name not in known:
         raise cfg.error("structure.builder", f"unknown builder {name!r}"
-                        f"{_did_you_mean(name, known)}; allowed: {_listing(known)}")
+                        f"{did_you_mean(name, known)}; allowed: {listing(known)}")
     sig = inspect.signature(known[name])
     params = cfg.structure.params()
     if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
@@ -480,7 +422,7 @@ def _check_builder(cfg: RunConfig) -> None:
     for key, value in params.items():
         if key not in accepted:
             raise cfg.error(f"structure.{key}", f"unknown parameter of builder {name!r}"
-                            f"{_did_you_mean(key, accepted)}; allowed: {_listing(accepted)}")
+                            f"{did_you_mean(key, accepted)}; allowed: {listing(accepted)}")
         kind = _simple_kind(sig.parameters[key])
         if kind is not None and not _KINDS[kind][0](value):
             raise cfg.error(f"structure.{key}", f"expected {_KINDS[kind][1]}, got {value!r} "
@@ -533,15 +475,13 @@ def _load_user_energy(cfg: RunConfig, region: str, mat: UserSection):
         fn = getattr(module, name, None)
         if not callable(fn):
             raise cfg.error(f"{field}.{key}", f"{str(file)!r} has no function {name!r}"
-                            f"{_did_you_mean(name, functions)}; functions: "
-                            f"{_listing(functions)}")
+                            f"{did_you_mean(name, functions)}; functions: "
+                            f"{listing(functions)}")
         return fn
 
     energy = get("function", mat.function)
     admissible = get("admissible", mat.admissible) if mat.admissible else None
     # one evaluation at F = I so that a broken energy fails here, not in the solver
-    from .._jax import jnp
-
     try:
         params = {k: jnp.asarray(v if not isinstance(v, list) else v[0])
                   for k, v in mat.params.items()}
@@ -560,7 +500,9 @@ def _first_line(exc: BaseException) -> str:
     return text[0] if text else ""
 
 
-_STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
+#: The step-control keys of ``[schedule]`` (``ContinuationOptions``); ``--resume`` may change
+#: them, e.g. to get past a failed step.
+STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
               "predictor")
 
 
@@ -573,6 +515,6 @@ def config_hash(cfg: RunConfig) -> str:
     data["solver"] = {k: v for k, v in data.get("solver", {}).items()
                       if k == "volumetric_integration"}
     data["schedule"] = {k: v for k, v in data.get("schedule", {}).items()
-                        if k not in _STEP_KEYS}
+                        if k not in STEP_KEYS}
     text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,12 +1,13 @@
-"""The results folder of a run: what :func:`hydrofold.runner.run` writes, and reads back to
-resume.
+"""The results folder of a run: what :func:`hydrofold.run.runner.run` writes, and reads back
+to resume.
 
 ``summary.json`` (:data:`SUMMARY`), ``checkpoint.npz`` (:data:`CHECKPOINT`), ``hydrofold.log``
 (:data:`LOG_FILE`), the XDMF series ``result.xdmf`` with its ``result_h5/`` steps
 (:data:`SERIES`), ``frames/frame_###_T=xxx.png``, ``folding.gif`` and ``final.vtu``; the
 runner's docstring gives the order in which a step writes them. :class:`RunFolder` writes
-them while a run is followed, :func:`read_resume` reads back what a run left, and
-:class:`RunSummary` is what a run returns.
+them while a run is followed, :func:`read_resume` reads back what a run left (its summary and
+the :class:`~hydrofold.solvers.ContinuationState` of the last converged step, which is all the
+checkpoint holds besides the summary), and :class:`RunSummary` is what a run returns.
 """
 
 from __future__ import annotations
@@ -15,28 +16,33 @@ import contextlib
 import dataclasses
 import json
 import logging
-import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .. import __version__
+from ..analysis.shapes import measure
+from ..assembly import cell_fields
 from ..errors import ConfigError
-from .atomic import atomic_path, write_json_atomic
+from ..io.atomic import atomic_path, write_json_atomic
+from ..io.xdmf import XdmfSeriesWriter, write_vtu
+from ..materials import NeoHookean, UserMaterial
+from ..materials.gel import PNIPAMGel
+from ..model import Clamp
+from ..solvers import ContinuationState, Schedule, StepState, pardiso_available
+from ..structures import Structure
+from ..viz import make_gif, plot_deformed_2d, plot_deformed_3d
 from .config import RunConfig, config_hash
 
-if TYPE_CHECKING:
-    from ..model import Model
-
 __all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "SERIES", "SUMMARY", "RunFolder",
-           "RunSummary", "clear_outputs", "material_type", "read_resume", "run_log", "where"]
+           "RunSummary", "clear_outputs", "material_type", "read_resume", "run_log"]
 
 # the run's records, wherever they are written from, come from the runner's logger
-log = logging.getLogger("hydrofold.runner")
+log = logging.getLogger("hydrofold.run.runner")
 
 SUMMARY = "summary.json"
 CHECKPOINT = "checkpoint.npz"
@@ -48,7 +54,7 @@ _OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, "folding.gif", "final.vtu")
 
 @dataclass(frozen=True)
 class RunSummary:
-    """What :func:`hydrofold.runner.run` returns: ``status`` (completed | failed |
+    """What :func:`hydrofold.run.runner.run` returns: ``status`` (completed | failed |
     interrupted), a one-line ``message``, the output folder, converged steps and outputs,
     and ``data`` (the content of ``summary.json``)."""
 
@@ -113,28 +119,29 @@ def clear_outputs(out: Path) -> None:
             p.unlink()
 
 
-def read_resume(out: Path, cfg: RunConfig, model: Model, smoke: bool) -> dict | None:
-    """The saved state of the run in ``out`` (None: nothing converged yet, start over)."""
+def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
+                ) -> tuple[dict, ContinuationState | None]:
+    """(summary, continuation state) of the run in ``out``; the state is None when nothing
+    converged yet (start over) or the run has completed."""
     if not (out / SUMMARY).is_file():
-        raise ConfigError("--resume", f"nothing to resume in {str(out)!r}: no {SUMMARY}")
+        raise ConfigError("resume", f"nothing to resume in {str(out)!r}: no {SUMMARY}")
     try:
         summary = json.loads((out / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ConfigError("--resume", f"cannot read {out / SUMMARY}: {exc}") from None
+        raise ConfigError("resume", f"cannot read {out / SUMMARY}: {exc}") from None
     if summary.get("config_hash") != config_hash(cfg) or \
             bool(summary.get("smoke")) != bool(smoke):
-        raise ConfigError("--resume", f"{str(out)!r} holds a run of different settings "
-                          f"({summary.get('run_file')}); use a new --out folder")
-    if summary.get("status") == "completed":
-        return {"summary": summary}
-    if not (out / CHECKPOINT).is_file():
-        return None
+        raise ConfigError("resume", f"{str(out)!r} holds a run of different settings "
+                          f"({summary.get('run_file')}); use a new output folder")
+    if summary.get("status") == "completed" or not (out / CHECKPOINT).is_file():
+        return summary, None
     with np.load(out / CHECKPOINT, allow_pickle=False) as ck:
-        state = {k: ck[k] for k in ck.files}
-    state["summary"] = json.loads(str(state.pop("summary_json")))
-    if state["displacement"].shape != (model.mesh.n_nodes, model.mesh.dim):
-        raise ConfigError("--resume", f"the checkpoint in {str(out)!r} does not fit the model")
-    return state
+        arrays = {k: ck[k] for k in ck.files}
+    summary = json.loads(str(arrays.pop("summary_json")))
+    state = ContinuationState.from_arrays(arrays)
+    if state.x.shape != (n_free,):
+        raise ConfigError("resume", f"the checkpoint in {str(out)!r} does not fit the model")
+    return summary, state
 
 
 # --------------------------------------------------------------------------- summary pieces
@@ -146,15 +153,22 @@ def _jsonable_parameters(material) -> dict[str, Any]:
             if f.name == "name":
                 continue
             if callable(value):
-                value = getattr(value, "__qualname__", repr(value))
+                value = _function_name(value)
+            elif isinstance(value, tuple) and value and all(callable(v) for v in value):
+                value = [_function_name(v) for v in value]
             elif isinstance(value, Mapping):
                 value = {k: _array_summary(v) for k, v in value.items()}
             else:
                 value = _array_summary(value)
             out[f.name] = value
-    if hasattr(material, "chemical_potential"):
+    if isinstance(material, PNIPAMGel):
         out["mu_used"] = float(material.chemical_potential)
     return out
+
+
+def _function_name(fn) -> str:
+    name = getattr(fn, "__qualname__", None)  # a user's function, or a callable object
+    return name if isinstance(name, str) else type(fn).__name__
 
 
 def _array_summary(value):
@@ -169,43 +183,22 @@ def _array_summary(value):
 
 def material_type(material) -> str:
     """``gel``, ``neo-hookean``, ``user`` or the class name."""
-    from ..materials import NeoHookean, UserMaterial
-    from ..materials.gel import PNIPAMGel
-
     for cls, name in ((PNIPAMGel, "gel"), (NeoHookean, "neo-hookean"), (UserMaterial, "user")):
         if isinstance(material, cls):
             return name
     return type(material).__name__
 
 
-def _material_labels(model: Model) -> list[str]:
-    names = model.metadata.get("material_names")
-    names = names if isinstance(names, Mapping) else {}
-    return [str(names.get(region, region)) for region in model.materials]
-
-
-def _measures(model: Model, displacement: np.ndarray) -> dict | None:
+def _measures(structure: Structure, displacement: np.ndarray) -> dict | None:
     try:
-        from ..analysis.shapes import measure
-    except ImportError:
-        return None
-    try:
-        return dict(measure(model, displacement))
+        return dict(measure(structure, displacement))
     except Exception as exc:  # noqa: BLE001 (a measure must never stop a run)
         log.warning("shape measures failed: %s", exc)
         return None
 
 
 def _resolved_solver(name: str) -> str:
-    from ..solvers.linear import pardiso_available
-
     return ("pardiso" if pardiso_available() else "superlu") if name == "auto" else name
-
-
-def where(schedule, value: float) -> str:
-    """A parameter value of ``schedule`` in words: ``T = 299.5 K`` or ``load factor 0.5``."""
-    return (f"T = {value:g} K" if schedule.parameter == "temperature"
-            else f"load factor {value:g}")
 
 
 # --------------------------------------------------------------------------- writing
@@ -214,31 +207,32 @@ class RunFolder:
     ``summary`` (the content of ``summary.json``), the XDMF series ``writer``, the
     checkpoint, frames and the final files."""
 
-    def __init__(self, out: Path, cfg: RunConfig, model: Model, schedule):
-        self.out, self.cfg, self.model, self.schedule = out, cfg, model, schedule
-        self.mesh = model.mesh
-        self.material_ids = model.material_of_cell()
-        self.labels = _material_labels(model)
+    def __init__(self, out: Path, cfg: RunConfig, structure: Structure, schedule: Schedule):
+        self.out, self.cfg, self.structure, self.schedule = out, cfg, structure, schedule
+        self.model = structure.model
+        self.mesh = self.model.mesh
+        self.material_ids = self.model.material_of_cell()
+        self.labels = [structure.label(region) for region in self.model.materials]
+        self.kinds = [m.kind for m in self.model.materials.values()]
         self.t0 = time.perf_counter()
         self.wall_before = 0.0
-        self.writer = None
+        self.writer: XdmfSeriesWriter | None = None
         self.summary: dict[str, Any] = {}
 
     # ------------------------------------------------------------- summary
     def new_summary(self, solver_name: str, smoke: bool) -> dict[str, Any]:
         """The summary of a run before its first step."""
         mesh, sched = self.mesh, self.schedule
-        n_dofs = mesh.n_nodes * mesh.dim
-        n_free = n_dofs - len(self.model.prescribed()[0])
+        dofs = self.model.dofs
         regions = {"cell": {k: len(v) for k, v in mesh.cell_regions.items()},
                    "facet": {k: len(v) for k, v in mesh.facet_regions.items()},
                    "node": {k: len(v) for k, v in mesh.node_regions.items()}}
         materials = {str(i): {"name": label, "region": region, "type": material_type(mat),
-                              "parameters": _jsonable_parameters(mat)}
+                              "kind": mat.kind, "parameters": _jsonable_parameters(mat)}
                      for i, ((region, mat), label) in
                      enumerate(zip(self.model.materials.items(), self.labels))}
         return {"status": "running", "message": "", "hydrofold_version": __version__,
-                "run_file": self.cfg.source, "structure": self.model.metadata.get("structure"),
+                "run_file": self.cfg.source, "structure": self.structure.name,
                 "smoke": smoke, "config": self.cfg.model_dump(mode="json",
                                                               exclude_unset=True),
                 "config_hash": config_hash(self.cfg),
@@ -247,8 +241,8 @@ class RunFolder:
                              "temperature": sched.temperature,
                              "steps": dataclasses.asdict(sched.steps)},
                 "wall_time_s": 0.0, "dim": mesh.dim, "cell_type": mesh.cell_type,
-                "n_nodes": mesh.n_nodes, "n_cells": mesh.n_cells, "n_dofs": n_dofs,
-                "n_free_dofs": n_free, "materials": materials, "regions": regions,
+                "n_nodes": mesh.n_nodes, "n_cells": mesh.n_cells, "n_dofs": dofs.n_dofs,
+                "n_free_dofs": dofs.n_free, "materials": materials, "regions": regions,
                 "linear_solver": _resolved_solver(solver_name),
                 "steps": [], "outputs": [], "frames": [], "measures": [],
                 "final_measures": None, "files": {}, "warnings": [], "resumed": 0}
@@ -264,15 +258,11 @@ class RunFolder:
     # ------------------------------------------------------------- series
     def open_series(self) -> None:
         """A new series ``result.xdmf`` (cell data ``material``)."""
-        from .xdmf import XdmfSeriesWriter
-
         self.writer = XdmfSeriesWriter(self.out, self.mesh, SERIES,
                                        {"material": self.material_ids})
 
     def resume(self, summary: dict[str, Any]) -> None:
         """Go on with the summary and the series of the run in the folder."""
-        from .xdmf import XdmfSeriesWriter
-
         self.summary = summary
         self.summary["resumed"] = int(self.summary.get("resumed", 0)) + 1
         self.summary["config"] = self.cfg.model_dump(mode="json", exclude_unset=True)
@@ -284,29 +274,19 @@ class RunFolder:
         return abs(value - self.schedule.start)
 
     # ------------------------------------------------------------- per step
-    def checkpoint(self, st, previous: tuple[float, np.ndarray] | None,
-                   next_step: float) -> None:
-        """``checkpoint.npz``: the state ``st``, the ``previous`` converged (value, u), the
-        nominal size of the next step and the summary."""
-        prev_v, prev_u = previous if previous is not None else (math.nan, None)
+    def checkpoint(self, state: ContinuationState) -> None:
+        """``checkpoint.npz``: the continuation state after the last converged step and the
+        summary up to it."""
         with atomic_path(self.out / CHECKPOINT) as tmp, open(tmp, "wb") as f:
-            np.savez(f, displacement=st.displacement, value=st.record.value,
-                     temperature=st.temperature, load_factor=st.load_factor,
-                     index=self.summary["steps"][-1]["index"], previous_value=prev_v,
-                     previous_displacement=(np.zeros_like(st.displacement)
-                                            if prev_u is None else prev_u),
-                     next_step=next_step, summary_json=json.dumps(self.summary),
-                     residual_reference=(math.nan if st.residual_reference is None
-                                         else st.residual_reference))
+            np.savez(f, summary_json=json.dumps(self.summary), **state.to_arrays())
 
-    def write_series_step(self, system, st, index: int) -> None:
-        from .fields import cell_fields
-
+    def write_series_step(self, geometry, st: StepState) -> None:
         mesh = self.mesh
+        index = st.record.index
         u3 = np.zeros((mesh.n_nodes, 3))
         u3[:, :mesh.dim] = st.displacement
         try:
-            fields = cell_fields(system, st.displacement, st.temperature)
+            fields = cell_fields(self.model, st.displacement, st.temperature, geometry)
         except Exception as exc:  # noqa: BLE001 (derived fields must not stop a run)
             self.warn(f"derived cell fields at step {index} failed: {exc}")
             fields = {}
@@ -314,9 +294,9 @@ class RunFolder:
                                {"temperature": st.temperature, "load_factor": st.load_factor,
                                 "index": index})
 
-    def record_output(self, st, index: int) -> None:
+    def record_output(self, st: StepState) -> None:
         """Frame, measures and the summary entry of an output step in the series."""
-        value = st.record.value
+        value, index = st.record.value, st.record.index
         entry = {"index": index, "value": value, "time": self.time(value)}
         if self.cfg.output.frames:
             try:
@@ -325,25 +305,26 @@ class RunFolder:
             except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
                 self.warn(f"frame of step {index} failed: {type(exc).__name__}: {exc}")
         self.summary["outputs"].append(entry)
-        measures = _measures(self.model, st.displacement)
+        measures = _measures(self.structure, st.displacement)
         if measures is not None:
             self.summary["measures"].append({"index": index, "value": value, **measures})
             if measures.get("intersecting"):
                 contact = self.model.contact is not None and self.model.contact.enabled
-                self.warn(f"surfaces pass through each other at {where(self.schedule, value)}"
+                self.warn(f"surfaces pass through each other at {self.schedule.where(value)}"
                           + ("" if contact else
                              "; turn contact on ([contact] enabled = true)"))
 
-    def recover_output(self, system, st, index: int) -> None:
+    def recover_output(self, geometry, st: StepState) -> None:
         """Write the output step ``st`` again if a kill came between the checkpoint and the
         summary of that step (the checkpoint has it, the summary's outputs do not)."""
         value = st.record.value
         last = self.summary["steps"][-1]
-        if last["output"] and not any(o["index"] == index for o in self.summary["outputs"]):
+        if last["output"] and not any(o["index"] == st.record.index
+                                      for o in self.summary["outputs"]):
             if not any(abs(t - self.time(value)) <= 1e-12 * (1.0 + abs(value))
                        for t in self.writer.times):
-                self.write_series_step(system, st, index)
-            self.record_output(st, index)
+                self.write_series_step(geometry, st)
+            self.record_output(st)
 
     def _floor(self):
         contact = self.model.contact
@@ -351,56 +332,50 @@ class RunFolder:
 
     def _clamped_nodes(self):
         """Nodes with every component fixed (drawn as supports)."""
-        from ..model import Clamp
-
         regions = [c.region for c in self.model.constraints
                    if isinstance(c, Clamp) and c.components is None]
         if not regions:
             return None
         return np.unique(np.concatenate([self.mesh.nodes_of(r) for r in regions]))
 
-    def _frame(self, st, k: int) -> str:
+    def _frame(self, st: StepState, k: int) -> str:
         value = st.record.value
         label = (f"T={value:.3f}" if self.schedule.parameter == "temperature"
                  else f"load={value:.4f}")
         name = f"frames/frame_{k:03d}_{label}.png"
-        title = f"{self.model.metadata.get('structure', '')}  {where(self.schedule, value)}"
+        title = f"{self.structure.name}  {self.schedule.where(value)}"
         path = self.out / name
         path.parent.mkdir(exist_ok=True)
         if self.mesh.dim == 2:
-            from ..viz import plot_deformed_2d
             # one frame size for the whole run: the animation does not jump between frames
             plot_deformed_2d(self.mesh, st.displacement, self.material_ids, self.labels, path,
                              title, figsize=(8.0, 5.0), floor=self._floor(),
-                             clamped_nodes=self._clamped_nodes())
+                             clamped_nodes=self._clamped_nodes(), material_kinds=self.kinds)
         else:
-            from ..viz import plot_deformed_3d
             plot_deformed_3d(self.mesh, st.displacement, self.material_ids, self.labels, path,
-                             title, view=tuple(self.cfg.output.view))
+                             title, view=tuple(self.cfg.output.view),
+                             material_kinds=self.kinds)
         return name
 
     # ------------------------------------------------------------- the end
-    def finish(self, system, last: tuple[float, np.ndarray] | None, gif: bool = True,
+    def finish(self, geometry, last: StepState | None, gif: bool = True,
                vtu: bool = True) -> None:
-        """``folding.gif``, the final measures of ``last`` (the latest converged (value, u)),
+        """``folding.gif``, the final measures of ``last`` (the latest converged step),
         ``final.vtu`` and the summary's list of files."""
         out = self.out
         files = {"summary": SUMMARY, "series": f"{SERIES}.xdmf", "log": LOG_FILE,
                  "checkpoint": CHECKPOINT}
         frames = [out / f for f in self.summary["frames"]]
         if gif and frames:
-            from ..viz import make_gif
             make_gif(frames, out / "folding.gif")
             files["gif"] = "folding.gif"
         if last is not None:
-            self.summary["final_measures"] = _measures(self.model, last[1])
+            self.summary["final_measures"] = _measures(self.structure, last.displacement)
             if vtu and self.cfg.output.vtu:
-                from .fields import cell_fields
-                from .xdmf import write_vtu
-                T, _ = self.schedule.state(last[0])
-                write_vtu(out / "final.vtu", self.mesh, {"displacement": last[1]},
+                write_vtu(out / "final.vtu", self.mesh, {"displacement": last.displacement},
                           {"material": self.material_ids,
-                           **cell_fields(system, last[1], T)})
+                           **cell_fields(self.model, last.displacement, last.temperature,
+                                         geometry)})
                 files["vtu"] = "final.vtu"
         if self.summary["frames"]:
             files["frames"] = "frames/"

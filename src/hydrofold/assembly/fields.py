@@ -1,7 +1,7 @@
 """Derived fields per cell for output: volume ratio, Cauchy stress, von Mises, swelling.
 
-Everything is computed from a :class:`~hydrofold.assembly.System` and a full displacement
-vector at the quadrature points and then averaged over each cell:
+Everything is computed from a :class:`~hydrofold.model.Model` and a full displacement vector at
+the quadrature points and then averaged over each cell:
 
 - ``volume_ratio`` J = det F: the current volume over the reference volume. Averaged with the
   reference volume weights, so the cell value is exactly (deformed cell volume) / (reference
@@ -16,8 +16,8 @@ vector at the quadrature points and then averaged over each cell:
   then averaged (reference weights): averaging the tensor first would cancel the tension and
   compression across a cell in bending.
 - ``swelling_ratio`` lambda0^3 * volume_ratio: the current volume over the dry polymer volume,
-  for gel cells (material :class:`~hydrofold.materials.gel.PNIPAMGel`); ``NaN`` for passive
-  cells.
+  for cells of the PNIPAM gel (:class:`~hydrofold.materials.gel.PNIPAMGel`, whose reference
+  is swollen by ``lambda0`` from dry); ``NaN`` for other cells.
 - ``polymer_fraction`` phi = 1 / swelling_ratio: the polymer volume fraction averaged over
   the current cell volume (the mean of 1/(lambda0^3 J) with weights J dV is exactly that);
   ``NaN`` for passive cells.
@@ -33,9 +33,10 @@ from typing import Callable
 import numpy as np
 
 from .._jax import jax, jnp
-from ..fem.kinematics import deformation_gradient
+from ..fem.kinematics import CellGeometry, cell_geometry, deformation_gradient
 from ..materials.base import broadcast_parameters
 from ..materials.gel import PNIPAMGel
+from ..model import Model
 
 __all__ = ["FIELD_NAMES", "cauchy_stress_fn", "cell_fields", "von_mises"]
 
@@ -81,14 +82,17 @@ def cauchy_stress_fn(energy: Callable) -> Callable:
     return jax.jit(jax.vmap(per_qp, in_axes=(0, None, 0)))
 
 
-def cell_fields(system, u_full: np.ndarray, T: float) -> dict[str, np.ndarray]:
+def cell_fields(model: Model, u_full: np.ndarray, T: float,
+                geometry: CellGeometry | None = None) -> dict[str, np.ndarray]:
     """Derived fields per cell (see the module docstring).
 
     Parameters
     ----------
-    system : a :class:`~hydrofold.assembly.System`.
+    model : the model.
     u_full : displacement, ``(n_nodes * dim,)`` node-major or ``(n_nodes, dim)``.
     T : temperature (K).
+    geometry : the model's cell geometry at its default quadrature (computed if not given;
+        :attr:`hydrofold.assembly.ElasticEnergy.geometry` has it).
 
     Returns
     -------
@@ -96,18 +100,18 @@ def cell_fields(system, u_full: np.ndarray, T: float) -> dict[str, np.ndarray]:
     row-major 3x3), ``von_mises`` ``(n_cells,)`` (kT/v), ``swelling_ratio`` and
     ``polymer_fraction`` ``(n_cells,)`` (NaN outside gel cells).
     """
-    mesh = system.mesh
+    mesh = model.mesh
     dim = mesh.dim
     u = np.asarray(u_full, dtype=float).reshape(mesh.n_nodes, dim)
-    geo = system.geometry
+    geo = geometry or cell_geometry(mesh.points, mesh.cells, mesh.element)
     n_cells = mesh.n_cells
     out = {"volume_ratio": np.full(n_cells, np.nan),
            "cauchy_stress": np.full((n_cells, 9), np.nan),
            "von_mises": np.full(n_cells, np.nan),
            "swelling_ratio": np.full(n_cells, np.nan),
            "polymer_fraction": np.full(n_cells, np.nan)}
-    owner = system.model.material_of_cell()
-    for i, material in enumerate(system.model.materials.values()):
+    owner = model.material_of_cell()
+    for i, material in enumerate(model.materials.values()):
         cells = np.flatnonzero(owner == i)
         if cells.size == 0:
             continue

@@ -1,25 +1,28 @@
-"""The assembled system of a model: total energy, residual and tangent over the free dofs.
+"""The elastic energy of a model: strain energy, residual and tangent over the free dofs.
 
-The total potential is the sum of the strain energy (one JAX kernel per material kind), the
-potential of the external loads (gravity) and any extra energy terms (contact barrier).
-Unknowns are the nodal displacements ``u`` ``(n_nodes, dim)``, flattened node-major
-(dof = node * dim + component). Constrained dofs are eliminated: solvers see the free dofs only.
+The strain energy is the sum over cells and quadrature points of each material's density
+``W(F, T, params) dV`` (one JAX kernel per material energy). Unknowns are the nodal
+displacements ``u`` ``(n_nodes, dim)``, flattened node-major (dof = node * dim + component);
+constrained dofs are eliminated (the tangent is the free-free block). :class:`ElasticEnergy` is
+one energy term of the total potential (:mod:`hydrofold.solvers.potential`): it answers
+``value / gradient / hessian / max_step / begin_solve`` like gravity and contact do, with its
+residual fused into the tangent kernel.
 """
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from .._jax import jnp
-from ..fem.kinematics import cell_geometry
+from ..fem.kinematics import CellGeometry, cell_geometry
+from ..fem.quadrature import simplex_rule, tensor_rule
 from ..materials.base import broadcast_parameters
 from ..materials.invariants import IsotropicCondition, IsotropicEnergy
-from ..model import Model
+from ..model import LoadState, Model
 from . import cpu
 from .qp import make_invariant_kernels, make_kernels
 from .sparse import SparsePattern, build_pattern
@@ -28,23 +31,9 @@ from .sparse import SparsePattern, build_pattern
 def reduced_rule(element):
     """The quadrature rule one order below the element's default (for the volumetric part):
     2x2 (2x2x2) Gauss for quadratic quads (hexes), one point for linear cells and simplices."""
-    from ..fem.quadrature import simplex_rule, tensor_rule
-
     if element.shape == "cube":
         return tensor_rule(element.degree, element.dim)
     return simplex_rule(1, element.dim)
-
-
-class EnergyTerm(Protocol):
-    """An extra energy on the nodal displacements (e.g. the contact barrier)."""
-
-    def value(self, u: np.ndarray) -> float: ...
-
-    def gradient(self, u: np.ndarray) -> np.ndarray: ...
-
-    def hessian(self, u: np.ndarray) -> sp.spmatrix: ...
-
-    def max_step(self, u: np.ndarray, du: np.ndarray) -> float: ...
 
 
 def padded_size(n: int) -> int:
@@ -76,34 +65,31 @@ class _Group:
     F_tangent: list | None = None  # two F buffers of the tangent kernel, used in turn
 
 
-class System:
-    """Compiled energy, residual and tangent of a :class:`~hydrofold.model.Model`.
+class ElasticEnergy:
+    """Compiled strain energy, residual and tangent of a :class:`~hydrofold.model.Model`.
 
-    Parameters
-    ----------
-    model : the model.
-    extra_terms : extra energy terms, each answering value/gradient/hessian/max_step.
+    The energy term ``"elastic"`` of the total potential. Besides the term protocol (methods
+    taking a :class:`~hydrofold.model.LoadState`) it offers the same quantities at a bare
+    temperature: :meth:`strain_energy`, :meth:`internal_force`, :meth:`gradient_and_tangent`
+    and :meth:`tangent_action`.
     """
 
-    def __init__(self, model: Model, extra_terms: Sequence[EnergyTerm] = ()):
+    name = "elastic"
+
+    def __init__(self, model: Model):
         self.model = model
         mesh = model.mesh
         self.mesh = mesh
         self.dim = mesh.dim
-        self.n_dofs = mesh.n_nodes * self.dim
-        self.extra_terms = list(extra_terms)
+        self.dofs = model.dofs
+        self.n_dofs = self.dofs.n_dofs
         geo = cell_geometry(mesh.points, mesh.cells, mesh.element)
-        self.geometry = geo
+        self.geometry: CellGeometry = geo
         dim = self.dim
         self.cell_dofs = (mesh.cells[:, :, None] * dim + np.arange(dim)).reshape(
             mesh.n_cells, -1)
-        self.prescribed_dofs, self.prescribed_values = model.prescribed()
-        free_mask = np.ones(self.n_dofs, bool)
-        free_mask[self.prescribed_dofs] = False
-        self.free_dofs = np.flatnonzero(free_mask)
-        self.n_free = int(self.free_dofs.size)
-        self.free_index = -np.ones(self.n_dofs, dtype=np.int64)
-        self.free_index[self.free_dofs] = np.arange(self.n_free)
+        self.free_dofs = self.dofs.free
+        self.n_free = self.dofs.n_free
         self._patterns: dict[str, SparsePattern] = {}
         self._last_tangent = None
         self._last_qp_tangents = None
@@ -116,9 +102,9 @@ class System:
         by_kind: dict[tuple, list[int]] = {}
         for i, m in enumerate(materials):
             names = tuple(sorted(m.parameters()))
-            split = getattr(m, "volumetric_split", None)
-            if reduced is not None and split is not None:
-                w_shear, w_vol = split()
+            split = m.volumetric_split() if reduced is not None else None
+            if split is not None:
+                w_shear, w_vol = split
                 by_kind.setdefault((w_shear, m.admissible_fn(), names, None), []).append(i)
                 by_kind.setdefault((w_vol, m.admissible_fn(), names, "reduced"), []).append(i)
             else:
@@ -152,45 +138,19 @@ class System:
                                       order, ptr, {}, isotropic,
                                       cpu.cell_blocks(g.dNdX[cells], g.dV[cells], order,
                                                       ptr)))
-        self.f_ext = self._external_forces()
 
     # ---------------------------------------------------------------- helpers
-    def _external_forces(self) -> np.ndarray:
-        f = np.zeros(self.n_dofs)
-        g = self.model.gravity
-        if g is None:
-            return f
-        dens = np.zeros(self.mesh.n_cells)
-        owner = self.model.material_of_cell()
-        for i, (region, mat) in enumerate(self.model.materials.items()):
-            rho = (g.density or {}).get(region, getattr(mat, "density", 0.0))
-            dens[owner == i] = rho
-        geo = self.geometry
-        nodal = np.einsum("qa,cq,c->ca", geo.N, geo.dV, dens)  # (n_cells, npe)
-        acc = np.asarray(g.acceleration, dtype=float)
-        for k in range(self.dim):
-            f += np.bincount(self.cell_dofs[:, k::self.dim].ravel(),
-                             (nodal * acc[k]).ravel(), minlength=self.n_dofs)
-        return f
-
     def pattern(self, storage: str) -> SparsePattern:
         if storage not in self._patterns:
-            pat = build_pattern(self.cell_dofs, self.free_index, self.n_free, storage)
+            pat = build_pattern(self.cell_dofs, self.dofs.free_index, self.n_free, storage)
             self._patterns[storage] = pat
             for grp in self.groups:
                 grp.pos[storage] = (np.ascontiguousarray(pat.pos_a[grp.cells]),
                                     np.ascontiguousarray(pat.pos_b[grp.cells]))
         return self._patterns[storage]
 
-    def full_vector(self, x_free: np.ndarray, load_factor: float = 1.0) -> np.ndarray:
-        """Full dof vector from the free values and the prescribed values at the load."""
-        u = np.empty(self.n_dofs)
-        u[self.free_dofs] = x_free
-        u[self.prescribed_dofs] = load_factor * self.prescribed_values
-        return u
-
-    def _F(self, grp: _Group, u: np.ndarray) -> np.ndarray:
-        """Deformation gradients ``(n_cells_group, n_qp, dim, dim)``."""
+    def _deformation_gradients(self, grp: _Group, u: np.ndarray) -> np.ndarray:
+        """Deformation gradients ``(n_cells_group, n_qp, dim, dim)`` of a group."""
         n_cells, n_qp, _, dim = grp.dNdX.shape
         F = np.empty((n_cells, n_qp, dim, dim))
         cpu.deformation_gradient(u.reshape(-1, dim), grp.conn, grp.dNdX, F)
@@ -206,7 +166,7 @@ class System:
                                  for k, v in grp.params.items()}
         return grp.padded_params
 
-    def _F_padded(self, grp: _Group, u: np.ndarray) -> tuple[np.ndarray, dict]:
+    def _padded_deformation(self, grp: _Group, u: np.ndarray) -> tuple[np.ndarray, dict]:
         """F and parameters padded to the bucket size (identity / repeated values)."""
         n_cells, n_qp, _, dim = grp.dNdX.shape
         if grp.F_buffer is None:
@@ -220,7 +180,7 @@ class System:
         isotropic group (invariants padded, T, params) with F (not padded) written to
         ``F_out`` (default: the group's scratch ``F_buffer``)."""
         if not grp.isotropic:
-            F, params = self._F_padded(grp, u)
+            F, params = self._padded_deformation(grp, u)
             return F, float(T), params
         n_cells, n_qp, _, dim = grp.dNdX.shape
         if grp.I_buffer is None:
@@ -261,16 +221,6 @@ class System:
             total += float(np.sum(W * grp.dV))
         return total
 
-    def energy(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> float:
-        """Total potential: strain energy - load_factor f_ext . u + extra terms."""
-        e = self.strain_energy(u, T)
-        if not np.isfinite(e):
-            return np.inf
-        e -= load_factor * float(self.f_ext @ u)
-        for term in self.extra_terms:
-            e += term.value(u)
-        return e
-
     def internal_force(self, u: np.ndarray, T: float) -> np.ndarray:
         """Gradient of the strain energy over all dofs ``(n_dofs,)``."""
         r = np.zeros(self.n_dofs)
@@ -280,21 +230,15 @@ class System:
                               grp.color_ptr)
         return r
 
-    def gradient(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> np.ndarray:
-        """Gradient of the total potential over all dofs (reactions at constrained dofs)."""
-        g = self.internal_force(u, T) - load_factor * self.f_ext
-        for term in self.extra_terms:
-            g += term.gradient(u)
-        return g
-
-    def gradient_and_tangent(self, u: np.ndarray, T: float, load_factor: float = 1.0,
-                             projected: bool = False, storage: str = "upper"
-                             ) -> tuple[np.ndarray, sp.csr_matrix]:
-        """(gradient over all dofs, tangent over the free dofs in CSR ``storage``).
+    def gradient_and_tangent(self, u: np.ndarray, T: float, projected: bool = False,
+                             storage: str = "upper") -> tuple[np.ndarray, sp.csr_matrix]:
+        """(internal force over all dofs, tangent over the free dofs in CSR ``storage``),
+        from one fused kernel pass.
 
         ``projected`` makes every quadrature-point tangent positive semi-definite, so the
-        assembled matrix is positive semi-definite by construction."""
-        key = (float(T), float(load_factor), bool(projected), storage)
+        assembled matrix is positive semi-definite by construction. The arrays returned are
+        kept for the next request at the same state: treat them as read-only."""
+        key = (float(T), bool(projected), storage)
         last = self._last_tangent
         if last is not None and last[0] == key and np.array_equal(last[1], u):
             return last[2], last[3]
@@ -321,22 +265,9 @@ class System:
                 cpu.tangent_into(grp.blocks, A, P, grp.cell_dofs, pos_a, pos_b, data, r,
                                  projected)
         K = pat.matrix(data)
-        r -= load_factor * self.f_ext
-        if self.extra_terms:
-            f = self.free_dofs
-            for term in self.extra_terms:
-                r += term.gradient(u)
-                # the exact tangent takes a term's exact Hessian where it offers one (contact:
-                # with only the PSD projection a sliding contact converges linearly)
-                H = (term.hessian(u, project=projected) if _has_project(term)
-                     else term.hessian(u))
-                if H is not None and H.nnz:
-                    H = sp.csr_matrix(H)[f][:, f]
-                    K = K + (sp.triu(H, format="csr") if storage == "upper" else H)
-            K = sp.csr_matrix(K)
         # the last state's tangent serves the next request at the same state (the Dirichlet
         # predictor asks for the tangent Newton has just assembled at the converged state)
-        self._last_tangent = (key, u.copy(), r, K)  # callers treat r and K as read-only
+        self._last_tangent = (key, u.copy(), r, K)
         self._last_qp_tangents = (float(T), u.copy(), tangents)
         return r, K
 
@@ -361,37 +292,29 @@ class System:
                               grp.color_ptr)
         return out
 
+    # ------------------------------------------------------------- the term protocol
+    def value(self, u: np.ndarray, load: LoadState) -> float:
+        """The strain energy at ``load.temperature`` (inf where inadmissible)."""
+        return self.strain_energy(u, load.temperature)
+
+    def gradient(self, u: np.ndarray, load: LoadState) -> np.ndarray:
+        """The internal force ``(n_dofs,)``: the fused kernel's residual when the tangent was
+        just assembled at this state, else a residual pass."""
+        last = self._last_tangent
+        if last is not None and last[0][0] == float(load.temperature) \
+                and np.array_equal(last[1], u):
+            return last[2]
+        return self.internal_force(u, load.temperature)
+
+    def hessian(self, u: np.ndarray, load: LoadState, projected: bool = False,
+                storage: str = "upper") -> sp.csr_matrix:
+        """The tangent over the free dofs (see :meth:`gradient_and_tangent`)."""
+        return self.gradient_and_tangent(u, load.temperature, projected, storage)[1]
+
     def max_step(self, u: np.ndarray, du: np.ndarray) -> float:
-        """Largest admissible fraction of the step ``du`` allowed by the extra terms (CCD)."""
-        alpha = 1.0
-        for term in self.extra_terms:
-            alpha = min(alpha, term.max_step(u, du))
-        return alpha
+        """1: admissibility (J > 0) is left to the line search, which sees an infinite
+        energy beyond it."""
+        return 1.0
 
-    def reactions(self, u: np.ndarray, T: float, load_factor: float = 1.0) -> np.ndarray:
-        """Reaction forces ``(n_nodes, dim)``: the gradient at constrained dofs, zero at free."""
-        g = self.gradient(u, T, load_factor)
-        out = np.zeros(self.n_dofs)
-        out[self.prescribed_dofs] = g[self.prescribed_dofs]
-        return out.reshape(-1, self.dim)
-
-
-def _has_project(term: EnergyTerm) -> bool:
-    """Whether ``term.hessian`` takes ``project`` (PSD projection on/off)."""
-    try:
-        return "project" in inspect.signature(term.hessian).parameters
-    except (TypeError, ValueError):
-        return False
-
-
-def build_system(model: Model, extra_terms: Sequence[EnergyTerm] = ()) -> System:
-    """Compile the energy, residual and tangent of ``model`` (plus contact if enabled)."""
-    terms = list(extra_terms)
-    if model.contact is not None and model.contact.enabled:
-        from ..contact import make_contact_term  # noqa: PLC0415  (heavy optional import)
-
-        terms.append(make_contact_term(model))
-    return System(model, terms)
-
-
-EnergyFn = Callable[[np.ndarray], float]
+    def begin_solve(self, u: np.ndarray, load: LoadState, force) -> None:
+        """Nothing to adapt between solves."""

@@ -1,0 +1,191 @@
+"""The runner behind ``hydrofold run``: one run file in, a folder of trustworthy results out.
+
+:func:`run` validates the run file and builds the structure before it touches the output
+folder, then follows the schedule with :func:`hydrofold.solvers.simulate`. Every converged
+step is on disk before the next one begins, in this order (each file written atomically):
+
+1. ``checkpoint.npz``: the :class:`~hydrofold.solvers.ContinuationState` after the step (the
+   parameter, solution, previous solution, nominal step size, outputs still to reach, index,
+   cuts and force scale) and the summary up to this step;
+2. at an output value: a step of the XDMF series ``result.xdmf`` (point data ``displacement``
+   with 3 components, cell data ``material`` and the fields of
+   :func:`hydrofold.assembly.cell_fields`) and a frame ``frames/frame_###_T=xxx.png``;
+3. ``summary.json`` (status ``running``; then ``completed``, ``failed`` or ``interrupted``).
+
+A kill at any moment leaves valid files; ``resume=True`` hands the checkpointed state back to
+the continuation (and rewrites an output step the kill kept out of the series), so a resumed
+run ends where an uninterrupted run ends, step for step. ``DIR/hydrofold.log`` records the run
+at INFO level. The files are written by :class:`hydrofold.run.folder.RunFolder`; this module
+follows the schedule.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from ..errors import ConfigError, ConvergenceError
+from ..solvers import (ContinuationState, NewtonOptions, Schedule, StepRecord, StepState,
+                       build_potential, simulate)
+from ..structures import Structure
+from .build import build_structure, linear_solver, newton_options, schedule
+from .config import RunConfig, load_config
+from .bundled import resolve_run_file
+from .folder import LOG_FILE, SUMMARY, RunFolder, RunSummary, clear_outputs, read_resume, run_log
+from .progress import ProgressReporter
+
+log = logging.getLogger(__name__)
+
+__all__ = ["run"]
+
+
+def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: bool = False,
+        progress: ProgressReporter | None = None, smoke: bool = False) -> RunSummary:
+    """Run a run file (or a validated :class:`~hydrofold.run.config.RunConfig`, or the name
+    of a bundled example) into ``out_dir``.
+
+    resume : continue the run in ``out_dir`` from its checkpoint.
+    progress : a :class:`~hydrofold.run.progress.ProgressReporter` (or None).
+    smoke : ask the builder for its smoke size.
+
+    Returns a :class:`~hydrofold.run.folder.RunSummary`; a failed solve or an interrupt
+    (Ctrl-C) is reported by its ``status`` (with every converged step kept), not raised.
+    Raises :class:`~hydrofold.errors.ConfigError` for bad input, before anything is written
+    (fields ``out_dir`` and ``resume`` for the folder and the resume request).
+    """
+    cfg = config_or_path if isinstance(config_or_path, RunConfig) else \
+        load_config(resolve_run_file(config_or_path))
+    structure = build_structure(cfg, smoke=smoke)
+    sched = schedule(cfg, structure)
+    newton = newton_options(cfg)
+    solver_name = linear_solver(cfg)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("out_dir", f"{str(out)!r} exists and is not a directory")
+    summary = state = None
+    if resume:
+        summary, state = read_resume(out, cfg, structure.model.dofs.n_free, smoke)
+        if summary.get("status") == "completed":
+            return RunSummary.of("completed", "already completed; nothing to resume", out,
+                                 summary)
+        if state is None:  # nothing converged: start over
+            summary = None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError("out_dir", f"cannot create the output folder {str(out)!r}: "
+                          f"{exc.strerror or exc}") from None
+    if state is None:
+        if (out / SUMMARY).is_file():
+            log.warning("replacing the earlier run in %s (resume to continue it)", out)
+        clear_outputs(out)
+    with run_log(out / LOG_FILE):
+        return _Run(cfg, structure, sched, newton, solver_name, out, progress, smoke).go(
+            summary, state)
+
+
+class _Run:
+    """One run while it is followed (not part of the API); its files are written by a
+    :class:`~hydrofold.run.folder.RunFolder`."""
+
+    def __init__(self, cfg: RunConfig, structure: Structure, sched: Schedule,
+                 newton: NewtonOptions, solver_name: str, out: Path,
+                 progress: ProgressReporter | None, smoke: bool):
+        self.cfg, self.structure, self.schedule, self.newton = cfg, structure, sched, newton
+        self.solver_name, self.out, self.progress, self.smoke = solver_name, out, progress, smoke
+        self.mesh = structure.model.mesh
+        self.folder = RunFolder(out, cfg, structure, sched)
+        self.potential = None
+        self.last: StepState | None = None  # the latest converged step
+
+    @property
+    def summary(self) -> dict:
+        return self.folder.summary
+
+    def on_step(self, st: StepState) -> None:
+        rec = st.record
+        self.summary["steps"].append({
+            "index": rec.index, "temperature": st.temperature, "load_factor": st.load_factor,
+            "value": rec.value, "newton_iterations": rec.iterations, "energy": rec.energy,
+            "residual_norm": rec.residual_norm, "cuts": rec.cuts, "output": bool(rec.output)})
+        self.folder.checkpoint(st.continuation)
+        self.last = st
+        if rec.output:
+            self.folder.write_series_step(self.potential.geometry, st)
+            self.folder.record_output(st)
+        self.folder.write_summary()
+        if self.progress is not None:
+            self.progress.on_step(st)
+
+    def _restored(self, state: ContinuationState) -> StepState:
+        """The converged step a checkpointed state stands for (no iterations, energy
+        unknown)."""
+        load = self.schedule.load(state.value)
+        u = self.potential.full_vector(state.x, load.load_factor).reshape(-1, self.mesh.dim)
+        nan = float("nan")
+        return StepState(StepRecord(state.index, state.value, 0, nan, nan, False),
+                         load.temperature, load.load_factor, u, state)
+
+    def go(self, summary: dict | None, state: ContinuationState | None) -> RunSummary:
+        sched = self.schedule
+        status, message = "completed", ""
+        self.folder.summary = (self.folder.new_summary(self.solver_name, self.smoke)
+                               if summary is None else summary)
+        try:
+            self.potential = build_potential(self.structure.model)
+            if state is None:
+                self.folder.open_series()
+            else:
+                self.folder.resume(summary)
+                self.last = self._restored(state)
+                self.folder.recover_output(self.potential.geometry, self.last)
+                log.info("resuming %s from step %d (%s)", self.cfg.source, state.index,
+                         sched.where(state.value))
+            self.summary.update(status="running", message="")
+            self.folder.write_summary()
+            if self.progress is not None:
+                self.progress.begin(sched, None if state is None else state.value,
+                                    0 if state is None else state.index)
+            log.info("run %s: %d cells, %d dofs, %s from %g to %g", self.cfg.source,
+                     self.mesh.n_cells, self.potential.n_dofs, sched.parameter,
+                     sched.start if state is None else state.value, sched.stop)
+            result = simulate(self.potential, sched, self.newton, self.solver_name,
+                              on_step=self.on_step,
+                              on_iteration=None if self.progress is None else
+                              self.progress.on_iteration,
+                              on_attempt=None if self.progress is None else
+                              self.progress.on_attempt, state=state)
+            self.summary["linear_solver"] = result.linear_solver
+            self.folder.finish(self.potential.geometry, self.last, gif=self.cfg.output.gif)
+            message = f"completed {len(self.summary['steps'])} steps"
+        except ConvergenceError as exc:
+            status = "failed"
+            place = [f"step {exc.step}"] if exc.step is not None else []
+            if exc.value is not None:
+                place.append(sched.where(exc.value))
+            message = f"solve failed at {', '.join(place) or 'an unknown step'}: {exc.reason}"
+            self.folder.finish(self.potential.geometry if self.potential else None, self.last,
+                               gif=self.cfg.output.gif, vtu=False)
+        except KeyboardInterrupt:
+            status = "interrupted"
+            message = f"interrupted after {self._last()}"
+        except ConfigError:
+            raise
+        except Exception as exc:  # noqa: BLE001 (keep the record; the log has the traceback)
+            log.exception("run failed")
+            status = "failed"
+            message = f"{type(exc).__name__} after {self._last()}: {exc}".splitlines()[0]
+        finally:
+            self.folder.writer = None
+        self.summary.update(status=status, message=message)
+        self.folder.write_summary()
+        (log.info if status == "completed" else log.error)("%s: %s", status, message)
+        if self.progress is not None:
+            self.progress.end(status, message)
+        return RunSummary.of(status, message, self.out, self.summary)
+
+    def _last(self) -> str:
+        steps = self.summary["steps"]
+        if not steps:
+            return "no converged step"
+        return f"step {steps[-1]['index']} ({self.schedule.where(steps[-1]['value'])})"
