@@ -8,10 +8,10 @@ import pytest
 
 from hydrofold._jax import jax, jnp
 from hydrofold.errors import ConfigError
-from hydrofold.materials.base import Material, broadcast_parameters
-from hydrofold.materials.gel import (ENTROPIC_FACTOR_DEFAULT, PNIPAMGel, gel_admissible,
-                                     gel_energy)
 from hydrofold.materials import swelling
+from hydrofold.materials.base import Material, broadcast_parameters
+from hydrofold.materials.flory_huggins import CAI_SUO_2011, GelCoefficients
+from hydrofold.materials.gel import ENTROPIC_FACTOR_DEFAULT, PNIPAMGel, gel_admissible, gel_energy
 
 GEL = PNIPAMGel.pnipam()
 GEL_ENTROPIC = PNIPAMGel.pnipam(entropic_factor=True)
@@ -36,6 +36,15 @@ def test_preset_values_and_protocol():
     assert p["entropic"] == 0.0 and params(GEL_ENTROPIC)["entropic"] == 1.0
     assert broadcast_parameters(g, 4)["mu"].shape == (4,)
     assert PNIPAMGel.pnipam(nv=0.02).nv == 0.02
+
+
+def test_coefficients_property():
+    assert GEL.coefficients == CAI_SUO_2011 and PNIPAMGel() == GEL
+    other = PNIPAMGel.pnipam(nv=0.02, b1=-0.06)
+    assert other.coefficients == GelCoefficients(nv=0.02, b1=-0.06)
+    p = other.parameters()
+    assert (p["nv"], p["b1"]) == (0.02, -0.06)
+    assert other.stress_free_mu() == swelling.stress_free_mu(1.5, 300.0, other.coefficients)
 
 
 def test_stress_free_mu():
@@ -68,12 +77,12 @@ def test_isotropic_stationarity_at_free_swelling_root(gel, T):
 def test_literal_paper_equation_gives_other_mu():
     """Eq. (2) of the paper taken literally, -(J-1) ln(J/(J-1)) - chi/J, differs from the
     Flory-Rehner form by +chi; with chi(phi) that moves the stress-free mu to +0.0403."""
-    c = swelling.CAI_SUO_2011
+    c = CAI_SUO_2011
     lam0, T, nv = 1.5, 300.0, 0.01
 
     def mixing(Jd, literal):
         phi = 1.0 / Jd
-        chi = c["a0"] + c["b0"] * T + (c["a1"] + c["b1"] * T) * phi
+        chi = c.a0 + c.b0 * T + (c.a1 + c.b1 * T) * phi
         if literal:
             return -((Jd - 1.0) * jnp.log(Jd / (Jd - 1.0)) + chi / Jd)
         return (Jd - 1.0) * jnp.log1p(-phi) + chi * (1.0 - phi)
@@ -129,8 +138,8 @@ def test_tangent_at_reference_gives_network_shear_and_bulk_modulus():
     assert A[0, 1, 0, 1] == pytest.approx(G, rel=1e-10)
     assert GEL.network_shear_modulus() == pytest.approx(0.0066667, abs=1e-7)
     # Hand-derived oracle: K = -phi0 dmu_eq/dphi at phi0 = lambda0^-3.
-    c, phi, T, nv = swelling.CAI_SUO_2011, 1.5**-3, 300.0, 0.01
-    chi0, chi1 = c["a0"] + c["b0"] * T, c["a1"] + c["b1"] * T
+    c, phi, T, nv = CAI_SUO_2011, 1.5**-3, 300.0, 0.01
+    chi0, chi1 = c.a0 + c.b0 * T, c.a1 + c.b1 * T
     dmu = (-1 / (1 - phi) + 1 + 2 * (chi0 - chi1) * phi + 6 * chi1 * phi**2
            + nv * (phi ** (-2 / 3) / 3 - 1))
     K = -phi * dmu

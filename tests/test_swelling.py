@@ -1,5 +1,7 @@
 """Free, laterally constrained and plane-strain swelling equilibria of the PNIPAM gel."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -7,18 +9,19 @@ from scipy.integrate import quad
 from hydrofold._jax import jax, jnp
 from hydrofold.errors import ConfigError
 from hydrofold.materials import swelling
+from hydrofold.materials.flory_huggins import CAI_SUO_2011, GelCoefficients
 from hydrofold.materials.gel import PNIPAMGel, gel_energy
 
 MU_REF = swelling.stress_free_mu()
 P_FN = jax.jit(jax.grad(gel_energy))
-C = swelling.CAI_SUO_2011
+C = CAI_SUO_2011
 
 
 def wd_principal(l1, l2, l3, T, mu, nv=0.01):
     """Independent oracle: Wd from the three principal stretches from dry (numpy)."""
     J = l1 * l2 * l3
     phi = 1.0 / J
-    chi = C["a0"] + C["b0"] * T + (C["a1"] + C["b1"] * T) * phi
+    chi = C.a0 + C.b0 * T + (C.a1 + C.b1 * T) * phi
     return (0.5 * nv * (l1**2 + l2**2 + l3**2 - 3 - 2 * np.log(J))
             + (J - 1) * np.log(1 - phi) + chi * (1 - phi) - mu * (J - 1))
 
@@ -33,7 +36,8 @@ def test_stress_free_mu_reference_value():
 
 
 def test_printed_b0_gives_other_mu():
-    assert round(swelling.stress_free_mu(b0=0.0449), 4) == -0.0359
+    printed = replace(CAI_SUO_2011, b0=0.0449)
+    assert round(swelling.stress_free_mu(coefficients=printed), 4) == -0.0359
 
 
 def test_chemical_potential_is_dWd_dJ():
@@ -51,6 +55,128 @@ def test_chemical_potential_vectorized():
 
 
 # ---------------------------------------------------------------------------------------------
+# the JAX-derived pieces of mu_eq against the hand-derived closed forms (test oracles)
+
+OTHER = GelCoefficients(nv=0.03, a0=-10.0, b0=0.03, a1=12.0, b1=-0.02)
+
+
+def closed_forms(phi, T, c):
+    """g, dg/dphi, g0, g1 of g = ln(1 - phi) + phi + (chi0 - chi1) phi^2 + 2 chi1 phi^3."""
+    g0 = np.log1p(-phi) + phi + (c.a0 - c.a1) * phi**2 + 2 * c.a1 * phi**3
+    g1 = (c.b0 - c.b1) * phi**2 + 2 * c.b1 * phi**3
+    dg0 = -1 / (1 - phi) + 1 + 2 * (c.a0 - c.a1) * phi + 6 * c.a1 * phi**2
+    dg1 = 2 * (c.b0 - c.b1) * phi + 6 * c.b1 * phi**2
+    return g0 + T * g1, dg0 + T * dg1, g0, g1
+
+
+def network_closed_forms(case, phi, l0):
+    """e(phi) and de/dphi of each case (the network's share of mu_eq over Nv)."""
+    if case == swelling.FREE:
+        return np.cbrt(phi) - phi, np.cbrt(phi) ** -2 / 3 - 1
+    if case == swelling.CONSTRAINED:
+        lam3 = 1 / (l0 * l0 * phi)
+        return (lam3 - 1 / lam3) / l0**2, -(lam3 * lam3 + 1)
+    return 1 / l0 - phi, -np.ones_like(phi)
+
+
+def _pieces(p, T, c):
+    return (swelling._g(p, T, c), swelling._dg_dphi(p, T, c), swelling._g0(p, c),
+            swelling._g1(p, c))
+
+
+_PIECES = jax.jit(jax.vmap(_pieces, in_axes=(0, None, None)))
+
+
+def jax_pieces(phi, T, c):
+    """The JAX-derived g, dg/dphi, g0, g1 used by the analysis, at every phi."""
+    return [np.asarray(x) for x in _PIECES(jnp.asarray(phi), T, c)]
+
+
+PHI = np.concatenate([np.geomspace(1e-12, 1e-3, 200), np.linspace(1e-3, 0.99, 2000)])
+
+
+@pytest.mark.parametrize("c", [CAI_SUO_2011, OTHER], ids=["cai-suo", "other"])
+@pytest.mark.parametrize("T", [250.0, 284.0, 300.0, 305.4, 340.0])
+def test_jax_mixing_potential_matches_closed_forms(T, c):
+    for got, ref in zip(jax_pieces(PHI, T, c), closed_forms(PHI, T, c)):
+        assert np.abs(got - ref).max() <= 1e-13 * max(1.0, np.abs(ref).max())
+    g = swelling.mixing_chemical_potential(PHI, T, c)
+    assert np.abs(g - closed_forms(PHI, T, c)[0]).max() < 1e-13
+    assert isinstance(swelling.mixing_chemical_potential(0.3, T, c), float)
+
+
+def test_jax_mixing_potential_near_the_dry_state():
+    """Within 1e-3 of phi = 1 the state is carried as Jd = 1/phi, which moves phi by ~1e-16:
+    the error is that of such a shift, ~1e-16 |dg/dphi| = ~1e-16 / (1 - phi)."""
+    phi = 1 - np.geomspace(1e-3, 1e-15, 400)
+    g, dg, _, _ = jax_pieces(phi, 300.0, CAI_SUO_2011)
+    g_ref, dg_ref, _, _ = closed_forms(phi, 300.0, CAI_SUO_2011)
+    assert np.all(np.abs(g - g_ref) <= 1e-15 / (1 - phi))
+    assert np.all(np.abs(dg - dg_ref) <= 1e-15 / (1 - phi) ** 2)
+    assert np.all(dg < 0)
+
+
+@pytest.mark.parametrize("case", [swelling.FREE, swelling.CONSTRAINED, swelling.PLANE_STRAIN])
+@pytest.mark.parametrize("c", [CAI_SUO_2011, OTHER], ids=["cai-suo", "other"])
+def test_equilibrium_kernels_match_closed_forms(case, c):
+    """mu_eq = g + Nv e(phi) and its phi-derivative, per case, with l0 = 1.5 fixed."""
+    mu_eq, slope = swelling._EQUILIBRIUM[case]
+    l0 = None if case == swelling.FREE else 1.5
+    phi = PHI[PHI < 1 / 1.5] if case == swelling.CONSTRAINED else PHI
+    for T in (273.0, 305.4):
+        g, dg, _, _ = closed_forms(phi, T, c)
+        e, de = network_closed_forms(case, phi, l0)
+        ref, dref = g + c.nv * e, dg + c.nv * de
+        assert np.abs(mu_eq(phi, T, l0, c) - ref).max() <= 1e-13 * max(1, np.abs(ref).max())
+        assert np.abs(slope(phi, T, l0, c) - dref).max() <= 1e-13 * max(1, np.abs(dref).max())
+
+
+@pytest.mark.parametrize("c", [CAI_SUO_2011, OTHER], ids=["cai-suo", "other"])
+def test_temperature_of_phi_and_its_slope_match_closed_forms(c):
+    mu = -0.02
+    T_fn, dT_fn = swelling._temperature_of_phi(mu, c)
+    phi = np.linspace(0.01, 0.85, 500)
+    _, dg0, g0, g1 = closed_forms(phi, 0.0, c)  # at T = 0, dg/dphi is dg0/dphi
+    dg1 = 2 * (c.b0 - c.b1) * phi + 6 * c.b1 * phi**2
+    e, de = network_closed_forms(swelling.FREE, phi, None)
+    num, dnum = mu - g0 - c.nv * e, -dg0 - c.nv * de
+    T, dT = num / g1, (dnum * g1 - num * dg1) / g1**2
+    np.testing.assert_allclose(T_fn(phi), T, rtol=1e-12)
+    np.testing.assert_allclose(dT_fn(phi), dT, rtol=1e-10, atol=1e-10 * np.abs(dT).max())
+    assert T_fn(float(phi[7])) == pytest.approx(T[7], rel=1e-12)  # the scalar path
+
+
+def test_physical_segment_ends_at_the_root_of_g1():
+    _, hi = swelling._physical_segment(CAI_SUO_2011)
+    c = CAI_SUO_2011
+    assert hi == pytest.approx((c.b0 - c.b1) / (-2 * c.b1), rel=2e-12)
+    no_root = replace(CAI_SUO_2011, b1=0.0)  # g1 = b0 phi^2 > 0 on (0, 1)
+    assert swelling._physical_segment(no_root)[1] == 1 - 1e-15
+
+
+def test_other_coefficients_reuse_the_compiled_kernels():
+    """The coefficients are traced arguments: a new Nv, chi etc. compiles nothing."""
+    kernels = [k for pair in swelling._EQUILIBRIUM.values() for k in pair]
+    kernels += [swelling._TEMPERATURE, swelling._DTEMPERATURE, swelling._G1,
+                swelling._FREE_ENERGY]
+
+    def cache_sizes():
+        return [(k._scalar._cache_size(), k._array._cache_size()) for k in kernels]
+
+    def run(c):
+        swelling.free_swelling_stretches(290.0, 0.0, c)
+        swelling.constrained_swelling_stretch(290.0, 0.0, 1.5, c)
+        swelling.plane_strain_swelling_stretch(290.0, 0.0, 1.5, c)
+        swelling.maxwell_temperature(0.0, c)
+        swelling.equilibrium_temperature(np.linspace(1.2, 2, 7), 0.0, c)
+
+    run(CAI_SUO_2011)
+    before = cache_sizes()
+    run(replace(CAI_SUO_2011, nv=0.02, a0=-13.0, b1=-0.06))
+    assert cache_sizes() == before
+
+
+# ---------------------------------------------------------------------------------------------
 # free swelling
 
 @pytest.mark.parametrize("mu, T, from_dry, from_ref, digits", [
@@ -61,9 +187,9 @@ def test_chemical_potential_vectorized():
     (MU_REF, 300.0, 1.5, 1.0, 12),
 ], ids=["284K-mu4", "273K-mu4", "284K", "273K", "Tref"])
 def test_free_swelling_reference_numbers(mu, T, from_dry, from_ref, digits):
-    """DESIGN's numbers are at the rounded mu = -0.0343 (4 decimals); with the exact
-    stress-free mu (-0.0343046) they are checked to 5 decimals. (273 K gives 1.3860, not the
-    1.3861 quoted in FIELD-NOTES: 1.38601 / 1.38604.)"""
+    """The reference numbers (docs/gel.md) are at the rounded mu = -0.0343 (4 decimals); with
+    the exact stress-free mu (-0.0343046) they are checked to 5 decimals. (273 K gives 1.3860,
+    not 1.3861: 1.38601 / 1.38604.)"""
     eq = swelling.free_swelling_stretches(T, mu)
     assert eq.n_equilibria == 1 and eq.stable == (True,)
     assert round(eq.stretch_from_dry[0], digits) == pytest.approx(from_dry, abs=1e-12)
@@ -228,15 +354,17 @@ def test_plane_strain_bistable_roots_are_roots():
     (lambda: swelling.free_swelling_stretches(0.0, MU_REF), "T"),
     (lambda: swelling.free_swelling_stretches(-5.0, MU_REF), "T"),
     (lambda: swelling.free_swelling_stretches(300.0, float("nan")), "mu"),
-    (lambda: swelling.free_swelling_stretches(300.0, MU_REF, nv=0.0), "nv"),
+    (lambda: swelling.free_swelling_stretches(300.0, MU_REF, GelCoefficients(nv=0.0)), "nv"),
+    (lambda: swelling.free_swelling_stretches(300.0, MU_REF, 0.01), "coefficients"),
+    (lambda: swelling.bistable_range(0.0, {"nv": 0.01}), "coefficients"),
     (lambda: swelling.chemical_potential(1.0, 300.0), "stretch_from_dry"),
     (lambda: swelling.chemical_potential(1.5, 0.0), "T"),
     (lambda: swelling.stress_free_mu(lambda0=0.9), "lambda0"),
     (lambda: swelling.stress_free_mu(T_ref=0.0), "T_ref"),
     (lambda: swelling.constrained_swelling_stretch(300.0, MU_REF, -1.0), "lambda0"),
     (lambda: swelling.free_swelling_branches(MU_REF, 310.0, 300.0), "t_max"),
-], ids=["T0", "T-neg", "mu-nan", "nv0", "stretch1", "chem-T0", "lambda0", "tref",
-        "constrained-l0", "branches-range"])
+], ids=["T0", "T-neg", "mu-nan", "nv0", "nv-float", "dict", "stretch1", "chem-T0",
+        "lambda0", "tref", "constrained-l0", "branches-range"])
 def test_validation(call, field):
     with pytest.raises(ConfigError) as err:
         call()

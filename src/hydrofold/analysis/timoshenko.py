@@ -156,10 +156,8 @@ def linearize_gel(gel: Any, T: float) -> GelLinearization:
         return min(stable, key=lambda s: abs(s - l0))
 
     free = nearest_stable(gel.free_swelling(T))
-    coeffs = {"nv": float(gel.nv), "a0": float(gel.a0), "b0": float(gel.b0),
-              "a1": float(gel.a1), "b1": float(gel.b1)}
     ps = nearest_stable(swelling.plane_strain_swelling_stretch(T, gel.chemical_potential, l0,
-                                                               **coeffs))
+                                                               gel.coefficients))
     E, nu = _reference_moduli(gel)
     return GelLinearization(T, free / l0 - 1.0, ps / l0 - 1.0, float(E), float(nu))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError, check_range
 from ..materials import swelling
+from ..materials.flory_huggins import CAI_SUO_2011, GelCoefficients
 from ._common import plot_path
 
 DEFAULT_RANGE = (270.0, 320.0)
@@ -34,8 +36,9 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="temperatures in K (required unless --plot or --range is given)")
     p.add_argument("--mu", type=float, default=None,
                    help="chemical potential in kT (default: stress-free at lambda0, T_ref)")
-    p.add_argument("--nv", type=float, default=swelling.NV_DEFAULT,
-                   help=f"network modulus Nv in kT/v (default {swelling.NV_DEFAULT:g})")
+    p.add_argument("--nv", type=float, default=CAI_SUO_2011.nv,
+                   help=f"network modulus Nv in kT/v (default {CAI_SUO_2011.nv:g}; chi is "
+                        "Cai & Suo's)")
     p.add_argument("--lambda0", type=float, default=swelling.LAMBDA0_DEFAULT,
                    help="swelling stretch of the reference from dry "
                         f"(default {swelling.LAMBDA0_DEFAULT:g})")
@@ -59,7 +62,8 @@ def _finite(field: str, value: float, low: float | None = None) -> float:
 
 
 def _validated(args) -> dict[str, Any]:
-    nv = _finite("--nv", args.nv, 0.0)
+    # Nv is the one coefficient the command line sets; chi stays Cai & Suo's.
+    coefficients = replace(CAI_SUO_2011, nv=_finite("--nv", args.nv, 0.0))
     lambda0 = _finite("--lambda0", args.lambda0, 1.0)
     t_ref = _finite("--reference-temperature", args.reference_temperature, 0.0)
     temps = [_finite("--temperature", T, 0.0) for T in (args.temperature or [])]
@@ -72,30 +76,32 @@ def _validated(args) -> dict[str, Any]:
         raise ConfigError("--temperature", "give one or more temperatures (K), or --plot or "
                           "--range")
     plot = plot_path(args.plot)
-    mu = swelling.stress_free_mu(lambda0, t_ref, nv) if args.mu is None else \
+    mu = swelling.stress_free_mu(lambda0, t_ref, coefficients) if args.mu is None else \
         _finite("--mu", args.mu)
     if not temps:
         temps = list(np.linspace(t_min, t_max, N_TABLE_POINTS))
-    return {"nv": nv, "lambda0": lambda0, "t_ref": t_ref, "mu": mu, "temperatures": temps,
+    return {"coefficients": coefficients, "lambda0": lambda0, "t_ref": t_ref, "mu": mu,
+            "temperatures": temps,
             "range": (t_min, t_max), "plot": plot}
 
 
-def swelling_report(mu: float, nv: float, lambda0: float, t_ref: float,
+def swelling_report(mu: float, coefficients: GelCoefficients, lambda0: float, t_ref: float,
                     temperatures: list[float]) -> dict[str, Any]:
-    """The JSON-ready summary printed by ``hydrofold swell --json``."""
+    """The JSON-ready summary printed by ``hydrofold swell --json``: ``mu`` in kT, ``lambda0``
+    the reference's stretch from dry, ``t_ref`` and ``temperatures`` in K."""
     points = []
     for T in temperatures:
-        eq = swelling.free_swelling_stretches(T, mu, nv)
+        eq = swelling.free_swelling_stretches(T, mu, coefficients)
         points.append({"temperature": float(T),
                        "stretch_from_dry": list(eq.stretch_from_dry),
                        "stretch_from_reference": list(eq.stretch_from_reference(lambda0)),
                        "polymer_fraction": list(eq.polymer_fraction),
                        "stable": list(eq.stable)})
-    bistable = swelling.bistable_range(mu, nv)
-    return {"mu": float(mu), "nv": float(nv), "lambda0": float(lambda0),
+    bistable = swelling.bistable_range(mu, coefficients)
+    return {"mu": float(mu), "nv": coefficients.nv, "lambda0": float(lambda0),
             "reference_temperature": float(t_ref),
             "bistable_range": None if bistable is None else [float(t) for t in bistable],
-            "maxwell_temperature": swelling.maxwell_temperature(mu, nv),
+            "maxwell_temperature": swelling.maxwell_temperature(mu, coefficients),
             "points": points}
 
 
@@ -123,8 +129,8 @@ def _table(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref: float,
-                        t_range: tuple[float, float],
+def plot_swelling_curve(path: Path, mu: float, coefficients: GelCoefficients, lambda0: float,
+                        t_ref: float, t_range: tuple[float, float],
                         temperatures: list[float] | None = None) -> None:
     """Draw lambda(T)/lambda0 at fixed mu over ``t_range``: stable branches solid, unstable
     dashed, the bistable range shaded and the Maxwell jump marked; writes ``path``."""
@@ -134,12 +140,12 @@ def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref:
     fig = Figure(figsize=(6.4, 4.4), dpi=150)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    branches = swelling.free_swelling_branches(mu, *t_range, nv=nv)
-    bistable = swelling.bistable_range(mu, nv)
-    t_maxwell = swelling.maxwell_temperature(mu, nv)
+    branches = swelling.free_swelling_branches(mu, *t_range, coefficients)
+    bistable = swelling.bistable_range(mu, coefficients)
+    t_maxwell = swelling.maxwell_temperature(mu, coefficients)
     jump = None
     if t_maxwell is not None:
-        eq = swelling.free_swelling_stretches(t_maxwell, mu, nv).stable_stretches
+        eq = swelling.free_swelling_stretches(t_maxwell, mu, coefficients).stable_stretches
         jump = [min(eq) / lambda0, max(eq) / lambda0]
 
     def draw(axes, branches, legend):
@@ -165,17 +171,17 @@ def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref:
                 min(t_range[1], bistable[1] + 0.6 * width))
         if zoom[0] < zoom[1]:
             inset = ax.inset_axes([0.09, 0.08, 0.36, 0.42])
-            draw(inset, swelling.free_swelling_branches(mu, *zoom, nv=nv), False)
+            draw(inset, swelling.free_swelling_branches(mu, *zoom, coefficients), False)
             inset.set_xlim(*zoom)
             inset.tick_params(labelsize=6)
             inset.set_title("transition (zoom)", fontsize=7)
             inset.grid(alpha=0.3)
     if t_range[0] <= t_ref <= t_range[1]:
-        ref = swelling.free_swelling_stretches(t_ref, mu, nv).stretch_from_dry
+        ref = swelling.free_swelling_stretches(t_ref, mu, coefficients).stretch_from_dry
         ax.plot([t_ref] * len(ref), np.asarray(ref) / lambda0, "o", mfc="none", color="k",
                 ms=5, label=f"T_ref = {t_ref:g} K")
     for i, T in enumerate(temperatures or []):
-        eq = swelling.free_swelling_stretches(T, mu, nv).stable_stretches
+        eq = swelling.free_swelling_stretches(T, mu, coefficients).stable_stretches
         ax.plot([T] * len(eq), np.asarray(eq) / lambda0, "s", color="C2", ms=4,
                 label="requested T" if i == 0 else None)
     ax.set_xlim(*t_range)
@@ -184,7 +190,7 @@ def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref:
     sec = ax.secondary_yaxis("right", functions=(lambda y: y * lambda0,
                                                   lambda y: y / lambda0))
     sec.set_ylabel(r"stretch from dry $\lambda$")
-    ax.set_title(f"PNIPAM free swelling: $\\mu$ = {mu:.4f} kT, Nv = {nv:g}, "
+    ax.set_title(f"PNIPAM free swelling: $\\mu$ = {mu:.4f} kT, Nv = {coefficients.nv:g}, "
                  f"$\\lambda_0$ = {lambda0:g}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
@@ -195,10 +201,10 @@ def plot_swelling_curve(path: Path, mu: float, nv: float, lambda0: float, t_ref:
 def run(args) -> int:
     """Run ``hydrofold swell``; raises :class:`~hydrofold.errors.ConfigError` on bad input."""
     opts = _validated(args)
-    report = swelling_report(opts["mu"], opts["nv"], opts["lambda0"], opts["t_ref"],
+    report = swelling_report(opts["mu"], opts["coefficients"], opts["lambda0"], opts["t_ref"],
                              opts["temperatures"])
     if opts["plot"] is not None:
-        plot_swelling_curve(opts["plot"], opts["mu"], opts["nv"], opts["lambda0"],
+        plot_swelling_curve(opts["plot"], opts["mu"], opts["coefficients"], opts["lambda0"],
                             opts["t_ref"], opts["range"], args.temperature)
     if args.json:
         print(json.dumps(report))

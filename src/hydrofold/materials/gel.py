@@ -2,12 +2,15 @@
 
 Energy per unit *reference* volume, units kT/v (about 4e7 Pa at room temperature), with ``F``
 the deformation gradient from the as-prepared, free-swollen, stress-free reference (isotropic
-stretch ``lambda0`` from the dry network; DESIGN §1.2)::
+stretch ``lambda0`` from the dry network; ``docs/gel.md``)::
 
     Fd = lambda0 F,  Jd = lambda0^3 det F,  I1d = lambda0^2 tr(F^T F),  phi = 1/Jd
+    W(F, T) = s(T) Wd(I1d, Jd, T, mu) / lambda0^3
+
+with Wd the dry free energy of :func:`~hydrofold.materials.flory_huggins.dry_free_energy`::
+
     Wd = 1/2 Nv (I1d - 3 - 2 ln Jd) + (Jd - 1) ln(1 - 1/Jd) + chi(T, phi) (1 - 1/Jd) - mu (Jd - 1)
     chi(T, phi) = A0 + B0 T + (A1 + B1 T) phi
-    W(F, T) = s(T) Wd / lambda0^3
 
 ``mu`` (units kT) is the chemical potential of the solvent, held fixed; ``s(T)`` is the entropic
 factor (below). The mixing term is the Flory-Rehner form of Hong et al.; the paper's printed
@@ -26,14 +29,16 @@ stresses and stiffness relative to the inert passive polymers by T/T_ref (about 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
-from typing import Any, Mapping
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
 from .._jax import jax, jnp
 from ..errors import ConfigError, check_range
 from . import swelling
+from .flory_huggins import CAI_SUO_2011, GelCoefficients, dry_free_energy
 from .invariants import IsotropicCondition, IsotropicEnergy
 
 #: Default of :attr:`PNIPAMGel.entropic_factor`: ``False`` multiplies the energy by 1 at every
@@ -49,13 +54,7 @@ def _gel(I1, I2, J, T, p):
     Jd = l0_cubed * J
     ok = (J > 0.0) & (Jd > 1.0)
     Jd = jnp.where(ok, Jd, l0_cubed)
-    phi = 1.0 / Jd
-    I1d = lambda0**2 * I1
-    chi = p["a0"] + p["b0"] * T + (p["a1"] + p["b1"] * T) * phi
-    Wd = (0.5 * p["nv"] * (I1d - 3.0 - 2.0 * jnp.log(Jd))
-          + (Jd - 1.0) * jnp.log1p(-phi)
-          + chi * (1.0 - phi)
-          - p["mu"] * (Jd - 1.0))
+    Wd = dry_free_energy(lambda0**2 * I1, Jd, T, p["mu"], GelCoefficients.from_parameters(p))
     scale = 1.0 + p["entropic"] * (T / p["t_ref"] - 1.0)
     return scale * Wd / l0_cubed
 
@@ -97,7 +96,8 @@ class PNIPAMGel:
     ----------
     nv : Nv, network shear modulus of the dry network in kT/v (> 0).
     lambda0 : isotropic swelling stretch of the reference from the dry network (> 1).
-    a0, b0, a1, b1 : chi(T, phi) = a0 + b0 T + (a1 + b1 T) phi (b0, b1 in 1/K).
+    a0, b0, a1, b1 : chi(T, phi) = a0 + b0 T + (a1 + b1 T) phi (b0, b1 in 1/K). With ``nv``
+        they are the gel's :attr:`coefficients`.
     mu : chemical potential in kT; ``None`` derives it so that the reference is stress-free at
         ``reference_temperature`` (:meth:`stress_free_mu`).
     reference_temperature : T_ref in K (> 0).
@@ -108,12 +108,12 @@ class PNIPAMGel:
     Defaults are Cai & Suo (2011) PNIPAM; :meth:`pnipam` is the named preset.
     """
 
-    nv: float = swelling.NV_DEFAULT
+    nv: float = CAI_SUO_2011.nv
     lambda0: float = swelling.LAMBDA0_DEFAULT
-    a0: float = swelling.CAI_SUO_2011["a0"]
-    b0: float = swelling.CAI_SUO_2011["b0"]
-    a1: float = swelling.CAI_SUO_2011["a1"]
-    b1: float = swelling.CAI_SUO_2011["b1"]
+    a0: float = CAI_SUO_2011.a0
+    b0: float = CAI_SUO_2011.b0
+    a1: float = CAI_SUO_2011.a1
+    b1: float = CAI_SUO_2011.b1
     mu: float | None = None
     reference_temperature: float = swelling.T_REF_DEFAULT
     entropic_factor: bool = ENTROPIC_FACTOR_DEFAULT
@@ -138,25 +138,26 @@ class PNIPAMGel:
                               f"expected true or false, got {self.entropic_factor!r}")
 
     @classmethod
-    def pnipam(cls, **overrides: Any) -> "PNIPAMGel":
+    def pnipam(cls, **overrides: Any) -> PNIPAMGel:
         """Cai & Suo (2011) PNIPAM as used by Guo et al. (2013): A0 = -12.947, B0 = 0.04496 /K,
         A1 = 17.92, B1 = -0.0569 /K, Nv = 0.01, lambda0 = 1.5, T_ref = 300 K, mu stress-free
         at T_ref (-0.0343). Any field may be overridden by keyword."""
-        base = cls(nv=swelling.NV_DEFAULT, lambda0=swelling.LAMBDA0_DEFAULT,
-                   reference_temperature=swelling.T_REF_DEFAULT, **swelling.CAI_SUO_2011)
+        base = cls(lambda0=swelling.LAMBDA0_DEFAULT,
+                   reference_temperature=swelling.T_REF_DEFAULT, **asdict(CAI_SUO_2011))
         return replace(base, **overrides) if overrides else base
 
     # ----------------------------------------------------------------------------------------
 
-    def _coefficients(self) -> dict[str, float]:
-        return {"nv": float(self.nv), "a0": float(self.a0), "b0": float(self.b0),
-                "a1": float(self.a1), "b1": float(self.b1)}
+    @property
+    def coefficients(self) -> GelCoefficients:
+        """``GelCoefficients(nv, a0, b0, a1, b1)`` of this gel."""
+        return GelCoefficients(self.nv, self.a0, self.b0, self.a1, self.b1)
 
     def stress_free_mu(self) -> float:
         """The mu (kT) for which the reference (stretch lambda0 from dry) is stress-free at
         ``reference_temperature``: -0.03430 for the preset."""
         return swelling.stress_free_mu(float(self.lambda0), float(self.reference_temperature),
-                                       **self._coefficients())
+                                       self.coefficients)
 
     @property
     def chemical_potential(self) -> float:
@@ -164,7 +165,7 @@ class PNIPAMGel:
         return self.stress_free_mu() if self.mu is None else float(self.mu)
 
     def parameters(self) -> Mapping[str, Any]:
-        p: dict[str, float] = self._coefficients()
+        p: dict[str, float] = asdict(self.coefficients)
         p.update(lambda0=float(self.lambda0), mu=self.chemical_potential,
                  entropic=1.0 if self.entropic_factor else 0.0,
                  t_ref=float(self.reference_temperature))
@@ -185,8 +186,7 @@ class PNIPAMGel:
 
     def free_swelling(self, T: float) -> swelling.SwellingEquilibria:
         """Every free-swelling equilibrium at ``T`` with this gel's mu."""
-        return swelling.free_swelling_stretches(T, self.chemical_potential,
-                                                **self._coefficients())
+        return swelling.free_swelling_stretches(T, self.chemical_potential, self.coefficients)
 
     def small_strain_moduli(self, T: float | None = None) -> tuple[float, float, float, float]:
         """``(E, nu, K, G)`` (kT/v) of the gel at fixed mu, linearized about its stress-free,

@@ -1,8 +1,10 @@
-"""Homogeneous swelling equilibria of the PNIPAM gel (numpy/scipy; no JAX).
+"""Homogeneous swelling equilibria of the PNIPAM gel (scipy root finding; derivatives by JAX).
 
-The gel (Hong et al. 2008; Cai & Suo 2011; DESIGN §1.2) has, per unit *dry* volume and in units
-of kT/v, the free energy (after the Legendre transform that makes the chemical potential ``mu``,
-in units of kT, the control variable)::
+The gel (Hong et al. 2008; Cai & Suo 2011; ``docs/gel.md``) has, per unit *dry* volume and in
+units of kT/v, the free energy of :mod:`~hydrofold.materials.flory_huggins`, its coefficients
+one :class:`~hydrofold.materials.flory_huggins.GelCoefficients` argument (default
+``CAI_SUO_2011``), after the Legendre transform that makes the chemical potential ``mu``
+(units kT) the control variable::
 
     Wd = 1/2 Nv (I1d - 3 - 2 ln Jd) + (Jd - 1) ln(1 - 1/Jd) + chi(T, phi) (1 - 1/Jd) - mu (Jd - 1)
     chi(T, phi) = A0 + B0 T + (A1 + B1 T) phi,   phi = 1/Jd,
@@ -27,10 +29,14 @@ plane strain                ``s = lambda1 = lambda2``,   ``1/l0 - phi``
 (out-of-plane ``l0``)       ``phi = 1/(l0 s^2)``
 ==========================  ===========================  ================================
 
-(derivations in the docstrings below and in ``docs/gel.md``). The right-hand side is linear
-in T, so at fixed ``mu`` the temperature of an equilibrium is an explicit function of
-``phi`` (:func:`equilibrium_temperature`); that is how the branches, the bistable range and
-the Maxwell temperature are found without missing any.
+(derivations in the docstrings below and in ``docs/gel.md``). These closed forms are the
+tests' oracles; the code takes ``g`` and ``Nv e`` as ``d/dJd`` of Wd's mixing and network terms
+along the case's family of states, and every further derivative by JAX from Wd itself.
+
+The right-hand side is linear in T (chi is), ``g = g0(phi) + T g1(phi)``, so at fixed ``mu``
+the temperature of an equilibrium is an explicit function of ``phi``
+(:func:`equilibrium_temperature`); that is how the branches, the bistable range and the
+Maxwell temperature are found without missing any.
 
 A state is *stable* (a minimum of the free energy along its free stretch) where
 ``d mu_eq / d s > 0``, i.e. ``d mu_eq / d phi < 0``.
@@ -38,22 +44,27 @@ A state is *stable* (a minimum of the free energy along its free stretch) where
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy.optimize import brentq
 
+from .._jax import jax
 from ..errors import ConfigError, check_range
+from ._kernel import NumpyKernel
+from .flory_huggins import (
+    CAI_SUO_2011,
+    GelCoefficients,
+    dry_free_energy,
+    mixing_free_energy,
+    network_free_energy,
+)
 
-# Cai & Suo (2011) PNIPAM coefficients. B0 = 0.04496 /K; the paper (Guo et al. 2013) prints
-# 0.0449, which moves the stress-free mu at 300 K from -0.0343 to -0.0359 (DESIGN §1.2).
-CAI_SUO_2011 = {"a0": -12.947, "b0": 0.04496, "a1": 17.92, "b1": -0.0569}
-NV_DEFAULT = 0.01
+#: The as-prepared state of the paper: stretch from dry and its temperature (K).
 LAMBDA0_DEFAULT = 1.5
 T_REF_DEFAULT = 300.0
-
-_A0, _B0, _A1, _B1 = (CAI_SUO_2011[k] for k in ("a0", "b0", "a1", "b1"))
 
 FREE = "free"
 CONSTRAINED = "laterally-constrained"
@@ -69,6 +80,7 @@ _GRID = np.unique(np.concatenate([
     np.linspace(1e-3, 1.0 - 1e-3, 20001),
     1.0 - np.geomspace(1e-2, _ONE_MINUS_MIN, 600),
 ]))
+_BRENTQ = {"xtol": 1e-15, "rtol": 4 * np.finfo(float).eps, "maxiter": 200}
 
 
 # --------------------------------------------------------------------------------------------
@@ -128,14 +140,90 @@ class SwellingEquilibria:
 
 
 # --------------------------------------------------------------------------------------------
-# The chemical potential and its pieces
+# The derivatives of Wd, by JAX. Scalar functions of phi; T, mu, the fixed stretch and the
+# GelCoefficients are traced arguments, so each is compiled once whatever their values.
 
 
-def _validate_coefficients(nv: float, a0: float, b0: float, a1: float, b1: float) -> None:
-    check_range("nv", nv, 0.0, None)
-    for key, value in (("a0", a0), ("b0", b0), ("a1", a1), ("b1", b1)):
-        if not np.isfinite(check_range(key, value)):
-            raise ConfigError(key, f"{value} is not finite; allowed range (-inf, inf)")
+def _g(phi, T, c):
+    """g(phi, T): d/dJd of the mixing and chi terms of Wd at Jd = 1/phi (kT). Carrying the
+    state as Jd moves phi by ~1e-16, so g differs from its closed form by ~1e-16 / (1 - phi):
+    harmless for the roots and stability signs, visible only near the dry state phi = 1."""
+    return jax.grad(mixing_free_energy)(1.0 / phi, T, c)
+
+
+_dg_dphi = jax.grad(_g)
+
+
+def _g0(phi, c):
+    """The T-independent part of g = g0 + T g1."""
+    return _g(phi, 0.0, c)
+
+
+def _g1(phi, c):
+    """The coefficient of T in g: dg/dT, exact because g is linear in T (chi is)."""
+    return jax.grad(_g, argnums=1)(phi, 0.0, c)
+
+
+def _network_potential(case: str) -> Callable:
+    """``Nv e(phi)`` of a case as a scalar function ``(phi, fixed, nv)``: d/dJd of Wd's
+    network term along the case's family of states, at Jd = 1/phi."""
+    if case == FREE:            # Fd = s I: Jd = s^3, I1d = 3 s^2
+        def I1d(Jd, fixed):
+            return 3.0 * Jd ** (2.0 / 3.0)
+    elif case == CONSTRAINED:   # Fd = diag(l0, l0, s): Jd = l0^2 s
+        def I1d(Jd, fixed):
+            s = Jd / (fixed * fixed)
+            return 2.0 * fixed * fixed + s * s
+    else:                       # plane strain, Fd = diag(s, s, l0): Jd = l0 s^2
+        def I1d(Jd, fixed):
+            return 2.0 * Jd / fixed + fixed * fixed
+
+    def potential(phi, fixed, nv):
+        return jax.grad(lambda Jd: network_free_energy(I1d(Jd, fixed), Jd, nv))(1.0 / phi)
+
+    return potential
+
+
+def _equilibrium_kernels(case: str) -> tuple[NumpyKernel, NumpyKernel]:
+    """``(mu_eq, d mu_eq / d phi)`` of a case, as kernels of ``(phi, T, fixed, c)``."""
+    network = _network_potential(case)
+    d_network = jax.grad(network)
+
+    def mu_eq(phi, T, fixed, c):
+        return _g(phi, T, c) + network(phi, fixed, c.nv)
+
+    def slope(phi, T, fixed, c):
+        return _dg_dphi(phi, T, c) + d_network(phi, fixed, c.nv)
+
+    return NumpyKernel(mu_eq), NumpyKernel(slope)
+
+
+_EQUILIBRIUM = {case: _equilibrium_kernels(case) for case in (FREE, CONSTRAINED, PLANE_STRAIN)}
+_free_network = _network_potential(FREE)
+
+
+def _temperature(phi, mu, c):
+    """T(phi) = (mu - g0 - Nv e) / g1 of free swelling at fixed mu (K)."""
+    return (mu - _g0(phi, c) - _free_network(phi, None, c.nv)) / _g1(phi, c)
+
+
+_TEMPERATURE = NumpyKernel(_temperature)
+_DTEMPERATURE = NumpyKernel(jax.grad(_temperature))
+_G = NumpyKernel(_g)
+_G1 = NumpyKernel(_g1, n_arrays=1)
+_FREE_ENERGY = NumpyKernel(lambda s, T, mu, c: dry_free_energy(3.0 * s * s, s**3, T, mu, c),
+                       n_arrays=3)
+
+
+# --------------------------------------------------------------------------------------------
+# Validation, and the chemical potential
+
+
+def _coefficients(coefficients) -> GelCoefficients:
+    if not isinstance(coefficients, GelCoefficients):
+        raise ConfigError("coefficients", "expected a GelCoefficients, got "
+                          f"{type(coefficients).__name__}")
+    return coefficients
 
 
 def _check_temperature(T: float, field: str = "T") -> float:
@@ -146,52 +234,9 @@ def _check_temperature(T: float, field: str = "T") -> float:
 
 
 def _check_mu(mu: float) -> float:
-    mu = check_range("mu", mu)
-    if not np.isfinite(mu):
+    if not np.isfinite(mu := check_range("mu", mu)):
         raise ConfigError("mu", f"{mu} is not finite; allowed range (-inf, inf)")
     return mu
-
-
-def _g0(phi, a0, a1):
-    """Temperature-independent part of the mixing chemical potential g = g0 + T g1."""
-    return np.log1p(-phi) + phi + (a0 - a1) * phi**2 + 2.0 * a1 * phi**3
-
-
-def _g1(phi, b0, b1):
-    """Coefficient of T in g."""
-    return (b0 - b1) * phi**2 + 2.0 * b1 * phi**3
-
-
-def _dg0(phi, a0, a1):
-    return -1.0 / (1.0 - phi) + 1.0 + 2.0 * (a0 - a1) * phi + 6.0 * a1 * phi**2
-
-
-def _dg1(phi, b0, b1):
-    return 2.0 * (b0 - b1) * phi + 6.0 * b1 * phi**2
-
-
-def _network_term(case: str, fixed: float | None) -> tuple[Callable, Callable]:
-    """``(e(phi), de/dphi)`` of the case (the network's share of mu_eq, divided by Nv)."""
-    if case == FREE:
-        return (lambda p: np.cbrt(p) - p,
-                lambda p: np.cbrt(p) ** -2 / 3.0 - 1.0)
-    if case == CONSTRAINED:
-        l0sq = fixed * fixed
-
-        def e(p):
-            lam3 = 1.0 / (l0sq * p)
-            return (lam3 - 1.0 / lam3) / l0sq
-
-        def de(p):
-            lam3 = 1.0 / (l0sq * p)
-            return -(lam3 * lam3 + 1.0)
-
-        return e, de
-    if case == PLANE_STRAIN:
-        return (lambda p: 1.0 / fixed - p,
-                lambda p: -np.ones_like(np.asarray(p, dtype=float)))
-    raise ConfigError("case", f"unknown swelling case {case!r}; allowed: {FREE!r}, "
-                      f"{CONSTRAINED!r}, {PLANE_STRAIN!r}")
 
 
 def _phi_of_stretch(case: str, s, fixed):
@@ -214,24 +259,22 @@ def _stretch_of_phi(case: str, phi, fixed):
     return np.sqrt(1.0 / (fixed * phi))
 
 
-def mixing_chemical_potential(phi, T, a0: float = _A0, b0: float = _B0, a1: float = _A1,
-                              b1: float = _B1):
+def mixing_chemical_potential(phi, T, coefficients: GelCoefficients = CAI_SUO_2011):
     """g(phi, T) = ln(1 - phi) + phi + (chi0 - chi1) phi^2 + 2 chi1 phi^3 (kT): the mixing
-    and chi terms of Wd differentiated with respect to Jd = 1/phi."""
-    phi = np.asarray(phi, dtype=float)
-    return _g0(phi, a0, a1) + T * _g1(phi, b0, b1)
+    and chi terms of Wd differentiated with respect to Jd = 1/phi (by JAX). The polymer
+    fraction ``phi`` in (0, 1) and ``T`` (K) broadcast; a float for scalars, else an array."""
+    return _G(phi, T, _coefficients(coefficients))
 
 
-def chemical_potential(stretch_from_dry, T, nv: float = NV_DEFAULT, a0: float = _A0,
-                       b0: float = _B0, a1: float = _A1, b1: float = _B1):
+def chemical_potential(stretch_from_dry, T, coefficients: GelCoefficients = CAI_SUO_2011):
     """The chemical potential (kT) in equilibrium with a freely swollen gel.
 
     ``mu = ln(1 - phi) + phi + (chi0 - chi1) phi^2 + 2 chi1 phi^3 + Nv (phi^(1/3) - phi)`` with
     ``phi = stretch_from_dry^-3``: the stationarity ``dWd/dJd = 0`` of Wd at the isotropic
-    stretch (DESIGN §1.2). ``stretch_from_dry`` (> 1) and ``T`` (K, > 0) broadcast; returns a
-    float for scalar input, else an array.
+    stretch (``docs/gel.md``). ``stretch_from_dry`` (> 1) and ``T`` (K, > 0) broadcast;
+    returns a float for scalar input, else an array.
     """
-    _validate_coefficients(nv, a0, b0, a1, b1)
+    c = _coefficients(coefficients)
     s = np.asarray(stretch_from_dry, dtype=float)
     if s.size == 0 or np.any(~(s > 1.0)) or np.any(~np.isfinite(s)):
         raise ConfigError("stretch_from_dry", "must be > 1 (the dry state is 1); allowed "
@@ -239,35 +282,29 @@ def chemical_potential(stretch_from_dry, T, nv: float = NV_DEFAULT, a0: float = 
     T = np.asarray(T, dtype=float)
     if np.any(~(T > 0.0)) or np.any(~np.isfinite(T)):
         raise ConfigError("T", "temperature must be in the allowed range (0, inf) K")
-    phi = s ** -3.0
-    out = _g0(phi, a0, a1) + T * _g1(phi, b0, b1) + nv * (np.cbrt(phi) - phi)
-    return float(out) if out.ndim == 0 else out
+    mu_eq, _ = _EQUILIBRIUM[FREE]
+    return mu_eq(s ** -3.0, T, None, c)
 
 
 def stress_free_mu(lambda0: float = LAMBDA0_DEFAULT, T_ref: float = T_REF_DEFAULT,
-                   nv: float = NV_DEFAULT, a0: float = _A0, b0: float = _B0, a1: float = _A1,
-                   b1: float = _B1) -> float:
-    """The mu (kT) for which a gel freely swollen by ``lambda0`` at ``T_ref`` is stress-free.
+                   coefficients: GelCoefficients = CAI_SUO_2011) -> float:
+    """The mu (kT) for which a gel freely swollen by ``lambda0`` at ``T_ref`` (K) is
+    stress-free.
 
     PNIPAM, Nv = 0.01, lambda0 = 1.5, T_ref = 300 K: -0.03430.
     """
     check_range("lambda0", lambda0, 1.0, None)
     T_ref = _check_temperature(T_ref, "T_ref")
-    return chemical_potential(lambda0, T_ref, nv, a0, b0, a1, b1)
+    return chemical_potential(lambda0, T_ref, coefficients)
 
 
-def free_swelling_free_energy(stretch_from_dry, T, mu, nv: float = NV_DEFAULT, a0: float = _A0,
-                              b0: float = _B0, a1: float = _A1, b1: float = _B1):
+def free_swelling_free_energy(stretch_from_dry, T, mu,
+                              coefficients: GelCoefficients = CAI_SUO_2011):
     """Wd at the isotropic stretch (kT/v per dry volume; fixed mu): the free energy whose
     stationary points are the free-swelling equilibria and whose lower minimum is the
-    equilibrium (Maxwell) state."""
-    s = np.asarray(stretch_from_dry, dtype=float)
-    J = s**3
-    phi = 1.0 / J
-    chi = a0 + b0 * T + (a1 + b1 * T) * phi
-    out = (0.5 * nv * (3.0 * s * s - 3.0 - 2.0 * np.log(J)) + (J - 1.0) * np.log1p(-phi)
-           + chi * (1.0 - phi) - mu * (J - 1.0))
-    return float(out) if out.ndim == 0 else out
+    equilibrium (Maxwell) state. ``stretch_from_dry``, ``T`` (K) and ``mu`` (kT) broadcast;
+    a float for scalars, else an array."""
+    return _FREE_ENERGY(stretch_from_dry, T, mu, _coefficients(coefficients))
 
 
 # --------------------------------------------------------------------------------------------
@@ -281,27 +318,29 @@ def _sign_change_roots(f: Callable, x: np.ndarray, fx: np.ndarray) -> list[float
         roots.append(float(x[i]))
     s = np.sign(fx)
     for i in np.nonzero(s[:-1] * s[1:] < 0)[0]:
-        roots.append(brentq(f, x[i], x[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps,
-                            maxiter=200))
+        roots.append(brentq(f, x[i], x[i + 1], **_BRENTQ))
     return sorted(roots)
 
 
-def _equilibria(case: str, T: float, mu: float, fixed: float | None, nv: float, a0: float,
-                b0: float, a1: float, b1: float) -> SwellingEquilibria:
+def _equilibria(case: str, T: float, mu: float, fixed: float | None,
+                c: GelCoefficients) -> SwellingEquilibria:
     """Solve ``g(phi, T) + Nv e(phi) = mu`` for every root in phi.
 
     Robust against missed branches: first the turning points of mu_eq(phi) (roots of its
-    analytic derivative, bracketed on a dense grid) split (0, 1) into intervals on which mu_eq is
+    derivative, bracketed on a dense grid) split (0, 1) into intervals on which mu_eq is
     monotone; each interval then holds at most one root, found by brentq when its end values
     bracket mu.
     """
-    e, de = _network_term(case, fixed)
+    if case not in _EQUILIBRIUM:
+        raise ConfigError("case", f"unknown swelling case {case!r}; allowed: {FREE!r}, "
+                          f"{CONSTRAINED!r}, {PLANE_STRAIN!r}")
+    mu_eq, slope = _EQUILIBRIUM[case]
 
     def f(p):
-        return _g0(p, a0, a1) + T * _g1(p, b0, b1) + nv * e(p) - mu
+        return mu_eq(p, T, fixed, c) - mu
 
     def df(p):
-        return _dg0(p, a0, a1) + T * _dg1(p, b0, b1) + nv * de(p)
+        return slope(p, T, fixed, c)
 
     grid = _GRID
     turning = _sign_change_roots(df, grid, df(grid))
@@ -313,7 +352,7 @@ def _equilibria(case: str, T: float, mu: float, fixed: float | None, nv: float, 
         if fk[i] == 0.0:
             roots.add(float(lo))
         elif fk[i] * fk[i + 1] < 0.0:
-            roots.add(brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200))
+            roots.add(brentq(f, lo, hi, **_BRENTQ))
     if fk[-1] == 0.0:
         roots.add(float(knots[-1]))
     phis = np.array(sorted(roots, reverse=True))  # descending phi = ascending stretch
@@ -323,17 +362,16 @@ def _equilibria(case: str, T: float, mu: float, fixed: float | None, nv: float, 
         stress: tuple[float, ...] = tuple(0.0 for _ in phis)
     else:
         # sigma = Nv (fixed^2 - s^2) / Jd in the fixed direction(s) (see the public functions).
-        stress = tuple(float(nv * (fixed**2 - s**2) * p) for s, p in zip(stretches, phis))
+        stress = tuple(float(c.nv * (fixed**2 - s**2) * p) for s, p in zip(stretches, phis))
     return SwellingEquilibria(case=case, temperature=float(T), mu=float(mu),
                               stretch_from_dry=tuple(float(s) for s in stretches),
                               stable=stable, fixed_stretch=fixed, constraint_stress=stress)
 
 
-def free_swelling_stretches(T: float, mu: float, nv: float = NV_DEFAULT, a0: float = _A0,
-                            b0: float = _B0, a1: float = _A1, b1: float = _B1
+def free_swelling_stretches(T: float, mu: float, coefficients: GelCoefficients = CAI_SUO_2011
                             ) -> SwellingEquilibria:
-    """Every free (stress-free, isotropic) swelling equilibrium at temperature ``T`` and
-    chemical potential ``mu``.
+    """Every free (stress-free, isotropic) swelling equilibrium at temperature ``T`` (K) and
+    chemical potential ``mu`` (kT).
 
     Returns a :class:`SwellingEquilibria` with the stretches from dry in ascending order and a
     stability flag each (stable where ``d mu_eq / d stretch > 0``: a minimum of the free energy
@@ -341,15 +379,16 @@ def free_swelling_stretches(T: float, mu: float, nv: float = NV_DEFAULT, a0: flo
     (phi < 1e-12) are not searched; for ``mu >= 0`` the gel may have none (it swells without
     bound).
     """
-    _validate_coefficients(nv, a0, b0, a1, b1)
-    return _equilibria(FREE, _check_temperature(T), _check_mu(mu), None, nv, a0, b0, a1, b1)
+    c = _coefficients(coefficients)
+    return _equilibria(FREE, _check_temperature(T), _check_mu(mu), None, c)
 
 
 def constrained_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_DEFAULT,
-                                 nv: float = NV_DEFAULT, a0: float = _A0, b0: float = _B0,
-                                 a1: float = _A1, b1: float = _B1) -> SwellingEquilibria:
+                                 coefficients: GelCoefficients = CAI_SUO_2011
+                                 ) -> SwellingEquilibria:
     """A gel layer bonded to a rigid substrate: in-plane stretches fixed at ``lambda0`` (from
-    dry; the as-prepared state), the thickness stretch ``lambda3`` free.
+    dry; the as-prepared state), the thickness stretch ``lambda3`` free. ``T`` in K, ``mu``
+    in kT.
 
     Derivation. With ``lambda1 = lambda2 = lambda0``: ``Jd = lambda0^2 lambda3``,
     ``I1d = 2 lambda0^2 + lambda3^2``, and ``dJd/dlambda3 = lambda0^2``, so::
@@ -370,17 +409,17 @@ def constrained_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_D
     Stable: ``d^2 Wd / d lambda3^2 > 0``, i.e. ``d mu_eq / d lambda3 > 0`` (with respect to the
     thickness only; a compressed layer may still wrinkle).
     """
-    _validate_coefficients(nv, a0, b0, a1, b1)
+    c = _coefficients(coefficients)
     lambda0 = check_range("lambda0", lambda0, 0.0, None)
-    return _equilibria(CONSTRAINED, _check_temperature(T), _check_mu(mu), float(lambda0), nv,
-                       a0, b0, a1, b1)
+    return _equilibria(CONSTRAINED, _check_temperature(T), _check_mu(mu), float(lambda0), c)
 
 
 def plane_strain_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_DEFAULT,
-                                  nv: float = NV_DEFAULT, a0: float = _A0, b0: float = _B0,
-                                  a1: float = _A1, b1: float = _B1) -> SwellingEquilibria:
+                                  coefficients: GelCoefficients = CAI_SUO_2011
+                                  ) -> SwellingEquilibria:
     """A plane-strain gel block: out-of-plane stretch held at ``lambda0`` from dry (F33 = 1 from
-    the as-prepared reference), the two in-plane stretches equal (``lambda``) and free.
+    the as-prepared reference), the two in-plane stretches equal (``lambda``) and free. ``T``
+    in K, ``mu`` in kT.
 
     Derivation. ``Jd = lambda^2 lambda0``, ``I1d = 2 lambda^2 + lambda0^2``,
     ``dJd/dlambda = 2 lambda lambda0``::
@@ -394,81 +433,72 @@ def plane_strain_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_
     the value a 2D plane-strain FE gel block must reach. Stable: ``d mu_eq / d lambda > 0``
     (for equal-biaxial in-plane perturbations).
     """
-    _validate_coefficients(nv, a0, b0, a1, b1)
+    c = _coefficients(coefficients)
     lambda0 = check_range("lambda0", lambda0, 0.0, None)
-    return _equilibria(PLANE_STRAIN, _check_temperature(T), _check_mu(mu), float(lambda0), nv,
-                       a0, b0, a1, b1)
+    return _equilibria(PLANE_STRAIN, _check_temperature(T), _check_mu(mu), float(lambda0), c)
 
 
 # --------------------------------------------------------------------------------------------
 # Fixed mu, temperature as a function of the state: branches, bistability, Maxwell
 
 
-def equilibrium_temperature(stretch_from_dry, mu: float, nv: float = NV_DEFAULT,
-                            a0: float = _A0, b0: float = _B0, a1: float = _A1, b1: float = _B1):
+def equilibrium_temperature(stretch_from_dry, mu: float,
+                            coefficients: GelCoefficients = CAI_SUO_2011):
     """The temperature (K) at which a free gel swollen by ``stretch_from_dry`` is in
-    equilibrium with ``mu``: ``T = (mu - g0(phi) - Nv e(phi)) / g1(phi)``, explicit because
-    mu_eq is linear in T (``g = g0 + T g1``). NaN where that is not a positive temperature
-    (``g1(phi) = 0`` at phi = (B0 - B1)/(-2 B1) ~ 0.895 for PNIPAM; beyond, T < 0)."""
-    _validate_coefficients(nv, a0, b0, a1, b1)
+    equilibrium with ``mu`` (kT): ``T = (mu - g0(phi) - Nv e(phi)) / g1(phi)``, explicit
+    because mu_eq is linear in T (``g = g0 + T g1``). NaN where that is not a positive
+    temperature (``g1(phi) = 0`` at phi = (B0 - B1)/(-2 B1) ~ 0.895 for PNIPAM; beyond,
+    T < 0). A float for a scalar stretch, else an array of its shape."""
+    c = _coefficients(coefficients)
     s = np.asarray(stretch_from_dry, dtype=float)
-    phi = s ** -3.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        T = (mu - _g0(phi, a0, a1) - nv * (np.cbrt(phi) - phi)) / _g1(phi, b0, b1)
+    T = np.asarray(_TEMPERATURE(s ** -3.0, mu, c))
     T = np.where(np.isfinite(T) & (T > 0.0), T, np.nan)
     return float(T) if T.ndim == 0 else T
 
 
-def _temperature_of_phi(mu, nv, a0, b0, a1, b1):
-    """(T(phi), dT/dphi) of free swelling at fixed mu."""
-    def T(p):
-        return (mu - _g0(p, a0, a1) - nv * (np.cbrt(p) - p)) / _g1(p, b0, b1)
-
-    def dT(p):
-        num = mu - _g0(p, a0, a1) - nv * (np.cbrt(p) - p)
-        dnum = -_dg0(p, a0, a1) - nv * (np.cbrt(p) ** -2 / 3.0 - 1.0)
-        g1 = _g1(p, b0, b1)
-        return (dnum * g1 - num * _dg1(p, b0, b1)) / (g1 * g1)
-
-    return T, dT
+def _temperature_of_phi(mu: float, c: GelCoefficients) -> tuple[Callable, Callable]:
+    """(T(phi), dT/dphi) of free swelling at fixed mu, for float or array phi."""
+    return (lambda p: _TEMPERATURE(p, mu, c)), (lambda p: _DTEMPERATURE(p, mu, c))
 
 
-def _physical_segment(b0, b1) -> tuple[float, float]:
+def _physical_segment(c: GelCoefficients) -> tuple[float, float]:
     """The phi interval where g1 = dmu_eq/dT > 0: there T(phi) is finite and the stability
-    rule reads dT/dphi > 0."""
+    rule reads dT/dphi > 0. It ends where g1 first falls from positive to zero on the grid
+    (refined by brentq); without such a fall, at the grid's end."""
     hi = 1.0 - _ONE_MINUS_MIN
-    if b1 < 0.0:
-        pole = (b0 - b1) / (-2.0 * b1)
-        if 0.0 < pole < 1.0:
-            hi = pole * (1.0 - 1e-12)
+    g1 = _G1(_GRID, c)
+    falls = np.nonzero((g1[:-1] > 0.0) & (g1[1:] <= 0.0))[0]
+    if falls.size:
+        i = falls[0]
+        pole = _GRID[i + 1] if g1[i + 1] == 0.0 else brentq(lambda p: _G1(p, c), _GRID[i],
+                                                           _GRID[i + 1], **_BRENTQ)
+        hi = pole * (1.0 - 1e-12)
     return _PHI_MIN, hi
 
 
-def _turning_points(mu, nv, a0, b0, a1, b1) -> list[tuple[float, float]]:
+def _turning_points(mu: float, c: GelCoefficients) -> list[tuple[float, float]]:
     """(phi, T) at the turning points of T(phi) (fixed mu) with T > 0."""
-    T, dT = _temperature_of_phi(mu, nv, a0, b0, a1, b1)
-    lo, hi = _physical_segment(b0, b1)
+    T, dT = _temperature_of_phi(mu, c)
+    lo, hi = _physical_segment(c)
     grid = _GRID[(_GRID > lo) & (_GRID < hi)]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = dT(grid)
+    d = dT(grid)
     ok = np.isfinite(d)
     pts = _sign_change_roots(dT, grid[ok], d[ok])
-    return [(p, float(T(p))) for p in pts if T(p) > 0.0]
+    return [(p, T(p)) for p in pts if T(p) > 0.0]
 
 
-def bistable_range(mu: float, nv: float = NV_DEFAULT, a0: float = _A0, b0: float = _B0,
-                   a1: float = _A1, b1: float = _B1) -> tuple[float, float] | None:
-    """``(T_low, T_high)`` (K): between them free swelling has three equilibria (swollen and
-    collapsed stable, one unstable between); ``None`` when no such range exists (the
-    transition is continuous at this mu).
+def bistable_range(mu: float, coefficients: GelCoefficients = CAI_SUO_2011
+                   ) -> tuple[float, float] | None:
+    """``(T_low, T_high)`` (K): between them free swelling at ``mu`` (kT) has three equilibria
+    (swollen and collapsed stable, one unstable between); ``None`` when no such range exists
+    (the transition is continuous at this mu).
 
     Found from the turning points of the explicit T(phi) at fixed mu: T rises from the swollen
     branch to a local maximum T_high (where the swollen branch ends), falls along the unstable
     branch to a local minimum T_low (where the collapsed branch begins) and rises again.
     """
-    _validate_coefficients(nv, a0, b0, a1, b1)
-    mu = _check_mu(mu)
-    tp = _turning_points(mu, nv, a0, b0, a1, b1)
+    c = _coefficients(coefficients)
+    tp = _turning_points(_check_mu(mu), c)
     if len(tp) < 2:
         return None
     temps = [t for _, t in tp]
@@ -476,34 +506,33 @@ def bistable_range(mu: float, nv: float = NV_DEFAULT, a0: float = _A0, b0: float
 
 
 def _branch_phi(T_target, T_fn, lo, hi):
-    return brentq(lambda p: T_fn(p) - T_target, lo, hi, xtol=1e-15,
-                  rtol=4 * np.finfo(float).eps, maxiter=200)
+    return brentq(lambda p: T_fn(p) - T_target, lo, hi, **_BRENTQ)
 
 
-def maxwell_temperature(mu: float, nv: float = NV_DEFAULT, a0: float = _A0, b0: float = _B0,
-                        a1: float = _A1, b1: float = _B1) -> float | None:
+def maxwell_temperature(mu: float, coefficients: GelCoefficients = CAI_SUO_2011
+                        ) -> float | None:
     """The temperature (K) where the swollen and collapsed stable branches have equal free
-    energy of free swelling (:func:`free_swelling_free_energy`, fixed mu): the equilibrium
-    volume phase transition. ``None`` without a bistable range.
+    energy of free swelling (:func:`free_swelling_free_energy`, fixed ``mu`` in kT): the
+    equilibrium volume phase transition. ``None`` without a bistable range.
 
     Each stable branch is a monotone piece of T(phi), so at a trial T its phi is found by
     brentq on that piece, and the energy difference is bracketed over the bistable range.
     """
-    _validate_coefficients(nv, a0, b0, a1, b1)
+    c = _coefficients(coefficients)
     mu = _check_mu(mu)
-    tp = sorted(_turning_points(mu, nv, a0, b0, a1, b1))  # ascending phi
+    tp = sorted(_turning_points(mu, c))  # ascending phi
     if len(tp) < 2:
         return None
     (phi_a, T_high), (phi_b, T_low) = tp[0], tp[-1]
     if not T_low < T_high:
         return None
-    T_fn, _ = _temperature_of_phi(mu, nv, a0, b0, a1, b1)
-    _, phi_hi = _physical_segment(b0, b1)
+    T_fn, _ = _temperature_of_phi(mu, c)
+    _, phi_hi = _physical_segment(c)
 
     def delta_G(T):
         p_swollen = _branch_phi(T, T_fn, _PHI_MIN, phi_a)
         p_collapsed = _branch_phi(T, T_fn, phi_b, phi_hi)
-        G = [free_swelling_free_energy(p ** (-1.0 / 3.0), T, mu, nv, a0, b0, a1, b1)
+        G = [free_swelling_free_energy(p ** (-1.0 / 3.0), T, mu, c)
              for p in (p_collapsed, p_swollen)]
         return G[0] - G[1]
 
@@ -528,24 +557,24 @@ class SwellingBranch:
     stable: bool
 
 
-def free_swelling_branches(mu: float, t_min: float, t_max: float, nv: float = NV_DEFAULT,
-                           a0: float = _A0, b0: float = _B0, a1: float = _A1, b1: float = _B1,
+def free_swelling_branches(mu: float, t_min: float, t_max: float,
+                           coefficients: GelCoefficients = CAI_SUO_2011,
                            n_points: int = 4000) -> list[SwellingBranch]:
-    """The free-swelling curve lambda(T) at fixed ``mu`` restricted to ``[t_min, t_max]``,
-    traced parametrically in phi (T is explicit) and split at the turning points into stable
-    (dT/dphi > 0) and unstable pieces."""
-    _validate_coefficients(nv, a0, b0, a1, b1)
+    """The free-swelling curve lambda(T) at fixed ``mu`` (kT) restricted to ``[t_min, t_max]``
+    (K), traced parametrically in phi (T is explicit) and split at the turning points into
+    stable (dT/dphi > 0) and unstable pieces of up to ``n_points`` points each."""
+    c = _coefficients(coefficients)
     mu = _check_mu(mu)
     t_min = _check_temperature(t_min, "t_min")
     t_max = _check_temperature(t_max, "t_max")
     if not t_min < t_max:
         raise ConfigError("t_max", f"{t_max:g} must be > t_min = {t_min:g}")
-    T_fn, _ = _temperature_of_phi(mu, nv, a0, b0, a1, b1)
-    lo, hi = _physical_segment(b0, b1)
-    tp = [p for p, _ in _turning_points(mu, nv, a0, b0, a1, b1)]
+    T_fn, _ = _temperature_of_phi(mu, c)
+    lo, hi = _physical_segment(c)
+    tp = [p for p, _ in _turning_points(mu, c)]
     knots = [lo] + sorted(tp) + [hi]
     branches = []
-    for p0, p1 in zip(knots[:-1], knots[1:]):
+    for p0, p1 in itertools.pairwise(knots):
         # The branch end values of T; keep the phi interval that maps into [t_min, t_max].
         stable = bool(T_fn(0.5 * (p0 + p1)) > 0 and _is_rising(T_fn, p0, p1))
         ends = []
