@@ -8,7 +8,8 @@ def neo_hookean_W(F, T, p):
     """Independent copy of the compressible neo-Hookean energy (test oracle)."""
     J = jnp.linalg.det(F)
     lnJ = jnp.log(J)
-    return 0.5 * p["mu"] * (jnp.sum(F * F) - 3 - 2 * lnJ) + 0.5 * p["lmbda"] * lnJ**2
+    return (0.5 * p["shear_modulus"] * (jnp.sum(F * F) - 3 - 2 * lnJ)
+            + 0.5 * p["lame_lambda"] * lnJ**2)
 
 
 def distort(mesh, amplitude=0.15, seed=0):
@@ -39,4 +40,4 @@ def distort(mesh, amplitude=0.15, seed=0):
 
 @pytest.fixture
 def nh_params():
-    return {"mu": 1.0, "lmbda": 10.0}
+    return {"shear_modulus": 1.0, "lame_lambda": 10.0}

@@ -119,8 +119,8 @@ def test_per_cell_modulus_and_user_energy(tmp_path):
 
         def W(F, T, p):
             J = jnp.linalg.det(F)
-            return 0.5 * p["mu"] * (jnp.sum(F * F) - 3 - 2 * jnp.log(J)) \\
-                + 0.5 * p["lmbda"] * jnp.log(J) ** 2
+            return 0.5 * p["shear_modulus"] * (jnp.sum(F * F) - 3 - 2 * jnp.log(J)) \\
+                + 0.5 * p["lame_lambda"] * jnp.log(J) ** 2
         """))
     text = BASE.replace('E = 0.05', 'E = [0.05, 0.06, 0.07, 0.08, 0.09, 0.1, 0.2, 0.3]')
     text += textwrap.dedent("""\
@@ -128,7 +128,7 @@ def test_per_cell_modulus_and_user_energy(tmp_path):
         type = "user"
         module = "my_energy.py"
         function = "W"
-        params = { mu = 0.5, lmbda = 2.0 }
+        params = { shear_modulus = 0.5, lame_lambda = 2.0 }
         """)
     model = build_model(load_config(write(tmp_path, text)))
     np.testing.assert_allclose(model.materials["passive"].E[-1], 0.3)

@@ -18,7 +18,7 @@ from hydrofold.mesh import rectangle
 from hydrofold.model import Clamp, Model
 from hydrofold.solvers import NewtonOptions, Solver
 
-PARAMS = {"mu": 1.0, "lmbda": 2.0}
+PARAMS = {"shear_modulus": 1.0, "lame_lambda": 2.0}
 AMP = 0.15
 
 

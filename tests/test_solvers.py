@@ -17,13 +17,15 @@ from hydrofold.solvers.newton import NewtonResult
 
 def linear_elastic_W(F, T, p):
     eps = 0.5 * (F + F.T) - jnp.eye(3)
-    return p["mu"] * jnp.sum(eps * eps) + 0.5 * p["lmbda"] * jnp.trace(eps) ** 2
+    return (p["shear_modulus"] * jnp.sum(eps * eps)
+            + 0.5 * p["lame_lambda"] * jnp.trace(eps) ** 2)
 
 
 @pytest.mark.parametrize("linear_solver", ["superlu", "pardiso", "amg"])
 def test_linear_problem_converges_in_one_iteration(linear_solver):
     mesh = grid([[0, 4.0], [0, 1.0]], [8, 2], "quad9")
-    model = Model(mesh, {"all": UserMaterial(linear_elastic_W, {"mu": 1.0, "lmbda": 2.0})},
+    params = {"shear_modulus": 1.0, "lame_lambda": 2.0}
+    model = Model(mesh, {"all": UserMaterial(linear_elastic_W, params)},
                   [Clamp("left"), Prescribed("right", 1, 0.3)])
     solver = Solver(System(model), NewtonOptions(tangent="exact", rtol=1e-9),
                     linear_solver=linear_solver)
@@ -33,7 +35,8 @@ def test_linear_problem_converges_in_one_iteration(linear_solver):
 
 def test_newton_converges_quadratically():
     mesh = box(1, 1, 1, 3, 3, 3, "hexahedron")
-    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 10.0})},
+    params = {"shear_modulus": 1.0, "lame_lambda": 10.0}
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, params)},
                   [Clamp("xmin"), Prescribed("xmax", 0, 0.3), Prescribed("xmax", 1, 0.1)])
     system = System(model)
     solver = Solver(system, NewtonOptions(tangent="exact", rtol=1e-13, atol=1e-14))
@@ -54,7 +57,8 @@ def test_newton_converges_quadratically():
 def test_neo_hookean_cube_benchmark_reaction():
     """The cube of benchmarks/cube.py at n = 10: two independent codes give 1.12847357."""
     mesh = box(1, 1, 1, 10, 10, 10, "hexahedron")
-    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 10.0})},
+    params = {"shear_modulus": 1.0, "lame_lambda": 10.0}
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, params)},
                   [Clamp("xmin"), Prescribed("xmax", 0, 0.5)])
     res = simulate(model, Schedule("load", 0.0, 1.0, outputs=[0.2, 0.4, 0.6, 0.8],
                                    steps=ContinuationOptions(initial_step=0.2, max_step=0.2)),
@@ -100,7 +104,8 @@ def test_continuation_reports_where_it_failed():
 
 def test_energy_decreases_over_accepted_newton_steps():
     mesh = grid([[0, 10.0], [0, 1.0]], [10, 2], "quad9")
-    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 5.0})},
+    params = {"shear_modulus": 1.0, "lame_lambda": 5.0}
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, params)},
                   [Clamp("left"), Prescribed("right", 1, 3.0)])
     system = System(model)
     energies = []
@@ -163,7 +168,8 @@ def test_pardiso_uses_a_nested_dissection_ordering():
 
 def test_tangent_at_the_same_state_is_reused():
     mesh = grid([[0, 4.0], [0, 1.0]], [4, 1], "quad9")
-    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, {"mu": 1.0, "lmbda": 2.0})},
+    params = {"shear_modulus": 1.0, "lame_lambda": 2.0}
+    model = Model(mesh, {"all": UserMaterial(neo_hookean_W, params)},
                   [Clamp("left")])
     system = System(model)
     u = np.zeros(system.n_dofs)

@@ -10,7 +10,7 @@ neo-Hookean density of ``Fe`` per unit volume of the stress-free (intermediate) 
 holds ``det Fs = (1 + e)^3`` times the reference volume, so per unit *reference* volume
 
     W(F, T) = (1 + e(T))^3 W_nh(F / (1 + e(T))),
-    W_nh(Fe) = mu/2 (I1e - 3 - 2 ln Je) + lambda/2 (ln Je)^2        (units kT/v),
+    W_nh(Fe) = G/2 (I1e - 3 - 2 ln Je) + lambda/2 (ln Je)^2         (units kT/v),
 
 stress free at ``F = (1 + e) I``. The eigenstrain depends on temperature as
 
@@ -26,8 +26,9 @@ block with eigenstrain ``e`` stretches in plane by about ``(1 + nu) e``, not ``e
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -45,10 +46,10 @@ def free_stretch(T, p):
 def eigenstrain_energy(F, T, p):
     """``W = (1 + e)^3 W_nh(F / (1 + e))`` per reference volume (kT/v); see the module docstring.
 
-    ``F`` 3x3 from the reference; ``T`` in K; ``p`` with keys ``mu``, ``lmbda`` (kT/v),
-    ``eigenstrain`` (dimensionless), ``expansion`` (1/K), ``t_ref`` (K). Where the free stretch
-    is not positive the energy is evaluated at stretch 1 (finite; rejected by
-    :func:`eigenstrain_admissible`)."""
+    ``F`` 3x3 from the reference; ``T`` in K; ``p`` with keys ``shear_modulus`` (G) and
+    ``lame_lambda`` (lambda) in kT/v, ``eigenstrain`` (dimensionless), ``expansion`` (1/K),
+    ``t_ref`` (K). Where the free stretch is not positive the energy is evaluated at stretch 1
+    (finite; rejected by :func:`eigenstrain_admissible`)."""
     stretch = free_stretch(T, p)
     stretch = jnp.where(stretch > 0.0, stretch, 1.0)
     return stretch**3 * neo_hookean_energy(F / stretch, T, p)
@@ -110,9 +111,10 @@ class EigenstrainNeoHookean:
         return float(e) if e.ndim == 0 else e
 
     def parameters(self) -> Mapping[str, Any]:
-        mu, lam = lame_from_young(self.E, float(self.nu))
-        return {"mu": mu, "lmbda": lam, "eigenstrain": self.eigenstrain,
-                "expansion": self.expansion, "t_ref": float(self.reference_temperature)}
+        shear_modulus, lame_lambda = lame_from_young(self.E, float(self.nu))
+        return {"shear_modulus": shear_modulus, "lame_lambda": lame_lambda,
+                "eigenstrain": self.eigenstrain, "expansion": self.expansion,
+                "t_ref": float(self.reference_temperature)}
 
     def energy_fn(self):
         return eigenstrain_energy

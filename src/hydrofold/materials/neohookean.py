@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -14,11 +15,13 @@ from .invariants import IsotropicEnergy
 
 
 def lame_from_young(E, nu):
-    """(shear modulus mu, Lame lambda) from Young's modulus and Poisson's ratio."""
+    """``(shear_modulus, lame_lambda)`` (units of ``E``) from Young's modulus ``E`` (a float or
+    an array) and Poisson's ratio ``nu``: ``G = E / (2 (1 + nu))``,
+    ``lambda = E nu / ((1 + nu)(1 - 2 nu))``."""
     E = np.asarray(E, dtype=float)
-    mu = E / (2.0 * (1.0 + nu))
-    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-    return mu, lam
+    shear_modulus = E / (2.0 * (1.0 + nu))
+    lame_lambda = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    return shear_modulus, lame_lambda
 
 
 def _safe_log(J):
@@ -28,26 +31,28 @@ def _safe_log(J):
 
 
 def _neo_hookean_isochoric(I1, I2, J, T, p):
-    """mu/2 (I1 - 3 - 2 ln J)."""
-    return 0.5 * p["mu"] * (I1 - 3.0 - 2.0 * _safe_log(J))
+    """G/2 (I1 - 3 - 2 ln J), G = p["shear_modulus"]."""
+    return 0.5 * p["shear_modulus"] * (I1 - 3.0 - 2.0 * _safe_log(J))
 
 
 def _neo_hookean_volumetric(I1, I2, J, T, p):
-    """lambda/2 (ln J)^2."""
-    return 0.5 * p["lmbda"] * _safe_log(J) ** 2
+    """lambda/2 (ln J)^2, lambda = p["lame_lambda"]."""
+    return 0.5 * p["lame_lambda"] * _safe_log(J) ** 2
 
 
 def _neo_hookean(I1, I2, J, T, p):
-    """mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2."""
+    """G/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2."""
     return _neo_hookean_isochoric(I1, I2, J, T, p) + _neo_hookean_volumetric(I1, I2, J, T, p)
 
 
-#: W = mu/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2 per reference volume, I1 = tr(F^T F),
-#: J = det F; ``p["mu"]`` and ``p["lmbda"]`` in kT/v. Temperature does not enter (the passive
-#: polymers are inert). Defined for J > 0 (guarded so that an inadmissible state gives a finite
-#: number; the assembly rejects such states before using it). Called as ``W(F, T, p)``.
+#: W = G/2 (I1 - 3 - 2 ln J) + lambda/2 (ln J)^2 per reference volume, I1 = tr(F^T F),
+#: J = det F; the shear modulus G = ``p["shear_modulus"]`` and the Lame constant
+#: lambda = ``p["lame_lambda"]`` in kT/v (floats, or per cell). Temperature does not enter (the
+#: passive polymers are inert). Defined for J > 0 (guarded so that an inadmissible state gives
+#: a finite number; the assembly rejects such states before using it). Called as
+#: ``W(F, T, p)``.
 neo_hookean_energy = IsotropicEnergy(_neo_hookean)
-#: The shear part mu/2 (I1 - 3 - 2 ln J) of :data:`neo_hookean_energy`.
+#: The shear part G/2 (I1 - 3 - 2 ln J) of :data:`neo_hookean_energy`.
 neo_hookean_isochoric_energy = IsotropicEnergy(_neo_hookean_isochoric)
 #: The volumetric part lambda/2 (ln J)^2 of :data:`neo_hookean_energy`.
 neo_hookean_volumetric_energy = IsotropicEnergy(_neo_hookean_volumetric)
@@ -72,8 +77,9 @@ class NeoHookean:
                               "(-1, 0.5)")
 
     def parameters(self) -> Mapping[str, Any]:
-        mu, lam = lame_from_young(self.E, float(self.nu))
-        return {"mu": mu, "lmbda": lam}
+        """``{"shear_modulus", "lame_lambda"}`` (kT/v) from ``E`` and ``nu``."""
+        shear_modulus, lame_lambda = lame_from_young(self.E, float(self.nu))
+        return {"shear_modulus": shear_modulus, "lame_lambda": lame_lambda}
 
     def energy_fn(self):
         return neo_hookean_energy
