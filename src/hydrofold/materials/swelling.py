@@ -168,14 +168,14 @@ def _network_potential(case: str) -> Callable:
     """``Nv e(phi)`` of a case as a scalar function ``(phi, fixed, nv)``: d/dJd of Wd's
     network term along the case's family of states, at Jd = 1/phi."""
     if case == FREE:            # Fd = s I: Jd = s^3, I1d = 3 s^2
-        def I1d(Jd, fixed):
+        def I1d(Jd, fixed):  # noqa: N802 (the invariant I1d, as in the docs)
             return 3.0 * Jd ** (2.0 / 3.0)
     elif case == CONSTRAINED:   # Fd = diag(l0, l0, s): Jd = l0^2 s
-        def I1d(Jd, fixed):
+        def I1d(Jd, fixed):  # noqa: N802 (the invariant I1d, as in the docs)
             s = Jd / (fixed * fixed)
             return 2.0 * fixed * fixed + s * s
     else:                       # plane strain, Fd = diag(s, s, l0): Jd = l0 s^2
-        def I1d(Jd, fixed):
+        def I1d(Jd, fixed):  # noqa: N802 (the invariant I1d, as in the docs)
             return 2.0 * Jd / fixed + fixed * fixed
 
     def potential(phi, fixed, nv):
@@ -529,7 +529,7 @@ def maxwell_temperature(mu: float, coefficients: GelCoefficients = CAI_SUO_2011
     T_fn, _ = _temperature_of_phi(mu, c)
     _, phi_hi = _physical_segment(c)
 
-    def delta_G(T):
+    def delta_G(T):  # noqa: N802 (the free-energy difference, as in the docs)
         p_swollen = _branch_phi(T, T_fn, _PHI_MIN, phi_a)
         p_collapsed = _branch_phi(T, T_fn, phi_b, phi_hi)
         G = [free_swelling_free_energy(p ** (-1.0 / 3.0), T, mu, c)
