@@ -21,8 +21,7 @@ from ..materials.gel import PNIPAMGel
 from ..mesh import read_mesh
 from ..model import Clamp, ContactOptions, Gravity, Model, Prescribed
 from ..solvers import ContinuationOptions, NewtonOptions, Schedule, pardiso_available
-from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule
-from ..structures._common import label_of
+from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule, label_of
 from .config import (STEP_KEYS, ClampSection, GelSection, NeoHookeanSection, RunConfig,
                      did_you_mean, listing)
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+from ._common import label_of, make_material
 from .beams import hinged_beam, layered_beam, parallel_beams, piece_mesh
 from .plates import block_mesh_2d, box_net, extrude, starfish
 from .presets import bilayer, box, figure_eight, heart, heart_gravity, hinged_square
@@ -32,5 +33,5 @@ BUILDERS: dict[str, Callable[..., Structure]] = {
 __all__ = ["BUILDERS", "BeamGeometry", "BoxNetGeometry", "Geometry", "HingedBeamGeometry",
            "MeshGeometry", "ParallelBeamsGeometry", "StarGeometry", "Structure", "bilayer",
            "block_mesh_2d", "box", "box_net", "default_schedule", "extrude", "figure_eight",
-           "heart", "heart_gravity", "hinged_beam", "hinged_square", "layered_beam",
-           "parallel_beams", "piece_mesh", "starfish"]
+           "heart", "heart_gravity", "hinged_beam", "hinged_square", "label_of", "layered_beam",
+           "make_material", "parallel_beams", "piece_mesh", "starfish"]
