@@ -374,3 +374,15 @@ def test_the_documented_example_is_valid(monkeypatch):
     built = build_structure(cfg)
     assert built.materials["polymer"].E == 0.05 and built.model.contact.enabled
     assert schedule(cfg, built).outputs == (296.0, 293.0)
+
+
+def test_user_material_kind_colours_it(tmp_path):
+    (tmp_path / "energy.py").write_text(
+        "def W(F, T, p):\n    return p['c'] * ((F * F).sum() - 3.0)\n")
+    text = BASE + ('[materials.gel]\ntype = "user"\nmodule = "energy.py"\nfunction = "W"\n'
+                   'params = { c = 0.01 }\nkind = "gel"\n')
+    built = build_structure(load_config(write(tmp_path, text)))
+    assert built.kinds == {"passive": "polymer", "gel": "gel"}
+    with pytest.raises(RunFileError) as info:
+        load_config(write(tmp_path, text.replace('kind = "gel"', 'kind = "rubber"')))
+    assert info.value.field == "materials.gel.kind"

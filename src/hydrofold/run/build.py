@@ -40,7 +40,7 @@ def _material(cfg: RunConfig, region: str, sec):
             return PNIPAMGel.pnipam(name=region, **overrides)
         energy, admissible = cfg._user[region]
         return UserMaterial(energy, {k: arr(v) for k, v in sec.params.items()}, name=region,
-                            admissible=admissible, density=sec.density)
+                            admissible=admissible, density=sec.density, kind=sec.kind)
     except ConfigError as exc:
         field = exc.field if exc.field.startswith("materials.") else f"materials.{exc.field}"
         raise cfg.error(field, exc.message) from None

@@ -209,6 +209,7 @@ class UserSection(_Section):
     params: dict[str, Numbers(scalar_ok=True)] = {}
     admissible: str | None = None
     density: NonNegative = 0.0
+    kind: Literal["gel", "polymer", "user"] = "user"
 
 
 MaterialSection = Annotated[Union[NeoHookeanSection, GelSection, UserSection],
