@@ -21,7 +21,8 @@ from .errors import ConfigError, ConvergenceError, HydrofoldError
 from .run import RunFileError
 
 #: Library field names of inputs that the command line takes as arguments.
-FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy"}
+FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy",
+         "overrides": "--set", "scheduler": "--scheduler", "workers": "--workers"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,8 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
-        text = str(exc) if isinstance(exc, RunFileError) else \
-            f"{FLAGS.get(exc.field, exc.field)}: {exc.message}"
+        if isinstance(exc, RunFileError):
+            origin = FLAGS.get(exc.origin, exc.origin)
+            text = f"{exc.source}: {exc.field}: {exc.message}" + (
+                f" (from {origin} {exc.override})" if exc.override else "")
+        else:
+            text = f"{FLAGS.get(exc.field, exc.field)}: {exc.message}"
         print(f"hydrofold {args.command}: error: {text}", file=sys.stderr)
         return 2
     except ConvergenceError as exc:

@@ -26,6 +26,7 @@ from ..structures.structure import (BeamGeometry, BoxNetGeometry, HingedBeamGeom
                                     ParallelBeamsGeometry, StarGeometry, Structure)
 
 __all__ = [
+    "MEASURE_UNITS",
     "boundary_primitives",
     "measure",
     "min_surface_distance",
@@ -169,7 +170,9 @@ def _hinged_measures(geometry: HingedBeamGeometry, mesh: Mesh, u: np.ndarray
     panel_mid = [0.5 * (edges[2 * k] + edges[2 * k + 1]) for k in range(len(hinges) + 1)]
     rot = [float(np.interp(xm, x_st, theta)) for xm in panel_mid]
     out: dict[str, Any] = {"hinge_angles_deg": [b - a for a, b in itertools.pairwise(rot)],
-                           "panel_rotations_deg": rot}
+                           "panel_rotations_deg": rot,
+                           # the angle between the first and the last panel
+                           "fold_angle_deg": rot[-1] - rot[0]}
     positions = [p for p, _, _ in hinges]
     side = float(np.mean(np.diff(positions))) if len(positions) > 1 else length
     out["side"] = side
@@ -304,6 +307,27 @@ def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]
 
 
 # ------------------------------------------------------------------------------ dispatch
+#: The unit of each shape measure: ``"deg"`` (angles), ``"length"`` (the geometry's length
+#: unit), ``"1"`` (a ratio) or ``""`` (not a number: a flag or a name). A list or a table of
+#: values has the unit of its entries.
+MEASURE_UNITS: dict[str, str] = {
+    "structure": "", "intersecting": "", "opposite_senses": "",
+    "min_surface_distance": "length", "height": "length", "width": "length",
+    "side": "length", "end_gap": "length", "tip_heights": "length",
+    "tip_height_mean": "length",
+    "end_rotations_deg": "deg", "end_rotation_deg": "deg", "segment_turn_deg": "deg",
+    "lower_tip_rotation_deg": "deg", "upper_tip_rotation_deg": "deg",
+    "hinge_angles_deg": "deg", "panel_rotations_deg": "deg", "fold_angle_deg": "deg",
+    "tip_angles_deg": "deg", "panel_angles_deg": "deg", "wall_angle_error_deg": "deg",
+    "lid_tilt_deg": "deg",
+    "symmetry_error_relative": "1", "tip_distance_relative": "1",
+    "lower_closure_relative": "1", "upper_closure_relative": "1",
+    "tip_separation_relative": "1", "end_gap_relative": "1",
+    "tip_height_spread_relative": "1", "tip_height_relative": "1",
+    "closure_gaps_relative": "1", "closure_relative": "1",
+}
+
+
 def measure(structure: Structure, displacement: np.ndarray,
             surface_distance: bool = True) -> dict[str, Any]:
     """Shape measures of ``structure`` (a :class:`~hydrofold.structures.structure.Structure`)

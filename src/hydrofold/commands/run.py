@@ -8,9 +8,10 @@ kept and the summary says where and why), 2 bad input, 130 interrupted (``--resu
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 
-from ..run import ProgressReporter, resolve_run_file
+from ..run import ProgressReporter, parse_override, resolve_run_file
 from ..run import run as run_file
 
 
@@ -23,6 +24,21 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     p.add_argument("--smoke", action="store_true",
                    help="the builder's smoke size (a fast check that everything runs)")
+    add_set_argument(p)
+
+
+def add_set_argument(p: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (repeatable): override a run-file key."""
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   dest="overrides",
+                   help="override a run-file key, e.g. --set structure.E_ends=0.1 --set "
+                        "schedule.stop='10 degC' (VALUE is TOML; plain text is a string); "
+                        "repeatable")
+
+
+def overrides_of(args) -> dict:
+    """The ``--set`` arguments as {key: value} (a later --set of a key wins)."""
+    return dict(parse_override(text) for text in args.overrides or ())
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -42,8 +58,10 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def execute(source, args, again: str) -> int:
     """Run ``source`` (a path or a RunConfig) with the CLI arguments; report; exit code."""
+    overrides = overrides_of(args)
     summary = run_file(source, args.out, resume=args.resume,
-                       progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke)
+                       progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke,
+                       overrides=overrides)
     for text in summary.data.get("warnings", []):
         print(f"hydrofold {args.command}: warning: {text}", file=sys.stderr)
     if summary.status == "completed":
@@ -53,6 +71,7 @@ def execute(source, args, again: str) -> int:
         return summary.exit_code
     if args.smoke:
         again += " --smoke"
+    again += "".join(f" --set {shlex.quote(text)}" for text in args.overrides or ())
     hint = f"; continue with: {again} --resume" if summary.status == "interrupted" else \
         f"; converged steps are kept in {summary.out_dir}"
     print(f"hydrofold {args.command}: {summary.message}{hint}", file=sys.stderr)

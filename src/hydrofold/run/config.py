@@ -16,7 +16,15 @@ TOML               Python
 ``[schedule]``     :class:`~hydrofold.solvers.Schedule` + ``ContinuationOptions``
 ``[solver]``       :class:`~hydrofold.solvers.NewtonOptions` + the linear solver name
 ``[output]``       what the runner writes besides ``result.xdmf`` and ``summary.json``
+``[units]``        the model's units (:class:`hydrofold.units.UnitSystem`): length, v, T of kT/v
+``[sweep]``        a design sweep (``hydrofold sweep``; read by :mod:`hydrofold.run.sweep_spec`)
 =================  ==========================================================================
+
+Every dimensional value may be a quantity string (``"25 degC"``, ``"200 kPa"``, ``"50 um"``):
+it is converted to the model's units (:mod:`hydrofold.units`) before the ranges are checked, so
+the same one-line errors apply; a bare number keeps the model's unit (K, kT/v, the geometry's
+length). ``overrides`` (``hydrofold run --set KEY=VALUE``) are applied to the parsed file first
+(:mod:`hydrofold.run.overrides`).
 
 :func:`load_config` reads and checks the file (types, ranges, unknown keys, builder name and
 parameters, files, user energies). Building the structure from it, the schedule, the Newton
@@ -27,7 +35,6 @@ the file, the field as a dotted path (``materials.centre.E``) and what is allowe
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import importlib.util
 import inspect
@@ -37,141 +44,52 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Mapping, Union
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr,
-                      ValidationError, model_validator)
+from pydantic import (BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError,
+                      ValidationInfo, model_validator)
 from pydantic_core import PydanticCustomError
 
 from .._jax import jnp
 from ..errors import ConfigError
 from ..structures import BUILDERS
+from ..structures.dimensions import PARAMETER_KINDS
+from ..units import QuantityError, UnitSystem, is_quantity_text
+from .overrides import apply_overrides, override_of
+from .schema import (Conversion, In, Integer, NonNegative, Number, Numbers, Positive, Real,
+                     RunFileError, UnitsSection, _kind, _Section, did_you_mean, listing,
+                     unit_system)
 
 __all__ = ["STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
            "did_you_mean", "listing", "load_config"]
 
 
-class RunFileError(ConfigError):
-    """A :class:`ConfigError` located in a run file: ``str()`` is ``"FILE: field: message"``.
-
-    Attributes ``source`` (the file, or ``<dict>``), ``field`` (dotted path) and ``message``.
-    """
-
-    def __init__(self, source: str, field: str, message: str):
-        super().__init__(field, message)
-        self.source = str(source)
-        self.args = (f"{self.source}: {field}: {message}",)
-
-
-def did_you_mean(word: str, choices) -> str:
-    """`` (did you mean 'x'?)`` for the choice closest to ``word``, or an empty string."""
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def listing(choices) -> str:
-    """The choices, sorted, comma separated (``(none)`` if there are none)."""
-    return ", ".join(sorted(str(c) for c in choices)) or "(none)"
-
-
-# --------------------------------------------------------------------------- scalar types
-def _range_text(low, high, low_incl, high_incl) -> str:
-    lo = "-inf" if low is None else f"{low:g}"
-    hi = "inf" if high is None else f"{high:g}"
-    return (("[" if low is not None and low_incl else "(") + f"{lo}, {hi}"
-            + ("]" if high is not None and high_incl else ")"))
-
-
-def _kind(value: Any) -> str:
-    return {bool: "a boolean", str: "a string", list: "an array", dict: "a table"}.get(
-        type(value), type(value).__name__)
-
-
-def _number_check(low=None, high=None, low_incl=False, high_incl=False, integer=False,
-                  array=False, scalar_ok=False, length=None):
-    """A pydantic validator of a number (or an array of numbers) in a range."""
-    allowed = _range_text(low, high, low_incl, high_incl)
-    what = "an integer" if integer else "a number"
-
-    def one(value):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-                integer and not isinstance(value, int)):
-            raise PydanticCustomError("type", "expected {what} in {allowed}, got {got}",
-                                      {"what": what, "allowed": allowed,
-                                       "got": f"{value!r} ({_kind(value)})"})
-        v = int(value) if integer else float(value)
-        ok = math.isfinite(v) and (low is None or (v >= low if low_incl else v > low)) and \
-            (high is None or (v <= high if high_incl else v < high))
-        if not ok:
-            raise PydanticCustomError("range", "{value} is outside the allowed range {allowed}",
-                                      {"value": f"{v:g}", "allowed": allowed})
-        return v
-
-    def many(value):
-        if scalar_ok and not isinstance(value, list):
-            return one(value)
-        if not isinstance(value, list) or not value or len(value) != (length or len(value)):
-            n = f"an array of {length or ''} numbers".replace("  ", " ")
-            raise PydanticCustomError("type", "expected {n}{alt}, got {got}",
-                                      {"n": n, "alt": " or a number" if scalar_ok else "",
-                                       "got": f"{value!r} ({_kind(value)})"})
-        out = []
-        for i, v in enumerate(value):
-            try:
-                out.append(one(v))
-            except PydanticCustomError as exc:
-                raise PydanticCustomError("item", "entry {i}: {msg}",
-                                          {"i": i, "msg": exc.message()}) from None
-        return out
-    return many if array else one
-
-
-def Number(low=None, high=None, low_incl=False, high_incl=False):  # noqa: N802 (a type)
-    """A finite float (TOML int or float, not bool) in the given range."""
-    return Annotated[float, PlainValidator(_number_check(low, high, low_incl, high_incl))]
-
-
-def Integer(low=None, high=None):  # noqa: N802
-    return Annotated[int, PlainValidator(_number_check(low, high, True, True, integer=True))]
-
-
-def Numbers(low=None, high=None, length=None, scalar_ok=False):  # noqa: N802
-    """A non-empty array of finite floats in (low, high) (or one float if ``scalar_ok``)."""
-    return Annotated[Any, PlainValidator(_number_check(low, high, array=True, length=length,
-                                                       scalar_ok=scalar_ok))]
-
-
-Positive = Number(0.0)
-NonNegative = Number(0.0, low_incl=True)
-Real = Number()
-
-
-# --------------------------------------------------------------------------- sections
-class _Section(BaseModel):
-    """Strict, frozen, no unknown keys (with a did-you-mean)."""
-
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _known_keys(cls, data):
-        if isinstance(data, dict) and cls.model_config.get("extra") == "forbid":
-            allowed = list(cls.model_fields)
-            for key in data:
-                if key not in allowed:
-                    raise PydanticCustomError(
-                        "unknown_key", "unknown key{hint}; allowed: {allowed}",
-                        {"key": key, "hint": did_you_mean(key, allowed),
-                         "allowed": listing(allowed)})
-        elif not isinstance(data, dict):
-            raise PydanticCustomError("type", "expected a table, got {got}",
-                                      {"got": f"{data!r} ({_kind(data)})"})
-        return data
-
-
 class StructureSection(_Section):
-    """``builder`` plus the builder's keyword arguments (checked against its signature)."""
+    """``builder`` plus the builder's keyword arguments (checked against its signature;
+    quantity strings converted by :data:`~hydrofold.structures.dimensions.PARAMETER_KINDS`)."""
 
     model_config = ConfigDict(extra="allow", strict=True, frozen=True)
     builder: str
+
+    @model_validator(mode="before")
+    @classmethod
+    def _quantities(cls, data, info: ValidationInfo):
+        if not isinstance(data, dict):
+            return data
+        conversion = (info.context or {}).get("units") or Conversion(UnitSystem())
+        out = dict(data)
+        for key, value in data.items():
+            kind = PARAMETER_KINDS.get(key)
+            if kind is None or key == "builder":
+                continue
+            if kind == "material":
+                if not is_quantity_text(value):
+                    continue
+                kind = "stress"
+            try:
+                out[key] = conversion.value(value, kind, key)
+            except QuantityError as exc:
+                raise PydanticCustomError("quantity", "{msg}",
+                                          {"msg": exc.message, "key": key}) from None
+        return out
 
     def params(self) -> dict[str, Any]:
         return dict(self.model_extra or {})
@@ -181,25 +99,28 @@ class MeshSection(_Section):
     file: str
 
 
+Density = Annotated[NonNegative, In("density")]
+
+
 class NeoHookeanSection(_Section):
     type: Literal["neo-hookean"]
-    E: Numbers(0.0, scalar_ok=True)
+    E: Annotated[Numbers(0.0, scalar_ok=True), In("stress")]
     nu: Number(-1.0, 0.5) = 0.3
-    density: NonNegative = 0.0
+    density: Density = 0.0
 
 
 class GelSection(_Section):
     type: Literal["gel"]
-    nv: Positive | None = None
+    nv: Annotated[Positive, In("stress")] | None = None
     lambda0: Number(1.0) | None = None
     a0: Real | None = None
-    b0: Real | None = None
+    b0: Annotated[Real, In("inverse_temperature")] | None = None
     a1: Real | None = None
-    b1: Real | None = None
-    mu: Real | None = None
-    reference_temperature: Positive | None = None
+    b1: Annotated[Real, In("inverse_temperature")] | None = None
+    mu: Annotated[Real, In("energy")] | None = None
+    reference_temperature: Annotated[Positive, In("temperature")] | None = None
     entropic_factor: bool | None = None
-    density: NonNegative | None = None
+    density: Density | None = None
 
 
 class UserSection(_Section):
@@ -208,7 +129,7 @@ class UserSection(_Section):
     function: str
     params: dict[str, Numbers(scalar_ok=True)] = {}
     admissible: str | None = None
-    density: NonNegative = 0.0
+    density: Density = 0.0
     kind: Literal["gel", "polymer", "user"] = "user"
 
 
@@ -226,7 +147,7 @@ class PrescribedSection(_Section):
     type: Literal["prescribed"]
     region: str
     component: Integer(0, 2)
-    value: Real
+    value: Annotated[Real, In("length")]
 
 
 ConstraintSection = Annotated[Union[ClampSection, PrescribedSection],
@@ -234,15 +155,26 @@ ConstraintSection = Annotated[Union[ClampSection, PrescribedSection],
 
 
 class GravitySection(_Section):
-    acceleration: Numbers()
-    density: dict[str, NonNegative] | None = None
+    acceleration: Annotated[Numbers(), In("acceleration")]
+    density: dict[str, Density] | None = None
+
+
+def _floor_lengths(value, info: ValidationInfo):
+    """The floor's point is a length, its normal a direction."""
+    if isinstance(value, list) and value and isinstance(value[0], list):
+        conversion = (info.context or {}).get("units") or Conversion(UnitSystem())
+        try:
+            return [conversion.value(value[0], "length"), *value[1:]]
+        except QuantityError as exc:
+            raise PydanticCustomError("quantity", "{msg}", {"msg": exc.message}) from None
+    return value
 
 
 class ContactSection(_Section):
     enabled: bool = True
-    dhat: Positive | None = None
+    dhat: Annotated[Positive, In("length")] | None = None
     stiffness: Positive | None = None
-    floor: list[Numbers()] | None = None
+    floor: Annotated[list[Numbers()], BeforeValidator(_floor_lengths)] | None = None
     ccd_tolerance: Positive | None = None
     ccd_max_iterations: Integer(1) | None = None
     dhat_relative: Positive | None = None
@@ -252,13 +184,13 @@ class ScheduleSection(_Section):
     """Every key optional: given keys override the builder's default schedule."""
 
     parameter: Literal["temperature", "load"] | None = None
-    start: Real | None = None
-    stop: Real | None = None
-    outputs: list[Real] | None = None
-    temperature: Positive | None = None
-    initial_step: Positive | None = None
-    min_step: Positive | None = None
-    max_step: Positive | None = None
+    start: Annotated[Real, In("schedule_value")] | None = None
+    stop: Annotated[Real, In("schedule_value")] | None = None
+    outputs: Annotated[list[Real], In("schedule_value")] | None = None
+    temperature: Annotated[Positive, In("temperature")] | None = None
+    initial_step: Annotated[Positive, In("schedule_step")] | None = None
+    min_step: Annotated[Positive, In("schedule_step")] | None = None
+    max_step: Annotated[Positive, In("schedule_step")] | None = None
     grow: Number(1.0, low_incl=True) | None = None
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
@@ -298,21 +230,49 @@ class RunConfig(_Section):
     schedule: ScheduleSection = ScheduleSection()
     solver: SolverSection = SolverSection()
     output: OutputSection = OutputSection()
+    units: UnitsSection | None = None
+    sweep: dict[str, Any] | None = None  # checked by hydrofold.run.sweep_spec
 
     _source: str = PrivateAttr("<dict>")
     _base_dir: Path = PrivateAttr(Path("."))
     _user: dict = PrivateAttr(default_factory=dict)  # region -> (energy, admissible)
+    _overrides: dict = PrivateAttr(default_factory=dict)  # dotted key -> value as given
+    _origin: str = PrivateAttr("overrides")
+    _units: UnitSystem = PrivateAttr(default_factory=UnitSystem)
+    _units_used: dict = PrivateAttr(default_factory=dict)  # kind -> units as written
+    _raw: dict = PrivateAttr(default_factory=dict)  # the file's dict before the overrides
 
     @property
     def source(self) -> str:
         return self._source
 
     @property
+    def overrides(self) -> dict[str, Any]:
+        """The overridden keys and their values as given (``hydrofold run --set``)."""
+        return dict(self._overrides)
+
+    @property
+    def unit_system(self) -> UnitSystem:
+        """The :class:`~hydrofold.units.UnitSystem` of the file's ``[units]``."""
+        return self._units
+
+    @property
+    def units_used(self) -> dict[str, list[str]]:
+        """Kind -> the units the file (and its overrides) wrote quantities in."""
+        return {k: list(v) for k, v in self._units_used.items()}
+
+    @property
+    def raw(self) -> dict[str, Any]:
+        """The run file's dict as read, before the overrides."""
+        return dict(self._raw)
+
+    @property
     def base_dir(self) -> Path:
         return self._base_dir
 
-    def error(self, field: str, message: str) -> RunFileError:
-        return RunFileError(self._source, field, message)
+    def error(self, field: str, message: str, kind: str = "") -> RunFileError:
+        return RunFileError(self._source, field, message, override_of(field, self._overrides),
+                            self._origin, kind)
 
 
 # --------------------------------------------------------------------------- errors
@@ -334,7 +294,9 @@ def _dotted(loc: tuple, data: Any) -> str:
 _TAGS = {"materials": "'gel', 'neo-hookean', 'user'", "constraints": "'clamp', 'prescribed'"}
 
 
-def _from_validation(exc: ValidationError, data: dict, source: str) -> RunFileError:
+def _from_validation(exc: ValidationError, data: dict, source: str,
+                     overrides: Mapping[str, Any] = {}, origin: str = "overrides"
+                     ) -> RunFileError:
     errors = exc.errors()
     err = errors[0]
     field = _dotted(err["loc"], data)
@@ -352,19 +314,25 @@ def _from_validation(exc: ValidationError, data: dict, source: str) -> RunFileEr
     elif kind == "union_tag_not_found":
         field = f"{field}.type"
         message = "required key is missing; allowed: " + _TAGS.get(str(err["loc"][0]), "?")
-    elif kind in ("type", "range", "item"):
+    elif kind in ("type", "range", "item", "quantity"):
+        if kind == "quantity" and ctx.get("key"):
+            field = f"{field}.{ctx['key']}" if field else str(ctx["key"])
         message = err["msg"]
     else:
         msg = err["msg"]
         message = f"{msg[:1].lower()}{msg[1:]}, got {err.get('input')!r}"
     if len(errors) > 1:
         message += f" (and {len(errors) - 1} more error{'s' if len(errors) > 2 else ''})"
-    return RunFileError(source, field or "(top level)", message)
+    field = field or "(top level)"
+    return RunFileError(source, field, message, override_of(field, overrides), origin,
+                        "unknown_key" if kind == "unknown_key" else "")
 
 
 # --------------------------------------------------------------------------- loading
-def load_config(path: str | Path) -> RunConfig:
-    """Read and validate a run file (see the module docstring)."""
+def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None,
+                origin: str = "overrides") -> RunConfig:
+    """Read and validate a run file (see the module docstring), with ``overrides`` (dotted
+    key -> value, :mod:`hydrofold.run.overrides`) applied first."""
     path = Path(path)
     if not path.is_file():
         raise RunFileError(str(path), "FILE", "no such file" if not path.exists()
@@ -376,20 +344,46 @@ def load_config(path: str | Path) -> RunConfig:
         raise RunFileError(str(path), "(syntax)", f"invalid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise RunFileError(str(path), "FILE", f"cannot read: {exc}") from None
-    return config_from_dict(data, source=str(path), base_dir=path.parent)
+    return config_from_dict(data, source=str(path), base_dir=path.parent,
+                            overrides=overrides, origin=origin)
 
 
 def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
-                     base_dir: str | Path = ".") -> RunConfig:
+                     base_dir: str | Path = ".", overrides: Mapping[str, Any] | None = None,
+                     origin: str = "overrides") -> RunConfig:
     """Validate a run-file dict (the parsed TOML) and check builder, files and user
-    energies. ``source`` labels error messages; relative paths refer to ``base_dir``."""
-    data = dict(data)
+    energies. ``source`` labels error messages; relative paths refer to ``base_dir``.
+    ``overrides`` (dotted key -> value) are set first; errors about them say so (``origin``:
+    where they came from). Quantity strings are converted with the file's ``[units]``."""
+    raw = dict(data)
+    overrides = dict(overrides or {})
     try:
-        cfg = RunConfig.model_validate(data)
+        data = apply_overrides(raw, overrides)
+    except ConfigError as exc:
+        raise RunFileError(source, exc.field, exc.message, exc.field, origin) from None
+    try:
+        units_section = UnitsSection.model_validate(data.get("units") or {}) \
+            if isinstance(data.get("units"), dict) else None
+        system = unit_system(units_section)
     except ValidationError as exc:
-        raise _from_validation(exc, data, source) from None
+        raise _from_validation(exc, {"units": data.get("units")}, source, overrides,
+                               origin) from None
+    except QuantityError as exc:
+        raise RunFileError(source, exc.field, exc.message, override_of(exc.field, overrides),
+                           origin) from None
+    conversion = Conversion(system)
+    try:
+        cfg = RunConfig.model_validate(data, context={"units": conversion})
+    except ValidationError as exc:
+        # locate errors in [units] by their own path too
+        raise _from_validation(exc, data, source, overrides, origin) from None
     cfg._source = source
     cfg._base_dir = Path(base_dir)
+    cfg._overrides = overrides
+    cfg._origin = origin
+    cfg._units = system
+    cfg._units_used = conversion.used
+    cfg._raw = raw
     if (cfg.structure is None) == (cfg.mesh is None):
         raise cfg.error("structure", "give exactly one of [structure] (a builder) and [mesh] "
                         "(a mesh file)")
@@ -413,7 +407,8 @@ def _check_builder(cfg: RunConfig) -> None:
     known = BUILDERS
     if name not in known:
         raise cfg.error("structure.builder", f"unknown builder {name!r}"
-                        f"{did_you_mean(name, known)}; allowed: {listing(known)}")
+                        f"{did_you_mean(name, known)}; allowed: {listing(known)}",
+                        "unknown_key")
     sig = inspect.signature(known[name])
     params = cfg.structure.params()
     if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
@@ -423,7 +418,8 @@ def _check_builder(cfg: RunConfig) -> None:
     for key, value in params.items():
         if key not in accepted:
             raise cfg.error(f"structure.{key}", f"unknown parameter of builder {name!r}"
-                            f"{did_you_mean(key, accepted)}; allowed: {listing(accepted)}")
+                            f"{did_you_mean(key, accepted)}; allowed: {listing(accepted)}",
+                            "unknown_key")
         kind = _simple_kind(sig.parameters[key])
         if kind is not None and not _KINDS[kind][0](value):
             raise cfg.error(f"structure.{key}", f"expected {_KINDS[kind][1]}, got {value!r} "
@@ -513,6 +509,10 @@ def config_hash(cfg: RunConfig) -> str:
     change, e.g. to get past a failed step)."""
     data = cfg.model_dump(mode="json", exclude_unset=True)
     data.pop("output", None)
+    data.pop("sweep", None)  # a case of a sweep is the run of its values, not of the sweep
+    if isinstance(data.get("units"), dict):
+        data["units"].pop("report", None)  # how numbers are reported, not what they are
+
     data["solver"] = {k: v for k, v in data.get("solver", {}).items()
                       if k == "volumetric_integration"}
     data["schedule"] = {k: v for k, v in data.get("schedule", {}).items()

@@ -36,7 +36,9 @@ from ..model import Clamp
 from ..solvers import ContinuationState, Schedule, StepState, pardiso_available
 from ..structures import Structure
 from ..viz import make_gif, plot_deformed_2d, plot_deformed_3d
-from .config import RunConfig, config_hash
+from .config import STEP_KEYS, RunConfig, config_hash
+from .overrides import changed_keys
+from .report import summary_report, units_entry
 
 __all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "SERIES", "SUMMARY", "RunFolder",
            "RunSummary", "clear_outputs", "material_type", "read_resume", "run_log"]
@@ -131,6 +133,16 @@ def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
         raise ConfigError("resume", f"cannot read {out / SUMMARY}: {exc}") from None
     if summary.get("config_hash") != config_hash(cfg) or \
             bool(summary.get("smoke")) != bool(smoke):
+        before, now = summary.get("overrides") or {}, cfg.overrides
+        changed = [k for k in changed_keys(before, now) if not _may_change(k)]
+        if changed:
+            def shown(values, key):
+                return repr(values[key]) if key in values else "not set"
+            diff = "; ".join(f"{k}: {shown(before, k)} then, {shown(now, k)} now"
+                             for k in changed)
+            raise ConfigError("resume", f"{str(out)!r} holds a run with other overrides "
+                              f"({diff}); resume with the same overrides or use a new "
+                              "output folder")
         raise ConfigError("resume", f"{str(out)!r} holds a run of different settings "
                           f"({summary.get('run_file')}); use a new output folder")
     if summary.get("status") == "completed" or not (out / CHECKPOINT).is_file():
@@ -142,6 +154,16 @@ def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
     if state.x.shape != (n_free,):
         raise ConfigError("resume", f"the checkpoint in {str(out)!r} does not fit the model")
     return summary, state
+
+
+def _may_change(key: str) -> bool:
+    """Keys a resume may change (they do not define the results): ``[output]``, the Newton
+    and linear-solver options, the step control, the report's units."""
+    top, _, rest = key.partition(".")
+    name = rest.split(".")[0].split("[")[0]
+    return (top == "output" or (top == "solver" and name != "volumetric_integration")
+            or (top == "schedule" and name in STEP_KEYS)
+            or (top == "units" and name == "report"))
 
 
 # --------------------------------------------------------------------------- summary pieces
@@ -235,7 +257,8 @@ class RunFolder:
                 "run_file": self.cfg.source, "structure": self.structure.name,
                 "smoke": smoke, "config": self.cfg.model_dump(mode="json",
                                                               exclude_unset=True),
-                "config_hash": config_hash(self.cfg),
+                "config_hash": config_hash(self.cfg), "overrides": self.cfg.overrides,
+                "units": units_entry(self.cfg, sched, mesh.dim),
                 "schedule": {"parameter": sched.parameter, "start": sched.start,
                              "stop": sched.stop, "outputs": list(sched.outputs),
                              "temperature": sched.temperature,
@@ -266,6 +289,7 @@ class RunFolder:
         self.summary = summary
         self.summary["resumed"] = int(self.summary.get("resumed", 0)) + 1
         self.summary["config"] = self.cfg.model_dump(mode="json", exclude_unset=True)
+        self.summary["overrides"] = self.cfg.overrides
         self.wall_before = float(self.summary.get("wall_time_s", 0.0))
         self.writer = XdmfSeriesWriter.resume(self.out, self.mesh, SERIES)
 
@@ -380,3 +404,8 @@ class RunFolder:
         if self.summary["frames"]:
             files["frames"] = "frames/"
         self.summary["files"] = files
+        self.summary["units"] = units_entry(self.cfg, self.schedule, self.mesh.dim,
+                                            self.summary.get("final_measures"))
+        report = summary_report(self.cfg, self.summary, self.model.materials)
+        if report is not None:
+            self.summary["report"] = report

@@ -22,7 +22,9 @@ follows the schedule.
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError, ConvergenceError
 from ..solvers import (ContinuationState, NewtonOptions, Schedule, StepRecord, StepState,
@@ -40,21 +42,31 @@ __all__ = ["run"]
 
 
 def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: bool = False,
-        progress: ProgressReporter | None = None, smoke: bool = False) -> RunSummary:
+        progress: ProgressReporter | None = None, smoke: bool = False,
+        overrides: Mapping[str, Any] | None = None) -> RunSummary:
     """Run a run file (or a validated :class:`~hydrofold.run.config.RunConfig`, or the name
     of a bundled example) into ``out_dir``.
 
     resume : continue the run in ``out_dir`` from its checkpoint.
     progress : a :class:`~hydrofold.run.progress.ProgressReporter` (or None).
     smoke : ask the builder for its smoke size.
+    overrides : run-file keys to set (dotted key -> value, as ``hydrofold run --set``; see
+        :mod:`hydrofold.run.overrides`), validated as the file is and recorded in the
+        summary; a resume with other overrides of keys that define the results is refused.
+        Only with a path or an example name (a RunConfig carries its own).
 
     Returns a :class:`~hydrofold.run.folder.RunSummary`; a failed solve or an interrupt
     (Ctrl-C) is reported by its ``status`` (with every converged step kept), not raised.
     Raises :class:`~hydrofold.errors.ConfigError` for bad input, before anything is written
     (fields ``out_dir`` and ``resume`` for the folder and the resume request).
     """
-    cfg = config_or_path if isinstance(config_or_path, RunConfig) else \
-        load_config(resolve_run_file(config_or_path))
+    if isinstance(config_or_path, RunConfig):
+        if overrides:
+            raise ConfigError("overrides", "a validated RunConfig carries its own overrides: "
+                              "give them to load_config")
+        cfg = config_or_path
+    else:
+        cfg = load_config(resolve_run_file(config_or_path), overrides)
     structure = build_structure(cfg, smoke=smoke)
     sched = schedule(cfg, structure)
     newton = newton_options(cfg)

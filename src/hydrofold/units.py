@@ -1,0 +1,283 @@
+"""Physical units: quantity strings (``"25 degC"``, ``"200 kPa"``, ``"50 um"``) in the model's
+units, and back.
+
+The model computes in three units (``docs/units.md``):
+
+- temperatures in K;
+- stresses, moduli and energy densities in kT/v, with v the molecular volume of the solvent and
+  T a fixed reference temperature (v = 1e-28 m^3 at 300 K: kT/v = 4.14e7 Pa);
+- lengths in the length unit L of the geometry (the paper gives none; shapes are scale free
+  without gravity, so L matters only through gravity and kinetics).
+
+Derived from those: chemical potentials in kT (per molecule), densities in
+:data:`DENSITY_UNIT_KG_M3` (water: a bare density 1 is water), accelerations in
+(kT/v) / (L x that density) (so that rho g is a body force in kT/v per L), diffusivities in
+L^2/s and times in s. A bare number is always in the model's unit; a quantity string is
+converted by its own unit (pint parses it), after its dimension is checked against the
+field's. :class:`UnitSystem` holds the choices of a run file's ``[units]`` table (L, v, T).
+
+A bare temperature outside :data:`LIQUID_WATER_K` (liquid water at normal pressure, allowing
+supercooled water down to -20 degC) is taken for a Celsius reading by mistake: it is an error
+that suggests the Celsius value (``25 is not a temperature of liquid water in K; did you mean
+"25 degC" (298.15 K)?``). A temperature with an explicit unit is taken as written.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import pint
+
+from .errors import ConfigError
+
+__all__ = ["BOLTZMANN_J_K", "DENSITY_UNIT_KG_M3", "KINDS", "LIQUID_WATER_K", "QuantityError",
+           "UnitSystem", "is_quantity_text", "kelvin", "parse_quantity", "unit_text"]
+
+#: Boltzmann's constant in J/K (exact since the 2019 SI).
+BOLTZMANN_J_K = 1.380649e-23
+#: The model's density unit in kg/m^3: water's, so that a bare density 1 is a water-like gel.
+DENSITY_UNIT_KG_M3 = 1000.0
+#: Bare temperatures (K) accepted without a unit: liquid water at normal pressure, from
+#: supercooled water at -20 degC (the paper's box is cooled to 273.0 K, below freezing) to
+#: boiling at 100 degC. Every Celsius reading of liquid water (-20 ... 100) lies outside it.
+LIQUID_WATER_K = (253.15, 373.15)
+
+#: kind -> (pint dimensionality, a name for errors, an example)
+KINDS: dict[str, tuple[str, str, str]] = {
+    "temperature": ("[temperature]", "a temperature", '"25 degC" or "298.15 K"'),
+    "temperature_difference": ("[temperature]", "a temperature difference", '"0.5 K"'),
+    "inverse_temperature": ("1/[temperature]", "an inverse temperature", '"0.045 1/K"'),
+    "stress": ("[mass]/[length]/[time]**2", "a pressure (modulus, stress)", '"200 kPa"'),
+    "length": ("[length]", "a length", '"50 um"'),
+    "density": ("[mass]/[length]**3", "a density", '"1000 kg/m^3"'),
+    "acceleration": ("[length]/[time]**2", "an acceleration", '"9.81 m/s^2"'),
+    "diffusivity": ("[length]**2/[time]", "a diffusivity", '"1e-9 m^2/s"'),
+    "time": ("[time]", "a time", '"10 min"'),
+    "volume": ("[length]**3", "a volume", '"1e-28 m^3"'),
+    "energy": ("[mass]*[length]**2/[time]**2", "an energy per molecule", '"-1.4e-22 J"'),
+    "dimensionless": ("", "a pure number", "0.3"),
+}
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_QUANTITY = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
+
+
+class QuantityError(ConfigError):
+    """A quantity that cannot be read or has the wrong dimension (``field``: where)."""
+
+
+@functools.cache
+def registry() -> pint.UnitRegistry:
+    """The one unit registry (built on first use: it costs about 0.2 s)."""
+    return pint.UnitRegistry()
+
+
+@functools.cache
+def _dimensionality(kind: str):
+    text = KINDS[kind][0]
+    return registry().get_dimensionality(text) if text else \
+        registry().Quantity(1.0).dimensionality
+
+
+def is_quantity_text(value: Any) -> bool:
+    """True for a string that reads as a number and a unit (``"25 degC"``, ``"50um"``)."""
+    if not isinstance(value, str):
+        return False
+    m = _QUANTITY.match(value)
+    return bool(m and m.group(2))
+
+
+def unit_text(text: str) -> str:
+    """The unit of a quantity string as written (``"25 degC"`` -> ``"degC"``)."""
+    m = _QUANTITY.match(text) if isinstance(text, str) else None
+    return m.group(2) if m else ""
+
+
+def parse_quantity(text: str, kind: str, field: str = "value") -> pint.Quantity:
+    """The pint quantity of ``text`` (``"<number> <unit>"``), checked to be of ``kind``
+    (:data:`KINDS`). A temperature difference or an inverse temperature in degC / degF is
+    read as a difference (``"0.5 degC"`` is 0.5 K). Raises :class:`QuantityError`."""
+    name, example = KINDS[kind][1], KINDS[kind][2]
+    m = _QUANTITY.match(text) if isinstance(text, str) else None
+    if not m:
+        raise QuantityError(field, f"{text!r} is not a quantity; expected {name} as a number "
+                            f"(in the model's unit) or a string like {example}")
+    magnitude, unit_text = float(m.group(1)), m.group(2)
+    ureg = registry()
+    delta = kind in ("temperature_difference", "inverse_temperature")
+    try:
+        unit = ureg.parse_units(unit_text or "dimensionless", as_delta=delta)
+    except (pint.errors.PintError, AttributeError, TypeError, ValueError,
+            SyntaxError) as exc:
+        raise QuantityError(field, f"{text!r}: unknown unit {unit_text!r} ({exc})") from None
+    quantity = ureg.Quantity(magnitude, unit)
+    if delta and not quantity._is_multiplicative:  # "0.5 degC" as a step: a difference
+        quantity = ureg.Quantity(magnitude, ureg.parse_units(f"delta_{unit}"))
+    if quantity.dimensionality != _dimensionality(kind):
+        got = _kind_of(quantity.dimensionality)
+        raise QuantityError(field, f"{text!r} is {got}; expected {name} (e.g. {example})")
+    return quantity
+
+
+def _kind_of(dimensionality) -> str:
+    for kind, (text, name, _) in KINDS.items():
+        if kind != "temperature_difference" and dimensionality == _dimensionality(kind):
+            return name
+    return f"of dimension {dimensionality}"
+
+
+def liquid_water_error(value: float) -> str:
+    """The message for a bare temperature outside :data:`LIQUID_WATER_K`."""
+    lo, hi = LIQUID_WATER_K
+    kelvin = value + 273.15
+    return (f"{value:g} is not a temperature of liquid water in K; did you mean "
+            f'"{value:g} degC" ({kelvin:.2f} K)? (a temperature without a unit is in K and '
+            f"must lie in [{lo:g}, {hi:g}] K, liquid water down to -20 degC supercooled; "
+            f'write "{value:g} K" for kelvin outside it)')
+
+
+def check_bare_temperature(value: float, field: str) -> float:
+    """``value`` (K, a bare number) if it lies in :data:`LIQUID_WATER_K`; else raise."""
+    lo, hi = LIQUID_WATER_K
+    if not lo <= value <= hi:
+        raise QuantityError(field, liquid_water_error(value))
+    return float(value)
+
+
+def kelvin(value: Any, field: str = "temperature") -> float:
+    """A temperature in K from a bare number (checked against :data:`LIQUID_WATER_K`) or a
+    quantity string (``"25 degC"``, ``"298.15 K"``, ``"25degC"``)."""
+    if isinstance(value, str) and not is_quantity_text(value):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return check_bare_temperature(float(value), field)
+    return float(parse_quantity(value, "temperature", field).to("K").magnitude)
+
+
+@dataclass(frozen=True)
+class UnitSystem:
+    """The model's units (a run file's ``[units]`` table).
+
+    length_m : metres per model length unit L (None: not set; then a length, acceleration
+        or diffusivity with a unit is an error, because the geometry's unit is unknown).
+    length_text : L as written (``"1 mm"``), for reports.
+    molecular_volume_m3 : v in m^3 (default 1e-28, a water molecule).
+    kT_temperature_K : the T of the stress unit kT/v in K (default 300).
+    report : kind -> unit in which summaries report (``{"temperature": "degC"}``).
+    """
+
+    length_m: float | None = None
+    length_text: str | None = None
+    molecular_volume_m3: float = 1e-28
+    kT_temperature_K: float = 300.0
+    report: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def stress_pa(self) -> float:
+        """kT/v in Pa (4.14e7 at the defaults)."""
+        return BOLTZMANN_J_K * self.kT_temperature_K / self.molecular_volume_m3
+
+    @property
+    def energy_joule(self) -> float:
+        """kT in J (per molecule)."""
+        return BOLTZMANN_J_K * self.kT_temperature_K
+
+    def _length(self, field: str, text: str) -> float:
+        if self.length_m is None:
+            raise QuantityError(field, f"{text!r} needs the model's length unit: set it in "
+                                '[units] (e.g. length = "1 mm"); bare numbers are in it')
+        return self.length_m
+
+    def si_factor(self, kind: str, field: str = "value", text: str = "") -> float:
+        """SI value of one model unit of ``kind`` (K, Pa, m, kg/m^3, m/s^2, m^2/s, s, J)."""
+        if kind in ("temperature", "temperature_difference", "dimensionless", "time"):
+            return 1.0
+        if kind == "inverse_temperature":
+            return 1.0
+        if kind == "stress":
+            return self.stress_pa
+        if kind == "energy":
+            return self.energy_joule
+        if kind == "density":
+            return DENSITY_UNIT_KG_M3
+        length = self._length(field, text)
+        if kind == "length":
+            return length
+        if kind == "acceleration":
+            return self.stress_pa / (DENSITY_UNIT_KG_M3 * length)
+        if kind == "diffusivity":
+            return length ** 2
+        raise KeyError(kind)
+
+    _SI = {"temperature": "K", "temperature_difference": "K", "inverse_temperature": "1/K",
+           "stress": "Pa", "length": "m", "density": "kg/m^3", "acceleration": "m/s^2",
+           "diffusivity": "m^2/s", "time": "s", "energy": "J", "volume": "m^3",
+           "dimensionless": ""}
+
+    def to_model(self, quantity: pint.Quantity, kind: str, field: str = "value",
+                 text: str = "") -> float:
+        """A pint quantity of ``kind`` in the model's unit (``text``: as written, for
+        errors)."""
+        si = quantity.to(self._SI[kind] or "dimensionless").magnitude
+        if kind in ("temperature", "temperature_difference", "inverse_temperature"):
+            return float(si)
+        return float(si / self.si_factor(kind, field, text or f"{quantity:~P}"))
+
+    def value(self, value: Any, kind: str, field: str = "value") -> float:
+        """A bare number (already in the model's unit; a bare temperature is checked against
+        :data:`LIQUID_WATER_K`) or a quantity string, in the model's unit of ``kind``."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            return value  # not a number: the schema's check reports it
+        if isinstance(value, str):
+            return self.to_model(parse_quantity(value, kind, field), kind, field, value)
+        if kind == "temperature" and math.isfinite(value):
+            return check_bare_temperature(float(value), field)
+        return value
+
+    def from_model(self, value: float, kind: str, unit: str) -> float:
+        """A model value of ``kind`` in ``unit`` (``"degC"``, ``"MPa"``, ``"um"``)."""
+        ureg = registry()
+        if kind in ("temperature", "temperature_difference", "inverse_temperature"):
+            si = value
+        else:
+            si = value * self.si_factor(kind)
+        delta = kind in ("temperature_difference", "inverse_temperature")
+        q = ureg.Quantity(si, ureg.parse_units(self._SI[kind] or "dimensionless",
+                                               as_delta=delta))
+        return float(q.to(ureg.parse_units(unit, as_delta=delta)).magnitude)
+
+    def model_unit(self, kind: str) -> str:
+        """The model's unit of ``kind`` in words, with its SI value where it is not SI."""
+        if kind == "stress":
+            return f"kT/v ({self.stress_pa:.4g} Pa)"
+        if kind == "energy":
+            return f"kT ({self.energy_joule:.4g} J)"
+        if kind == "density":
+            return f"{DENSITY_UNIT_KG_M3:g} kg/m^3"
+        if kind in ("length", "acceleration", "diffusivity"):
+            base = {"length": "L", "acceleration": "(kT/v)/(L rho_unit)",
+                    "diffusivity": "L^2/s"}[kind]
+            if self.length_m is None:
+                return f"{base} (L: the geometry's length unit, not set)"
+            return f"{base} ({self.si_factor(kind):.4g} {self._SI[kind]})"
+        return self._SI[kind] or "1"
+
+
+def check_unit(text: str, kind: str, field: str) -> str:
+    """``text`` if it is a unit of ``kind`` (``"degC"`` for a temperature); else raise."""
+    try:
+        unit = registry().parse_units(str(text), as_delta=kind != "temperature")
+    except (pint.errors.PintError, AttributeError, TypeError, ValueError,
+            SyntaxError) as exc:
+        raise QuantityError(field, f"unknown unit {text!r} ({exc})") from None
+    if registry().Quantity(1.0, unit).dimensionality != _dimensionality(kind):
+        raise QuantityError(field, f"{text!r} is not a unit of {KINDS[kind][1]}")
+    return str(text)
