@@ -36,7 +36,8 @@ import pint
 from .errors import ConfigError
 
 __all__ = ["BOLTZMANN_J_K", "DENSITY_UNIT_KG_M3", "KINDS", "LIQUID_WATER_K", "QuantityError",
-           "UnitSystem", "is_quantity_text", "kelvin", "parse_quantity", "unit_text"]
+           "UnitSystem", "is_quantity_text", "is_value_word", "kelvin", "parse_quantity",
+           "unit_text"]
 
 #: Boltzmann's constant in J/K (exact since the 2019 SI).
 BOLTZMANN_J_K = 1.380649e-23
@@ -98,11 +99,28 @@ def unit_text(text: str) -> str:
     return m.group(2) if m else ""
 
 
-def parse_quantity(text: str, kind: str, field: str = "value") -> pint.Quantity:
+def is_value_word(text: str) -> bool:
+    """True for a command-line word that is a number, a quantity or a unit (``"25"``,
+    ``"25degC"``, ``"degC"``): what a value argument may be made of."""
+    if is_quantity_text(text):
+        return True
+    try:
+        float(text)
+        return True
+    except ValueError:
+        pass
+    try:
+        registry().parse_units(str(text))
+        return True
+    except (pint.errors.PintError, AttributeError, TypeError, ValueError, SyntaxError):
+        return False
+
+
+def parse_quantity(text: str, kind: str | None, field: str = "value") -> pint.Quantity:
     """The pint quantity of ``text`` (``"<number> <unit>"``), checked to be of ``kind``
-    (:data:`KINDS`). A temperature difference or an inverse temperature in degC / degF is
-    read as a difference (``"0.5 degC"`` is 0.5 K). Raises :class:`QuantityError`."""
-    name, example = KINDS[kind][1], KINDS[kind][2]
+    (:data:`KINDS`; None: any). A temperature difference or an inverse temperature in degC /
+    degF is read as a difference (``"0.5 degC"`` is 0.5 K). Raises :class:`QuantityError`."""
+    name, example = (KINDS[kind][1], KINDS[kind][2]) if kind else ("a quantity", '"25 degC"')
     m = _QUANTITY.match(text) if isinstance(text, str) else None
     if not m:
         raise QuantityError(field, f"{text!r} is not a quantity; expected {name} as a number "
@@ -118,7 +136,7 @@ def parse_quantity(text: str, kind: str, field: str = "value") -> pint.Quantity:
     quantity = ureg.Quantity(magnitude, unit)
     if delta and not quantity._is_multiplicative:  # "0.5 degC" as a step: a difference
         quantity = ureg.Quantity(magnitude, ureg.parse_units(f"delta_{unit}"))
-    if quantity.dimensionality != _dimensionality(kind):
+    if kind is not None and quantity.dimensionality != _dimensionality(kind):
         got = _kind_of(quantity.dimensionality)
         raise QuantityError(field, f"{text!r} is {got}; expected {name} (e.g. {example})")
     return quantity
@@ -136,14 +154,16 @@ def liquid_water_error(value: float) -> str:
     lo, hi = LIQUID_WATER_K
     kelvin = value + 273.15
     return (f"{value:g} is not a temperature of liquid water in K; did you mean "
-            f'"{value:g} degC" ({kelvin:.2f} K)? (a temperature without a unit is in K and '
-            f"must lie in [{lo:g}, {hi:g}] K, liquid water down to -20 degC supercooled; "
+            f'"{value:g} degC" ({kelvin:.2f} K)? (a temperature without a unit is in K: in '
+            f"(0, inf) and, as liquid water supercooled down to -20 degC, in [{lo:g}, {hi:g}]; "
             f'write "{value:g} K" for kelvin outside it)')
 
 
 def check_bare_temperature(value: float, field: str) -> float:
     """``value`` (K, a bare number) if it lies in :data:`LIQUID_WATER_K`; else raise."""
     lo, hi = LIQUID_WATER_K
+    if not math.isfinite(value):
+        raise QuantityError(field, f"{value} is outside the allowed range [{lo:g}, {hi:g}] K")
     if not lo <= value <= hi:
         raise QuantityError(field, liquid_water_error(value))
     return float(value)
@@ -234,13 +254,36 @@ class UnitSystem:
     def value(self, value: Any, kind: str, field: str = "value") -> float:
         """A bare number (already in the model's unit; a bare temperature is checked against
         :data:`LIQUID_WATER_K`) or a quantity string, in the model's unit of ``kind``."""
-        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-            return value  # not a number: the schema's check reports it
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)) or (
+                isinstance(value, str) and not is_quantity_text(value)):
+            return value  # neither a number nor a quantity: the schema's check reports it
         if isinstance(value, str):
             return self.to_model(parse_quantity(value, kind, field), kind, field, value)
         if kind == "temperature" and math.isfinite(value):
             return check_bare_temperature(float(value), field)
         return value
+
+    def values(self, tokens: list[str], kind: str, field: str) -> list[float]:
+        """Command-line values: numbers or quantities, a unit after a number may be a
+        separate word (``25 degC 30 degC``, ``25degC``, ``"25 degC"``)."""
+        joined: list[str] = []
+        for token in tokens:
+            if joined and not re.match(rf"^\s*{_NUMBER}", token):
+                joined[-1] = f"{joined[-1]} {token}"
+            else:
+                joined.append(token)
+        return [self.text(t, kind, field) for t in joined]
+
+    def text(self, token: str, kind: str, field: str) -> float:
+        """One command-line value (a number or a quantity) in the model's unit."""
+        if is_quantity_text(token):
+            return float(self.value(token, kind, field))
+        try:
+            number = float(token)
+        except ValueError:
+            raise QuantityError(field, f"{token!r} is not a number or a quantity (e.g. "
+                                f"{KINDS[kind][2]})") from None
+        return float(self.value(number, kind, field))
 
     def from_model(self, value: float, kind: str, unit: str) -> float:
         """A model value of ``kind`` in ``unit`` (``"degC"``, ``"MPa"``, ``"um"``)."""

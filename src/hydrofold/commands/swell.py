@@ -19,10 +19,19 @@ import numpy as np
 from ..errors import ConfigError, check_range
 from ..materials import swelling
 from ..materials.flory_huggins import CAI_SUO_2011, GelCoefficients
+from ..units import UnitSystem, is_value_word
 from ._common import plot_path
 
 DEFAULT_RANGE = (270.0, 320.0)
 N_TABLE_POINTS = 11  # temperatures tabulated over --range when no --temperature is given
+
+
+def _value_word(text: str) -> str:
+    """argparse type of a value word: a number, a quantity (``25degC``) or a unit."""
+    if not is_value_word(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number, a quantity (25degC) or "
+                                         "a unit")
+    return text
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -32,23 +41,29 @@ def register(subparsers) -> argparse.ArgumentParser:
         description="Free-swelling equilibria of the PNIPAM gel (Cai & Suo 2011) at fixed "
                     "chemical potential: every equilibrium stretch, its stability, the "
                     "bistable range and the Maxwell temperature.")
-    p.add_argument("--temperature", "-T", type=float, nargs="+", metavar="T",
-                   help="temperatures in K (required unless --plot or --range is given)")
-    p.add_argument("--mu", type=float, default=None,
-                   help="chemical potential in kT (default: stress-free at lambda0, T_ref)")
-    p.add_argument("--nv", type=float, default=CAI_SUO_2011.nv,
-                   help=f"network modulus Nv in kT/v (default {CAI_SUO_2011.nv:g}; chi is "
-                        "Cai & Suo's)")
+    p.add_argument("--temperature", "-T", nargs="+", metavar="T", type=_value_word,
+                   help="temperatures: K without a unit (liquid water: 253.15-373.15), or "
+                        "with one: 25degC, '25 degC', 25 degC 30 degC (required unless "
+                        "--plot or --range is given)")
+    p.add_argument("--mu", default=None,
+                   help="chemical potential in kT, or an energy per molecule ('-1.4e-22 J') "
+                        "(default: stress-free at lambda0, T_ref)")
+    p.add_argument("--nv", default=str(CAI_SUO_2011.nv),
+                   help=f"network modulus Nv in kT/v (300 K, v = 1e-28 m^3) or a pressure "
+                        f"('0.4 MPa') (default {CAI_SUO_2011.nv:g}; chi is Cai & Suo's)")
     p.add_argument("--lambda0", type=float, default=swelling.LAMBDA0_DEFAULT,
                    help="swelling stretch of the reference from dry "
                         f"(default {swelling.LAMBDA0_DEFAULT:g})")
-    p.add_argument("--reference-temperature", type=float, default=swelling.T_REF_DEFAULT,
-                   metavar="TR", help=f"T_ref in K (default {swelling.T_REF_DEFAULT:g})")
+    p.add_argument("--reference-temperature", nargs="+", type=_value_word,
+                   default=[str(swelling.T_REF_DEFAULT)],
+                   metavar="TR", help=f"T_ref in K or with a unit "
+                                      f"(default {swelling.T_REF_DEFAULT:g} K)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", default=None,
                    help="draw lambda(T) over --range with every branch")
-    p.add_argument("--range", type=float, nargs=2, metavar=("TMIN", "TMAX"), default=None,
-                   help="temperature range of the plot (default %g %g)" % DEFAULT_RANGE)
+    p.add_argument("--range", nargs="+", metavar="T", default=None, type=_value_word,
+                   help="temperature range of the plot, TMIN TMAX in K or with units "
+                        "(default %g %g)" % DEFAULT_RANGE)
     p.set_defaults(func=run)
     return p
 
@@ -62,12 +77,23 @@ def _finite(field: str, value: float, low: float | None = None) -> float:
 
 
 def _validated(args) -> dict[str, Any]:
+    # bare values in the model's units (K, kT/v at 300 K with v = 1e-28 m^3, kT); a bare
+    # temperature must be one of liquid water (a Celsius reading gets a hint)
+    units = UnitSystem()
     # Nv is the one coefficient the command line sets; chi stays Cai & Suo's.
-    coefficients = replace(CAI_SUO_2011, nv=_finite("--nv", args.nv, 0.0))
+    coefficients = replace(CAI_SUO_2011, nv=_finite("--nv", units.text(str(args.nv), "stress",
+                                                                       "--nv"), 0.0))
     lambda0 = _finite("--lambda0", args.lambda0, 1.0)
-    t_ref = _finite("--reference-temperature", args.reference_temperature, 0.0)
-    temps = [_finite("--temperature", T, 0.0) for T in (args.temperature or [])]
-    t_range = DEFAULT_RANGE if args.range is None else tuple(args.range)
+    t_ref = _one(units.values(args.reference_temperature, "temperature",
+                              "--reference-temperature"), "--reference-temperature")
+    t_ref = _finite("--reference-temperature", t_ref, 0.0)
+    temps = [_finite("--temperature", T, 0.0)
+             for T in units.values(args.temperature or [], "temperature", "--temperature")]
+    t_range = DEFAULT_RANGE if args.range is None else \
+        tuple(units.values(args.range, "temperature", "--range"))
+    if len(t_range) != 2:
+        raise ConfigError("--range", f"expected two temperatures TMIN TMAX, got "
+                          f"{len(t_range)}")
     t_min = _finite("--range", t_range[0], 0.0)
     t_max = _finite("--range", t_range[1], 0.0)
     if not t_min < t_max:
@@ -77,12 +103,19 @@ def _validated(args) -> dict[str, Any]:
                           "--range")
     plot = plot_path(args.plot)
     mu = swelling.stress_free_mu(lambda0, t_ref, coefficients) if args.mu is None else \
-        _finite("--mu", args.mu)
+        _finite("--mu", units.text(str(args.mu), "energy", "--mu"))
+    requested = list(temps)
     if not temps:
         temps = list(np.linspace(t_min, t_max, N_TABLE_POINTS))
     return {"coefficients": coefficients, "lambda0": lambda0, "t_ref": t_ref, "mu": mu,
-            "temperatures": temps,
+            "temperatures": temps, "requested": requested or None,
             "range": (t_min, t_max), "plot": plot}
+
+
+def _one(values: list[float], field: str) -> float:
+    if len(values) != 1:
+        raise ConfigError(field, f"expected one temperature, got {len(values)}")
+    return values[0]
 
 
 def swelling_report(mu: float, coefficients: GelCoefficients, lambda0: float, t_ref: float,
@@ -206,7 +239,7 @@ def run(args) -> int:
                              opts["temperatures"])
     if opts["plot"] is not None:
         plot_swelling_curve(opts["plot"], opts["mu"], opts["coefficients"], opts["lambda0"],
-                            opts["t_ref"], opts["range"], args.temperature)
+                            opts["t_ref"], opts["range"], opts["requested"])
     if args.json:
         print(json.dumps(report))
     else:

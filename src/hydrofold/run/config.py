@@ -366,8 +366,10 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
             if isinstance(data.get("units"), dict) else None
         system = unit_system(units_section)
     except ValidationError as exc:
-        raise _from_validation(exc, {"units": data.get("units")}, source, overrides,
-                               origin) from None
+        inner = _from_validation(exc, data.get("units"), source, overrides, origin)
+        field = f"units.{inner.field}"
+        raise RunFileError(source, field, inner.message, override_of(field, overrides),
+                           origin, inner.kind) from None
     except QuantityError as exc:
         raise RunFileError(source, exc.field, exc.message, override_of(exc.field, overrides),
                            origin) from None

@@ -143,7 +143,7 @@ class Conversion:
                 except QuantityError as exc:
                     raise QuantityError(field, f"entry {i}: {exc.message}") from None
             return out
-        if isinstance(value, str) and kind != "dimensionless":
+        if is_quantity_text(value) and kind != "dimensionless":
             parse_quantity(value, kind, field)
             unit = unit_text(value)
             if unit not in self.used.setdefault(kind, []):

@@ -148,6 +148,30 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
         description="hinged square (Fig. 3): three gel hinges fold a clamped beam shut")
 
 
+def hinge(hinge_width: float = 2.0, hinge_depth: float = 0.75, thickness: float = 1.0,
+          panel_length: float = 4.0, E_polymer: float = 1.0, cells_per_unit: int = 3,
+          cells_through: int = 3, cell_type: str = "quad9",
+          contact: bool | ContactOptions | Mapping | None = None,
+          smoke: bool = False) -> Structure:
+    """One gel hinge of :func:`hinged_square`'s section (a gel insert ``hinge_depth`` deep
+    from the bottom face of a polymer beam ``thickness`` thick, ``hinge_width`` wide) between
+    two polymer panels ``panel_length`` long; the first half of the first panel is clamped.
+    Its measure ``fold_angle_deg`` (the free panel's rotation) is the design number of a
+    hinge: in the hinged square, 2.9 wide folds 90 deg at 284 K. ``smoke``: 1 cell per unit
+    length and 2 through the thickness."""
+    w = positive("hinge_width", hinge_width)
+    panel = positive("panel_length", panel_length)
+    if smoke:
+        cells_per_unit, cells_through = 1, 2
+    length = 2 * panel + w
+    return beams.hinged_beam(
+        length, positive("thickness", thickness), [(panel + 0.5 * w, w, hinge_depth)],
+        E_polymer, "gel", "bottom", 0.5 * panel,
+        cells_along=max(4, round(cells_per_unit * length)), cells_through=cells_through,
+        cell_type=cell_type, contact=contact, name="hinge", schedule=default_schedule(),
+        description="one gel hinge between two polymer panels")
+
+
 def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
         hinge_depth: float = 0.75, lid_hinge_width: float = 2.3, lid_hinge_depth: float = 0.75,
         wall_overhang: float = 1.3, lid_offset: float = 1.0, lid_length: float | None = None,
