@@ -14,11 +14,12 @@ from hydrofold.solvers import simulate
 from hydrofold.structures import BUILDERS
 
 NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box"]
+SWEEPS = ["sweep-hinge"]  # design sweeps (hydrofold sweep; tests/test_sweep.py runs them)
 
 
 def test_every_example_is_bundled_with_a_description():
-    assert sorted(examples()) == sorted(NAMES)
-    for name in NAMES:
+    assert sorted(examples()) == sorted(NAMES + SWEEPS)
+    for name in NAMES + SWEEPS:
         bundled = examples()[name]
         assert bundled.is_file(), bundled
         first = bundled.read_text().splitlines()[0]

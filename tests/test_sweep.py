@@ -3,9 +3,9 @@ two worker processes equal to the same runs computed alone (bit for bit), a fail
 recorded while the others complete, a re-run that skips finished cases, the table and the
 map; the bundled ``sweep-hinge`` example at full size in the slow suite.
 
-The sweep is a 3 x 2 grid of the one-hinge builder at smoke size cooled 300 -> 297 K: hinge
-depths 0.5, 0.75 and 1.5 (deeper than the beam: the builder refuses it, so those two cases
-fail in their workers) times hinge widths 1.5 and 2.5.
+The sweep runs the one-hinge builder (coarse: its smoke mesh) cooled 300 -> 298 K at five
+hinge depths: 0.4, 0.5, 0.6, 0.75 and 1.5 (deeper than the beam: the builder refuses it, so that
+case fails in its worker).
 """
 
 import csv
@@ -22,18 +22,21 @@ from hydrofold.errors import ConfigError
 from hydrofold.run import RunFileError, run
 from hydrofold.run.sweep import sweep
 from hydrofold.run.sweep_spec import flatten_measures, make_cases, parse_sweep
+from hydrofold.viz.sweep_map import plot_sweep_map
 
 pytest.importorskip("distributed")
 
 RUN = """\
-# one hinge, three depths x two widths
+# one hinge at five depths
 [structure]
 builder = "hinge"
 thickness = 1.0
+cells_per_unit = 1
+cells_through = 2
 
 [schedule]
 start = 300.0
-stop = 297.0
+stop = 298.0
 outputs = []
 
 [output]
@@ -45,12 +48,11 @@ measures = ["fold_angle_deg"]
 map = "fold_angle_deg"
 
 [sweep.parameters]
-"structure.hinge_depth" = DEPTHS
-structure.hinge_width = [1.5, 2.5]
+structure.hinge_depth = DEPTHS
 """
 
 
-def write(tmp_path, depths="[0.5, 0.75, 1.5]", text=RUN, name="sweep.toml"):
+def write(tmp_path, depths="[0.4, 0.5, 0.6, 0.75, 1.5]", text=RUN, name="sweep.toml"):
     path = tmp_path / name
     path.write_text(textwrap.dedent(text).replace("DEPTHS", depths))
     return path
@@ -61,32 +63,28 @@ def swept(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sweep")
     path = write(tmp)
     seen = []
-    result = sweep(path, tmp / "out", workers=2, smoke=True,
+    result = sweep(path, tmp / "out", workers=2,
                    on_case=lambda row, done, total: seen.append((row.name, done, total)))
     return tmp, path, result, seen
 
 
 def test_cases_run_and_failures_are_recorded(swept):
     tmp, path, result, seen = swept
-    assert [c.status for c in result.cases] == ["completed"] * 4 + ["failed"] * 2
-    for case in result.cases[4:]:
-        assert "hinges[0].depth" in case.message and "1.5" in case.message, case.message
-    for case in result.cases[:4]:
-        assert case.measures["fold_angle_deg"] > 0.5  # the hinges fold (up, on cooling)
-    # a deeper, wider hinge folds further at the same temperature
-    by = {(c.inputs["structure.hinge_depth"], c.inputs["structure.hinge_width"]):
-          c.measures["fold_angle_deg"] for c in result.cases[:4]}
-    assert by[(0.5, 2.5)] > by[(0.5, 1.5)] and by[(0.75, 2.5)] > by[(0.75, 1.5)]
-    assert sorted(done for _, done, _ in seen) == list(range(1, 7))
-    assert {total for _, _, total in seen} == {6}
-    assert result.n_failed == 2
+    assert [c.status for c in result.cases] == ["completed"] * 4 + ["failed"]
+    failed = result.cases[4]
+    assert "hinges[0].depth" in failed.message and "1.5" in failed.message, failed.message
+    angles = [c.measures["fold_angle_deg"] for c in result.cases[:4]]
+    assert min(angles) > 0.5  # the hinges fold (up, on cooling)
+    assert len(set(angles)) == 4  # each case is its own run
+    assert sorted(done for _, done, _ in seen) == list(range(1, 6))
+    assert {total for _, _, total in seen} == {5}
+    assert result.n_failed == 1
 
 
 def test_cases_equal_runs_alone_bit_for_bit(swept):
     tmp, path, result, _ = swept
-    for case in make_cases(parse_sweep(tomllib.loads(path.read_text())["sweep"]),
-                           smoke=True)[:4]:
-        alone = run(path, tmp / f"alone-{case.index}", smoke=True, overrides=case.overrides)
+    for case in make_cases(parse_sweep(tomllib.loads(path.read_text())["sweep"]))[:4]:
+        alone = run(path, tmp / f"alone-{case.index}", overrides=case.overrides)
         assert alone.status == "completed"
         folder = tmp / "out" / "cases" / case.name
         in_sweep = json.loads((folder / "summary.json").read_text())
@@ -107,14 +105,13 @@ def test_table_and_map(swept):
     with open(tmp / "out" / "sweep.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["case"] for r in rows] == [c.name for c in result.cases]
-    assert list(rows[0])[:4] == ["case", "structure.hinge_depth", "structure.hinge_width",
-                                 "status"]
+    assert list(rows[0])[:3] == ["case", "structure.hinge_depth", "status"]
     assert float(rows[0]["fold_angle_deg"]) == result.cases[0].measures["fold_angle_deg"]
-    assert rows[5]["status"] == "failed" and rows[5]["fold_angle_deg"] == ""
+    assert rows[4]["status"] == "failed" and rows[4]["fold_angle_deg"] == ""
     assert float(rows[0]["wall_time_s"]) > 0
     assert (tmp / "out" / "map.png").stat().st_size > 10_000
     record = json.loads((tmp / "out" / "sweep.json").read_text())
-    assert record["n_cases"] == 6 and record["n_failed"] == 2
+    assert record["n_cases"] == 5 and record["n_failed"] == 1
     pa = pytest.importorskip("pyarrow.parquet")
     table = pa.read_table(tmp / "out" / "sweep.parquet").to_pydict()
     assert table["fold_angle_deg"][:4] == [c.measures["fold_angle_deg"]
@@ -124,10 +121,10 @@ def test_table_and_map(swept):
 def test_rerun_skips_finished_cases(swept):
     tmp, _, result, _ = swept
     # the same cases without the failing depth: every case is finished, none runs again
-    path = write(tmp, depths="[0.5, 0.75]", name="again.toml")
+    path = write(tmp, depths="[0.4, 0.5, 0.6, 0.75]", name="again.toml")
     before = {c.name: (tmp / "out" / "cases" / c.name / "summary.json").stat().st_mtime_ns
               for c in result.cases[:4]}
-    again = sweep(path, tmp / "out", workers=2, smoke=True)
+    again = sweep(path, tmp / "out", workers=2)
     assert [c.skipped for c in again.cases] == [True] * 4
     assert [c.measures for c in again.cases] == [c.measures for c in result.cases[:4]]
     assert {c.name: (tmp / "out" / "cases" / c.name / "summary.json").stat().st_mtime_ns
@@ -168,16 +165,16 @@ def test_bad_sweep_table_is_one_line(capsys, tmp_path, sweep_text, field, fragme
 
 def test_unknown_swept_key_stops_the_sweep(tmp_path):
     path = write(tmp_path, depths="[0.5]")
-    path.write_text(path.read_text().replace("structure.hinge_width", "structure.hinge_widht"))
-    with pytest.raises(RunFileError, match=r"structure.hinge_widht: unknown parameter .*"
-                       r"did you mean 'hinge_width'.*from sweep.parameters"):
+    path.write_text(path.read_text().replace("structure.hinge_depth", "structure.hinge_dpth"))
+    with pytest.raises(RunFileError, match=r"structure.hinge_dpth: unknown parameter .*"
+                       r"did you mean 'hinge_depth'.*from sweep.parameters"):
         sweep(path, tmp_path / "out", workers=1)
 
 
 def test_every_case_refused_is_an_error(tmp_path):
     # bare temperatures of 25 and 20 (K): each case is refused before anything runs
     path = write(tmp_path, depths="[0.5]")
-    path.write_text(path.read_text().replace("structure.hinge_width = [1.5, 2.5]",
+    path.write_text(path.read_text().replace("structure.hinge_depth = [0.5]",
                                              '"schedule.stop" = [25, 20]'))
     with pytest.raises(ConfigError, match=r'schedule.stop: 25 is not a temperature of liquid '
                        r'water in K; did you mean "25 degC" \(298.15 K\)\?'):
@@ -209,6 +206,20 @@ def test_ranges_and_latin_hypercube():
     assert [c.overrides for c in make_cases(lhs)] == [c.overrides for c in drawn]  # seeded
 
 
+@pytest.mark.parametrize("scattered", [False, True], ids=["grid", "samples"])
+def test_map_of_two_parameters(tmp_path, scattered):
+    rng = np.random.default_rng(0)
+    if scattered:
+        x, y = rng.uniform(1, 4, 20), rng.uniform(10, 25, 20)
+    else:
+        x, y = (v.ravel() for v in np.meshgrid([1.0, 2.0, 3.0, 4.0], [10.0, 15.0, 20.0]))
+    values = 30.0 * x * (1.0 - (y - 10.0) / 20.0)
+    values[3] = np.nan  # a failed case
+    path = plot_sweep_map(tmp_path / "map.png", x, values, "width", "angle [deg]", y,
+                          "stop [degC]", "chart")
+    assert path.stat().st_size > 20_000
+
+
 @pytest.mark.slow
 def test_bundled_sweep_hinge_full_size(tmp_path, capsys):
     """The design chart of the bundled example: 7 widths x 4 temperatures."""
@@ -224,3 +235,16 @@ def test_bundled_sweep_hinge_full_size(tmp_path, capsys):
         widths = sorted(w for w, t in angle if t == T)
         assert all(angle[(a, T)] < angle[(b, T)] for a, b in zip(widths, widths[1:]))
     assert (tmp_path / "chart" / "map.png").stat().st_size > 30_000
+
+
+def test_bundled_sweep_hinge_is_a_chart_of_width_and_temperature():
+    from hydrofold.run import examples, load_config
+
+    cfg = load_config(examples()["sweep-hinge"])
+    spec = parse_sweep(cfg.sweep, cfg.source)
+    assert [p.column for p in spec.parameters] == ["structure.hinge_width",
+                                                   "schedule.stop [degC]"]
+    assert spec.parameters[0].values == (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+    assert spec.parameters[1].values == (10.0, 15.0, 20.0, 25.0)
+    assert len(make_cases(spec)) == 28 and len(make_cases(spec, smoke=True)) == 4
+    assert spec.map_measure == "fold_angle_deg"
