@@ -413,7 +413,7 @@ def test_a_failing_picture_does_not_stop_the_run(tmp_path, monkeypatch, referenc
     def broken(*args, **kwargs):
         raise RuntimeError("no renderer")
 
-    monkeypatch.setattr(folder, "plot_deformed_2d", broken)
+    monkeypatch.setattr(folder, "draw_frame", broken)
     out = tmp_path / "out"
     text = RUN.replace("stop = 299.0", "stop = 299.5").replace("outputs = [299.5]", "")
     assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 0

@@ -57,6 +57,8 @@ from .overrides import apply_overrides, override_of
 from .schema import (Conversion, In, Integer, NonNegative, Number, Numbers, Positive, Real,
                      RunFileError, UnitsSection, _kind, _Section, did_you_mean, listing,
                      unit_system)
+from ..viz import check_field
+from ..viz import colormap as _colormap
 
 __all__ = ["STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
            "did_you_mean", "listing", "load_config"]
@@ -210,11 +212,34 @@ class SolverSection(_Section):
     volumetric_integration: Literal["full", "reduced"] | None = None  # a Model option
 
 
+def _checked_by(check):
+    """A pydantic validator of a string that ``check(value)`` accepts (a ConfigError's
+    message becomes the run file's one-line error)."""
+    def validate(value):
+        if not isinstance(value, str):
+            raise PydanticCustomError("type", "expected a string, got {got}",
+                                      {"got": f"{value!r} ({_kind(value)})"})
+        try:
+            check(value)
+        except ConfigError as exc:
+            raise PydanticCustomError("choice", "{msg}", {"msg": exc.message}) from None
+        return value
+    return Annotated[str, PlainValidator(validate)]
+
+
 class OutputSection(_Section):
+    """What the runner writes besides the series and the summary, and how pictures look."""
+
     frames: bool = True
     gif: bool = True
     vtu: bool = False
     view: Numbers(length=2) = [25.0, -60.0]
+    field: _checked_by(check_field) = "material"
+    colormap: _checked_by(_colormap) = "viridis"
+    gif_duration: Number(0.0, 60.0, high_incl=True) = 3.0
+    fps: Number(0.0, 50.0, high_incl=True) = 10.0
+    interpolate: bool = False
+    length_unit: str | None = None  # None: [units] length, else "h" (the layer thickness)
 
 
 class RunConfig(_Section):
@@ -314,7 +339,7 @@ def _from_validation(exc: ValidationError, data: dict, source: str,
     elif kind == "union_tag_not_found":
         field = f"{field}.type"
         message = "required key is missing; allowed: " + _TAGS.get(str(err["loc"][0]), "?")
-    elif kind in ("type", "range", "item", "quantity"):
+    elif kind in ("type", "range", "item", "quantity", "choice"):
         if kind == "quantity" and ctx.get("key"):
             field = f"{field}.{ctx['key']}" if field else str(ctx["key"])
         message = err["msg"]

@@ -3,7 +3,9 @@ to resume.
 
 ``summary.json`` (:data:`SUMMARY`), ``checkpoint.npz`` (:data:`CHECKPOINT`), ``hydrofold.log``
 (:data:`LOG_FILE`), the XDMF series ``result.xdmf`` with its ``result_h5/`` steps
-(:data:`SERIES`), ``frames/frame_###_T=xxx.png``, ``folding.gif`` and ``final.vtu``; the
+(:data:`SERIES`), ``frames/frame_###_T=xxx.png``, ``folding.gif``, ``animation.npz``
+(:data:`PATH_FILE`: the converged steps between outputs that the GIF interpolates, when
+``[output] interpolate`` is on) and ``final.vtu``; the
 runner's docstring gives the order in which a step writes them. :class:`RunFolder` writes
 them while a run is followed, :func:`read_resume` reads back what a run left (its summary and
 the :class:`~hydrofold.solvers.ContinuationState` of the last converged step, which is all the
@@ -29,18 +31,20 @@ from ..analysis.shapes import measure
 from ..assembly import cell_fields
 from ..errors import ConfigError
 from ..io.atomic import atomic_path, write_json_atomic
-from ..io.xdmf import XdmfSeriesWriter, write_vtu
+from ..io.xdmf import XdmfSeriesWriter, read_xdmf_series, write_vtu
 from ..materials import NeoHookean, UserMaterial
 from ..materials.gel import PNIPAMGel
 from ..model import Clamp
 from ..solvers import ContinuationState, Schedule, StepState, pardiso_available
 from ..structures import Structure
-from ..viz import make_gif, plot_deformed_2d, plot_deformed_3d
+from ..viz import (RESULT_FILES, FrameStyle, Scene, draw_frame, extent, frame_geometry,
+                   make_gif, value_range, write_animation)
 from .config import STEP_KEYS, RunConfig, config_hash
 from .overrides import changed_keys
 from .report import summary_report, units_entry
 
-__all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "SERIES", "SUMMARY", "RunFolder",
+__all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "PATH_FILE", "SERIES", "SUMMARY",
+           "RunFolder",
            "RunSummary", "clear_outputs", "material_type", "read_resume", "run_log"]
 
 # the run's records, wherever they are written from, come from the runner's logger
@@ -50,8 +54,11 @@ SUMMARY = "summary.json"
 CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "hydrofold.log"
 SERIES = "result"
+PATH_FILE = "animation.npz"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
-_OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, "folding.gif", "final.vtu")
+_OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, PATH_FILE, "folding.gif", "final.vtu")
+#: hydrofold.viz redraws a run folder from these files (its RESULT_FILES names them too)
+PICTURE_FILES = RESULT_FILES
 
 
 @dataclass(frozen=True)
@@ -223,7 +230,59 @@ def _resolved_solver(name: str) -> str:
     return ("pardiso" if pardiso_available() else "superlu") if name == "auto" else name
 
 
+def _length_unit(cfg: RunConfig) -> str:
+    """The axis unit of the pictures: ``[output] length_unit``, else the model's length of
+    ``[units]`` (``"1 mm"`` -> ``mm``; ``"50 um"`` stays: lengths are in units of 50 um), else
+    ``h``, the layer thickness the builders measure lengths in (docs/structures.md)."""
+    if cfg.output.length_unit is not None:
+        return cfg.output.length_unit
+    text = cfg.unit_system.length_text
+    if text:
+        number, _, unit = text.strip().partition(" ")
+        return unit.strip() if unit and number in ("1", "1.0") else text.strip()
+    return "h"
+
+
 # --------------------------------------------------------------------------- writing
+class _Path:
+    """Converged steps kept for the GIF: step index, series time, parameter value,
+    displacement ``(n_nodes, dim)`` and the frame field ``(n_cells,)`` (or None)."""
+
+    def __init__(self):
+        self.indices, self.times, self.values = [], [], []
+        self.displacements, self.fields = [], []
+
+    def add(self, index, time_, value, displacement, field) -> None:
+        self.indices.append(int(index))
+        self.times.append(float(time_))
+        self.values.append(float(value))
+        self.displacements.append(np.array(displacement, dtype=float))
+        self.fields.append(None if field is None else np.array(field, dtype=float))
+
+    def save(self, path: Path) -> None:
+        arrays = {"index": np.array(self.indices), "time": np.array(self.times),
+                  "value": np.array(self.values),
+                  "displacement": np.array(self.displacements)}
+        if self.fields and self.fields[0] is not None:
+            arrays["field"] = np.array(self.fields)
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+
+    @classmethod
+    def load(cls, path: Path, last_index: int) -> _Path:
+        """The steps saved in ``path`` up to step ``last_index`` (empty if none)."""
+        out = cls()
+        if not path.is_file():
+            return out
+        with np.load(path, allow_pickle=False) as f:
+            field = f["field"] if "field" in f.files else None
+            for k, index in enumerate(f["index"]):
+                if index <= last_index:
+                    out.add(index, f["time"][k], f["value"][k], f["displacement"][k],
+                            None if field is None else field[k])
+        return out
+
+
 class RunFolder:
     """The files of one run in ``out`` while it is followed (not part of the API):
     ``summary`` (the content of ``summary.json``), the XDMF series ``writer``, the
@@ -236,6 +295,14 @@ class RunFolder:
         self.material_ids = self.model.material_of_cell()
         self.labels = [structure.label(region) for region in self.model.materials]
         self.kinds = [m.kind for m in self.model.materials.values()]
+        out_cfg = cfg.output
+        self.scene = Scene(self.mesh, self.material_ids, tuple(self.labels), tuple(self.kinds),
+                           structure.name, schedule.parameter, self._floor(),
+                           self._clamped_nodes(), tuple(out_cfg.view), _length_unit(cfg))
+        self.style = FrameStyle(field=out_cfg.field, cmap=out_cfg.colormap)
+        self._fields: dict[int, dict] = {}  # cell fields of the output steps being written
+        self._shown: list = []  # displacements and field values of the frames drawn so far
+        self.path = _Path()  # the converged steps the GIF interpolates between
         self.t0 = time.perf_counter()
         self.wall_before = 0.0
         self.writer: XdmfSeriesWriter | None = None
@@ -284,8 +351,10 @@ class RunFolder:
         self.writer = XdmfSeriesWriter(self.out, self.mesh, SERIES,
                                        {"material": self.material_ids})
 
-    def resume(self, summary: dict[str, Any]) -> None:
-        """Go on with the summary and the series of the run in the folder."""
+    def resume(self, summary: dict[str, Any], last_index: int = -1) -> None:
+        """Go on with the summary, the series and the GIF's steps of the run in the folder
+        (up to step ``last_index``, the checkpoint's)."""
+        self.path = _Path.load(self.out / PATH_FILE, last_index)
         self.summary = summary
         self.summary["resumed"] = int(self.summary.get("resumed", 0)) + 1
         self.summary["config"] = self.cfg.model_dump(mode="json", exclude_unset=True)
@@ -305,6 +374,7 @@ class RunFolder:
             np.savez(f, summary_json=json.dumps(self.summary), **state.to_arrays())
 
     def write_series_step(self, geometry, st: StepState) -> None:
+        """The output step ``st`` in the series, with its cell fields."""
         mesh = self.mesh
         index = st.record.index
         u3 = np.zeros((mesh.n_nodes, 3))
@@ -314,6 +384,7 @@ class RunFolder:
         except Exception as exc:  # noqa: BLE001 (derived fields must not stop a run)
             self.warn(f"derived cell fields at step {index} failed: {exc}")
             fields = {}
+        self._fields[index] = fields
         self.writer.write_step(self.time(st.record.value), {"displacement": u3}, fields,
                                {"temperature": st.temperature, "load_factor": st.load_factor,
                                 "index": index})
@@ -337,6 +408,30 @@ class RunFolder:
                 self.warn(f"surfaces pass through each other at {self.schedule.where(value)}"
                           + ("" if contact else
                              "; turn contact on ([contact] enabled = true)"))
+
+    def record_step(self, geometry, st: StepState) -> None:
+        """Keep a converged step for the GIF's frames between outputs (``[output]
+        interpolate``): steps closer than 1/4 of a GIF frame to the last kept one are
+        skipped, so the memory held stays about 4 x ``fps * gif_duration`` steps."""
+        out = self.cfg.output
+        if not (out.frames and out.gif and out.interpolate):
+            return
+        t = self.time(st.record.value)
+        span = abs(self.schedule.stop - self.schedule.start)
+        gap = span / max(1.0, 4.0 * out.fps * out.gif_duration)
+        if self.path.times and t - self.path.times[-1] < gap and not st.record.output:
+            return
+        values = None
+        if self.style.field != "material":
+            try:
+                values = cell_fields(self.model, st.displacement, st.temperature,
+                                     geometry)[self.style.field]
+            except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
+                log.info("cell fields of step %d failed: %s", st.record.index, exc)
+                return
+        self.path.add(st.record.index, t, st.record.value, st.displacement, values)
+        if st.record.output:  # persisted with each output, so that a resumed run has it
+            self.path.save(self.out / PATH_FILE)
 
     def recover_output(self, geometry, st: StepState) -> None:
         """Write the output step ``st`` again if a kill came between the checkpoint and the
@@ -363,23 +458,76 @@ class RunFolder:
         return np.unique(np.concatenate([self.mesh.nodes_of(r) for r in regions]))
 
     def _frame(self, st: StepState, k: int) -> str:
+        """Draw the frame of output ``k`` on the view box and colour scale of the frames so
+        far (:meth:`finish` redraws them all on those of the whole run)."""
         value = st.record.value
         label = (f"T={value:.3f}" if self.schedule.parameter == "temperature"
                  else f"load={value:.4f}")
         name = f"frames/frame_{k:03d}_{label}.png"
-        title = f"{self.structure.name}  {self.schedule.where(value)}"
         path = self.out / name
         path.parent.mkdir(exist_ok=True)
-        if self.mesh.dim == 2:
-            # one frame size for the whole run: the animation does not jump between frames
-            plot_deformed_2d(self.mesh, st.displacement, self.material_ids, self.labels, path,
-                             title, figsize=(8.0, 5.0), floor=self._floor(),
-                             clamped_nodes=self._clamped_nodes(), material_kinds=self.kinds)
-        else:
-            plot_deformed_3d(self.mesh, st.displacement, self.material_ids, self.labels, path,
-                             title, view=tuple(self.cfg.output.view),
-                             material_kinds=self.kinds)
+        values = self._values(st.record.index)
+        self._shown.append((st.displacement, values))
+        draw_frame(self.scene, st.displacement, path, self.scene.title(value), values,
+                   self._style([u for u, _ in self._shown], [v for _, v in self._shown]))
         return name
+
+    def _values(self, index: int):
+        """The frame field of output step ``index`` (None when coloured by material)."""
+        if self.style.field == "material":
+            return None
+        fields = self._fields.get(index, {})
+        if self.style.field not in fields:
+            raise ConfigError("output.field", f"no {self.style.field} at step {index}")
+        return fields[self.style.field]
+
+    def _style(self, displacements, values) -> FrameStyle:
+        """The frame style on the box of ``displacements`` and the scale of ``values``."""
+        scale = None if self.style.field == "material" else value_range(values)
+        return self.style.with_box(extent(self.scene, displacements), scale)
+
+    def redraw_frames(self) -> FrameStyle | None:
+        """Draw every frame again on the view box and the colour scale of all the written
+        steps, read back from the series (and of the GIF's steps between them), so that the
+        frames on disk and the GIF share one set of axes and one scale. Returns that style
+        (None when there is no frame)."""
+        frames = self.summary["frames"]
+        if not frames:
+            return None
+        _, _, _, steps = read_xdmf_series(self.out / f"{SERIES}.xdmf")
+        dim = self.mesh.dim
+        shown = [np.asarray(p["displacement"])[:, :dim] for _, p, _ in steps]
+        colour = self.style.field != "material"
+        values = [np.asarray(c[self.style.field]).reshape(-1) if colour else None
+                  for _, _, c in steps]
+        by_index = {int(o["index"]): k for k, o in enumerate(self.summary["outputs"])}
+        style = self._style(shown + list(self.path.displacements), values)
+        entries = [o for o in self.summary["outputs"] if "frame" in o]
+        for entry in entries:
+            k = by_index[int(entry["index"])]
+            if k >= len(shown):
+                continue
+            fig = draw_frame(self.scene, shown[k], self.out / entry["frame"],
+                             self.scene.title(entry["value"]), values[k], style)
+        self.summary["picture"] = {
+            "scene": self.scene.to_json(), "field": style.field, "colormap": style.cmap,
+            "limits": [list(r) for r in style.limits], "dpi": style.dpi,
+            "value_range": None if style.value_range is None else list(style.value_range),
+            **frame_geometry(fig)}
+        return style
+
+    def _gif(self, path: Path, frames: list[Path], style: FrameStyle | None) -> None:
+        """``folding.gif``: ``[output] gif_duration`` seconds of frames interpolated between
+        the converged steps (``interpolate``), or the frames on disk shown in turn."""
+        out = self.cfg.output
+        p = self.path
+        if out.interpolate and style is not None and len(p.times) >= 2:
+            write_animation(self.scene, np.array(p.times), np.array(p.values),
+                            p.displacements, path, style,
+                            None if style.field == "material" else p.fields,
+                            out.gif_duration, out.fps, interpolate=True)
+        else:
+            make_gif(frames, path, duration_s=out.gif_duration / len(frames))
 
     # ------------------------------------------------------------- the end
     def finish(self, geometry, last: StepState | None, gif: bool = True,
@@ -389,10 +537,19 @@ class RunFolder:
         out = self.out
         files = {"summary": SUMMARY, "series": f"{SERIES}.xdmf", "log": LOG_FILE,
                  "checkpoint": CHECKPOINT}
+        style = None
+        if self.summary["frames"]:
+            try:
+                style = self.redraw_frames()
+            except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
+                self.warn(f"redrawing the frames failed: {type(exc).__name__}: {exc}")
         frames = [out / f for f in self.summary["frames"]]
         if gif and frames:
-            make_gif(frames, out / "folding.gif")
-            files["gif"] = "folding.gif"
+            try:
+                self._gif(out / "folding.gif", frames, style)
+                files["gif"] = "folding.gif"
+            except Exception as exc:  # noqa: BLE001
+                self.warn(f"the GIF failed: {type(exc).__name__}: {exc}")
         if last is not None:
             self.summary["final_measures"] = _measures(self.structure, last.displacement)
             if vtu and self.cfg.output.vtu:

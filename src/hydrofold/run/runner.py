@@ -122,6 +122,7 @@ class _Run:
             "residual_norm": rec.residual_norm, "cuts": rec.cuts, "output": bool(rec.output)})
         self.folder.checkpoint(st.continuation)
         self.last = st
+        self.folder.record_step(self.potential.geometry, st)
         if rec.output:
             self.folder.write_series_step(self.potential.geometry, st)
             self.folder.record_output(st)
@@ -148,7 +149,7 @@ class _Run:
             if state is None:
                 self.folder.open_series()
             else:
-                self.folder.resume(summary)
+                self.folder.resume(summary, state.index)
                 self.last = self._restored(state)
                 self.folder.recover_output(self.potential.geometry, self.last)
                 log.info("resuming %s from step %d (%s)", self.cfg.source, state.index,

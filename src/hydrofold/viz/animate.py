@@ -13,10 +13,11 @@ from ..io.atomic import write_bytes_atomic
 __all__ = ["make_gif"]
 
 
-def make_gif(frame_paths: Sequence[str | os.PathLike], path: str | os.PathLike,
+def make_gif(frame_paths: Sequence[str | os.PathLike | bytes], path: str | os.PathLike,
              duration_s: float = 0.15, loop: int = 0, hold_last_s: float = 1.0) -> Path:
     """Write an animated GIF of the frames ``frame_paths`` (in order) to ``path``.
 
+    frame_paths : PNG files, or PNG images as bytes (frames drawn in memory).
     duration_s : display time of each frame in seconds (> 0; GIF resolution is 0.01 s).
     loop : number of repetitions, 0 for forever.
     hold_last_s : extra time on the last frame, so the final shape can be seen (>= 0).
@@ -26,7 +27,7 @@ def make_gif(frame_paths: Sequence[str | os.PathLike], path: str | os.PathLike,
     """
     from PIL import Image  # noqa: PLC0415
 
-    frames = [Path(p) for p in frame_paths]
+    frames = [p if isinstance(p, bytes) else Path(p) for p in frame_paths]
     if not frames:
         raise ConfigError("frame_paths", "need at least one frame")
     duration = check_range("duration_s", duration_s, 0.0, None)
@@ -35,9 +36,9 @@ def make_gif(frame_paths: Sequence[str | os.PathLike], path: str | os.PathLike,
         raise ConfigError("loop", f"{loop} is outside the allowed range [0, inf)")
     loaded = []
     for frame in frames:
-        if not frame.is_file():
+        if not isinstance(frame, bytes) and not frame.is_file():
             raise ConfigError("frame_paths", f"no such frame: {frame}")
-        with Image.open(frame) as im:
+        with Image.open(io.BytesIO(frame) if isinstance(frame, bytes) else frame) as im:
             loaded.append(im.convert("RGB"))
     size = (max(im.width for im in loaded), max(im.height for im in loaded))
     images = []

@@ -1,7 +1,10 @@
-"""Deformed 2D meshes filled by material, like the figures of Guo et al. (2013).
+"""Deformed 2D meshes filled by material (like the figures of Guo et al. 2013) or coloured by a
+cell field with a colour bar.
 
 Materials of kind ``"gel"`` are green, the others take fixed colours in turn
-(:func:`material_colors`).
+(:func:`material_colors`). Coloured by a field (``values``), cells take the colour map's colour
+of their value on a given ``value_range`` (one scale for every frame of an animation) and
+cells without a value (NaN: e.g. the swelling ratio of a passive polymer) are light grey.
 Quadratic cells are drawn with curved edges: each edge is sampled through its own
 shape functions (the trace of the element map on the edge), so a coarse quad9 mesh bent into
 an arc looks like an arc. Rendering uses matplotlib's Agg canvas directly (no pyplot state),
@@ -11,6 +14,7 @@ cells.
 
 from __future__ import annotations
 
+import difflib
 import io
 import os
 from pathlib import Path
@@ -23,7 +27,8 @@ from ..fem.elements import get_element
 from ..io.atomic import write_bytes_atomic
 from ..mesh.mesh import Mesh, boundary_facets
 
-__all__ = ["GEL_COLOR", "PASSIVE_COLORS", "cell_outlines", "facet_curves", "material_colors",
+__all__ = ["GEL_COLOR", "NO_VALUE_COLOR", "PASSIVE_COLORS", "FieldColours", "axes_box",
+           "axis_label", "cell_outlines", "colormap", "facet_curves", "material_colors",
            "new_figure", "plot_deformed_2d", "save_figure"]
 
 #: the gel's colour (green, as in the paper)
@@ -31,6 +36,8 @@ GEL_COLOR = "#5fb85a"
 #: passive polymers, in the order they are listed (never green)
 PASSIVE_COLORS = ("#f2b134", "#4f86c6", "#e0643c", "#9a6fc4", "#8c8c8c", "#3fb5b0",
                   "#c9a27e", "#d9709e")
+#: cells without a value of the field drawn (NaN)
+NO_VALUE_COLOR = "#d9d9d9"
 _EDGE_COLOR = "#2b2b2b"
 _REFERENCE_COLOR = "#b5b5b5"
 
@@ -56,6 +63,24 @@ def material_colors(material_names: Sequence[str], material_kinds: Sequence[str]
             out.append(colors[name])
             k += 1
     return out
+
+
+def colormap(name: str):
+    """The matplotlib colour map ``name``; ConfigError (field ``colormap``, with a
+    did-you-mean) for an unknown one."""
+    from matplotlib import colormaps  # noqa: PLC0415 (matplotlib is loaded when drawing)
+
+    if name in colormaps:
+        return colormaps[name]
+    close = difflib.get_close_matches(str(name), list(colormaps), n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ConfigError("colormap", f"unknown colour map {name!r}{hint}; e.g. viridis, "
+                      "magma, plasma, cividis, coolwarm (any of matplotlib's)")
+
+
+def axis_label(axis: str, length_unit: str | None) -> str:
+    """``"x (h)"``: an axis name with the length unit of the model (none: the bare name)."""
+    return f"{axis} ({length_unit})" if length_unit else axis
 
 
 def _edge_samples(facet_type: str, samples_per_edge: int) -> np.ndarray:
@@ -181,8 +206,10 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
                      colors: Mapping[str, str] | None = None,
                      figsize: tuple[float, float] | None = None, dpi: float = 100,
                      limits=None, samples_per_edge: int = 8, cell_edges: bool = True,
-                     floor=None, clamped_nodes=None):
-    """Draw the deformed mesh filled by material colour and write a PNG.
+                     floor=None, clamped_nodes=None, values: np.ndarray | None = None,
+                     value_range: tuple[float, float] | None = None, cmap: str = "viridis",
+                     value_label: str = "", length_unit: str | None = None):
+    """Draw the deformed mesh filled by material colour (or by a cell field) and write a PNG.
 
     Parameters
     ----------
@@ -200,12 +227,19 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         wide and as tall as the shape's aspect needs (2.4 to 7 inches).
     dpi : pixels per inch.
     limits : ``((xmin, xmax), (ymin, ymax))`` of the view; None: the shape plus 4%. Give
-        the same limits and figsize to every frame of an animation.
+        the same limits and figsize to every frame of an animation (the axes box then sits
+        at the same pixels in every frame: :func:`axes_box`).
     samples_per_edge : points per quadratic edge of the drawn outlines.
     floor : optional rigid plane ``(point, normal)`` drawn as hatched ground.
     clamped_nodes : optional node indices held fixed, drawn as a hatched support.
     cell_edges : draw thin cell outlines (fainter, or none, where cells are only a few
         pixels wide; the body outline is always drawn).
+    values : optional ``(n_cells,)`` cell field to colour by (NaN: no value, light grey)
+        instead of the material; a colour bar is drawn beside the picture.
+    value_range : ``(low, high)`` of the colour scale; None: the range of ``values``.
+    cmap : a matplotlib colour map name.
+    value_label : the colour bar's label (name and unit of the field).
+    length_unit : the unit of the model's lengths, for the axis labels (``"x (h)"``).
 
     Returns the matplotlib Figure.
     """
@@ -218,35 +252,37 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         raise ConfigError("mesh", f"plot_deformed_2d needs a 2D mesh, got {mesh.cell_type}")
     u, ids = _check_inputs(mesh, displacement, material_ids, material_names, 2)
     x = mesh.points + u
+    field = _field_colours(values, mesh.n_cells, value_range, cmap)
     palette = material_colors(material_names, material_kinds, colors)
     boundary = boundary_facets(mesh)
     outlines = cell_outlines(mesh, x, samples_per_edge)
     pts = outlines.reshape(-1, 2)
     if show_undeformed:
         pts = np.concatenate([pts, mesh.points], axis=0)
-    (x0, x1), (y0, y1) = _limits(pts) if limits is None else np.asarray(limits, float)
-    if not (x1 > x0 and y1 > y0):
-        raise ConfigError("limits", "need ((xmin, xmax), (ymin, ymax)) with min < max")
+    (x0, x1), (y0, y1) = _limits(pts) if limits is None else _check_limits(limits, 2)
 
-    used = sorted(set(ids.tolist()))
-    handles, seen = [], set()
-    for i in used:  # regions of one material (same label) share one legend entry
-        if material_names[i] in seen:
-            continue
-        seen.add(material_names[i])
-        handles.append(Patch(facecolor=palette[i], edgecolor=_EDGE_COLOR, linewidth=0.6,
-                             label=material_names[i]))
+    handles = [] if field is not None else _material_handles(ids, material_names, palette)
+    if field is not None and np.any(field.missing):
+        handles.append(Patch(facecolor=NO_VALUE_COLOR, edgecolor=_EDGE_COLOR, linewidth=0.6,
+                             label="no value (" + ", ".join(
+                                 dict.fromkeys(material_names[i] for i in
+                                               sorted(set(ids[field.missing].tolist()))))
+                             + ")"))
     if show_undeformed:
         handles.append(Line2D([], [], color=_REFERENCE_COLOR, linestyle="--",
                               label="reference"))
     own_figure = ax is None
+    cax = None
     if own_figure:
         ncol = max(1, min(len(handles), 4))
         rows = -(-len(handles) // ncol)
-        # margins in inches: tick labels left and below, title above, legend rows below
-        left, right = 0.55, 0.2
+        # margins in inches: tick and axis labels left and below, title above, legend rows
+        # below, the colour bar right
+        left = 0.7 if length_unit is not None else 0.55
+        right = 1.25 if field is not None else 0.2
         top = 0.45 if title else 0.15
-        bottom = 0.4 + (0.1 + 0.25 * rows if handles else 0.0)
+        bottom = (0.58 if length_unit is not None else 0.4) + (
+            0.25 * rows if handles else 0.0)
         if figsize is None:
             width = 8.0
             height = (width - left - right) * (y1 - y0) / (x1 - x0) + top + bottom
@@ -254,6 +290,9 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         fig = new_figure(figsize, dpi)
         w, h = figsize
         ax = fig.add_axes((left / w, bottom / h, 1 - (left + right) / w, 1 - (top + bottom) / h))
+        if field is not None:
+            cax = fig.add_axes((1 - (right - 0.25) / w, bottom / h, 0.16 / w,
+                                1 - (top + bottom) / h))
         if handles:
             # legend entries in a row under the picture: they never cover the shape
             fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8.5,
@@ -266,7 +305,7 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
         ref = facet_curves(mesh, mesh.points, boundary, samples_per_edge)
         ax.add_collection(LineCollection(ref, colors=_REFERENCE_COLOR, linewidths=0.8,
                                          linestyles="--", zorder=1))
-    faces = [palette[i] for i in ids]
+    faces = [palette[i] for i in ids] if field is None else field.rgba
     # cell lines: thin and half transparent, fainter for cells only a few pixels wide (they
     # would darken the colours); with no lines, edges in the face colour close the hairline
     # gaps that antialiasing leaves between neighbours
@@ -292,13 +331,101 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     if clamped_nodes is not None and len(clamped_nodes):
         _draw_support(ax, x[np.asarray(clamped_nodes)], (x1 - x0))
     ax.tick_params(labelsize=8)
+    if length_unit is not None:
+        ax.set_xlabel(axis_label("x", length_unit), fontsize=9, labelpad=2)
+        ax.set_ylabel(axis_label("y", length_unit), fontsize=9, labelpad=2)
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     if title:
         ax.set_title(title, fontsize=10)
+    if field is not None:
+        _colorbar(fig, field, value_label, cax=cax, ax=None if own_figure else ax)
     if not own_figure and handles:
         ax.legend(handles=handles, loc=_emptiest_corner(ax, pts), fontsize=8,
                   framealpha=0.85)
     if path is not None:
         save_figure(fig, path)
     return fig
+
+
+def _check_limits(limits, dim: int) -> np.ndarray:
+    lim = np.asarray(limits, dtype=float)
+    if lim.shape != (dim, 2) or not np.all(np.isfinite(lim)) or \
+            not np.all(lim[:, 1] > lim[:, 0]):
+        names = ("(xmin, xmax), (ymin, ymax)" + (", (zmin, zmax)" if dim == 3 else ""))
+        raise ConfigError("limits", f"need ({names}) with min < max, got {limits!r}")
+    return lim
+
+
+def _material_handles(ids: np.ndarray, names: Sequence[str], palette: Sequence[str]):
+    """One legend patch per material label used (regions of one label share it)."""
+    from matplotlib.patches import Patch  # noqa: PLC0415
+
+    handles, seen = [], set()
+    for i in sorted(set(ids.tolist())):
+        if names[i] in seen:
+            continue
+        seen.add(names[i])
+        handles.append(Patch(facecolor=palette[i], edgecolor=_EDGE_COLOR, linewidth=0.6,
+                             label=names[i]))
+    return handles
+
+
+class FieldColours:
+    """The colours of a cell field on one scale: ``rgba`` ``(n_cells, 4)``, ``missing``
+    ``(n_cells,)`` (NaN cells, drawn :data:`NO_VALUE_COLOR`), ``norm`` and ``cmap``."""
+
+    def __init__(self, values: np.ndarray, value_range, cmap_name: str):
+        from matplotlib.colors import Normalize, to_rgba  # noqa: PLC0415
+
+        self.cmap = colormap(cmap_name)
+        self.missing = ~np.isfinite(values)
+        if value_range is None:
+            finite = values[~self.missing]
+            value_range = (float(finite.min()), float(finite.max())) if finite.size else (0, 1)
+        low, high = (float(v) for v in value_range)
+        if not (np.isfinite(low) and np.isfinite(high) and high >= low):
+            raise ConfigError("value_range", f"need (low, high) with low <= high, got "
+                              f"{value_range!r}")
+        if high == low:  # a uniform field: one colour in the middle of the scale
+            pad = 1e-9 * max(1.0, abs(low))
+            low, high = low - pad, high + pad
+        self.norm = Normalize(low, high, clip=True)
+        rgba = self.cmap(self.norm(np.where(self.missing, low, values)))
+        rgba[self.missing] = to_rgba(NO_VALUE_COLOR)
+        self.rgba = rgba
+
+
+def _field_colours(values, n_cells: int, value_range, cmap: str) -> FieldColours | None:
+    if values is None:
+        return None
+    v = np.asarray(values, dtype=float)
+    if v.shape != (n_cells,):
+        raise ConfigError("values", f"needs one value per cell, shape ({n_cells},), got "
+                          f"{v.shape}")
+    return FieldColours(v, value_range, cmap)
+
+
+def _colorbar(fig, field: FieldColours, label: str, cax=None, ax=None):
+    """A colour bar of ``field``'s scale, in ``cax`` (or beside ``ax``)."""
+    from matplotlib.cm import ScalarMappable  # noqa: PLC0415
+
+    mappable = ScalarMappable(norm=field.norm, cmap=field.cmap)
+    bar = fig.colorbar(mappable, cax=cax, ax=ax)
+    bar.ax.tick_params(labelsize=8)
+    if label:
+        bar.set_label(label, fontsize=9)
+    return bar
+
+
+def axes_box(fig, ax=None) -> tuple[float, float, float, float]:
+    """``(left, top, width, height)`` in pixels of the picture's data axes (the first axes of
+    ``fig`` if ``ax`` is None), measured from the image's top-left corner: a data point
+    ``(x, y)`` inside ``limits`` lies at pixel ``(left + width (x - xmin) / (xmax - xmin),
+    top + height (ymax - y) / (ymax - ymin))``."""
+    ax = ax or fig.axes[0]
+    ax.apply_aspect()
+    box = ax.get_position()
+    w, h = fig.get_size_inches() * fig.dpi  # figure fractions scale the unrounded size
+    return (float(box.x0 * w), float((1 - box.y1) * h), float(box.width * w),
+            float(box.height * h))

@@ -1,4 +1,5 @@
-"""Deformed 3D meshes: the boundary surface coloured by material, with simple shading.
+"""Deformed 3D meshes: the boundary surface coloured by material (or by a cell field, with a
+colour bar), with simple shading.
 
 Two renderers draw the same surface (the boundary facets of :func:`hydrofold.mesh.boundary_facets`):
 
@@ -9,7 +10,11 @@ Two renderers draw the same surface (the boundary facets of :func:`hydrofold.mes
 - matplotlib (``Poly3DCollection`` on an Agg canvas) otherwise: one polygon per visible facet,
   its outline sampled through the facet's shape functions (curved quadratic edges), shaded by
   Lambert's law with the facet normal (the area-weighted normal of its linear pieces), back
-  faces culled, painter-sorted by depth, orthographic, equal axis scaling, no axes.
+  faces culled, painter-sorted by depth, orthographic, equal axis scaling, axes labelled
+  with the length unit.
+
+Given ``limits`` (the box of every frame of an animation), both keep one view for every frame:
+matplotlib fixes its axes box, pyvista points its camera at the box instead of the shape.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..fem.elements import facet_linear_pieces, get_element
 from ..mesh.mesh import Mesh, boundary_facets
-from .plot2d import _check_inputs, material_colors, new_figure, save_figure
+from .plot2d import (_check_inputs, _check_limits, _colorbar, _field_colours, axis_label,
+                     material_colors, new_figure, save_figure)
 
 __all__ = ["facet_loops", "facet_normals", "plot_deformed_3d", "pyvista_available"]
 
@@ -99,8 +105,12 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
                      material_kinds: Sequence[str] | None = None,
                      colors: Mapping[str, str] | None = None,
                      figsize: tuple[float, float] = (8.0, 6.0), dpi: float = 100,
-                     backend: str = "auto", samples_per_edge: int = 4):
-    """Draw the deformed boundary surface coloured by material and write a PNG.
+                     backend: str = "auto", samples_per_edge: int = 4, limits=None,
+                     values: np.ndarray | None = None,
+                     value_range: tuple[float, float] | None = None, cmap: str = "viridis",
+                     value_label: str = "", length_unit: str | None = None):
+    """Draw the deformed boundary surface coloured by material (or a cell field) and write a
+    PNG.
 
     Parameters
     ----------
@@ -115,6 +125,12 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     colors : optional name -> colour overrides.
     backend : "auto" (pyvista if importable, else matplotlib), "matplotlib" or "pyvista".
     samples_per_edge : points per quadratic edge of the matplotlib facet outlines.
+    limits : ``((xmin, xmax), (ymin, ymax), (zmin, zmax))`` of the view (the same for every
+        frame of an animation); None: the shape's box.
+    values : optional ``(n_cells,)`` cell field to colour the surface by (NaN: light grey),
+        with a colour bar; value_range : its scale ``(low, high)`` (None: its range);
+        cmap : a matplotlib colour map name; value_label : the colour bar's label.
+    length_unit : the unit of the model's lengths, for the axis labels (matplotlib).
 
     Returns the matplotlib Figure (for pyvista: the rendered image with legend and title).
     """
@@ -126,22 +142,25 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     x = mesh.points + u
     facets = boundary_facets(mesh)
     rgb = _rgb(material_colors(material_names, material_kinds, colors))
-    face_rgb = rgb[ids[facets[:, 0]]]
+    field = _field_colours(values, mesh.n_cells, value_range, cmap)
+    face_rgb = rgb[ids[facets[:, 0]]] if field is None else field.rgba[facets[:, 0], :3]
+    lim = None if limits is None else _check_limits(limits, 3)
+    legend = _Legend(ids, rgb, material_names, field, value_label)
     use_pyvista = backend == "pyvista" or (backend == "auto" and path is not None
                                            and pyvista_available())
     if use_pyvista:
         if path is None:
             raise ConfigError("path", "the pyvista backend needs a path to write")
         try:
-            return _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, material_names, path,
-                                 title, view, figsize, dpi)
+            return _plot_pyvista(mesh, x, facets, face_rgb, legend, path, title, view,
+                                 figsize, dpi, lim)
         except (ImportError, RuntimeError, OSError) as exc:
             if backend == "pyvista":
                 raise
             # an installed but unusable VTK (no OpenGL) must not cost the user the picture
             log.warning("pyvista rendering failed (%s); using matplotlib", exc)
-    return _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, material_names, path, title,
-                            view, figsize, dpi, samples_per_edge)
+    return _plot_matplotlib(mesh, x, facets, face_rgb, legend, path, title, view, figsize,
+                            dpi, samples_per_edge, lim, length_unit)
 
 
 def _rgb(colors: Sequence[str]) -> np.ndarray:
@@ -150,15 +169,39 @@ def _rgb(colors: Sequence[str]) -> np.ndarray:
     return np.array([to_rgb(c) for c in colors]).reshape(-1, 3)
 
 
-def _legend_handles(ids, rgb, names):
-    from matplotlib.patches import Patch  # noqa: PLC0415
+class _Legend:
+    """What labels a 3D picture: material patches, or a field's colour bar."""
 
-    return [Patch(facecolor=rgb[i], edgecolor="#2b2b2b", linewidth=0.6, label=names[i])
-            for i in sorted(set(ids.tolist()))]
+    def __init__(self, ids, rgb, names, field, value_label):
+        self.ids, self.rgb, self.names = ids, rgb, names
+        self.field, self.value_label = field, value_label
+
+    def draw(self, fig, right: float) -> None:
+        """Material legend at the lower right, or the colour bar in a strip at the right
+        (``right``: the figure fraction the picture leaves free)."""
+        from matplotlib.patches import Patch  # noqa: PLC0415
+
+        if self.field is None:
+            seen, handles = set(), []
+            for i in sorted(set(self.ids.tolist())):
+                if self.names[i] not in seen:
+                    seen.add(self.names[i])
+                    handles.append(Patch(facecolor=self.rgb[i], edgecolor="#2b2b2b",
+                                         linewidth=0.6, label=self.names[i]))
+            fig.legend(handles=handles, loc="lower right", fontsize=9, frameon=True,
+                       framealpha=0.85)
+            return
+        cax = fig.add_axes((1.0 - 0.55 * right, 0.12, 0.025, 0.72))
+        _colorbar(fig, self.field, self.value_label, cax=cax)
+
+    @property
+    def right(self) -> float:
+        """The figure fraction kept free at the right for the colour bar."""
+        return 0.0 if self.field is None else 0.16
 
 
-def _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, names, path, title, view, figsize,
-                     dpi, samples_per_edge):
+def _plot_matplotlib(mesh, x, facets, face_rgb, legend, path, title, view, figsize, dpi,
+                     samples_per_edge, limits, length_unit):
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: PLC0415
 
     elev, azim = view
@@ -172,23 +215,29 @@ def _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, names, path, title, vi
     loops, shaded = loops[order], shaded[order]
 
     fig = new_figure(figsize, dpi)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.93 if title else 1.0), projection="3d")
+    ax = fig.add_axes((0.0, 0.0, 1.0 - legend.right, 0.93 if title else 1.0),
+                      projection="3d")
     ax.set_proj_type("ortho")
     ax.view_init(elev=elev, azim=azim)
     n_visible = max(len(loops), 1)
     coll = Poly3DCollection(loops, facecolors=shaded, edgecolors=_EDGE_RGBA,
                             linewidths=0.4 if n_visible < 4000 else 0.2, zsort="average")
     ax.add_collection3d(coll)
-    lo, hi = x.min(axis=0), x.max(axis=0)
+    if limits is None:
+        lo, hi = x.min(axis=0), x.max(axis=0)
+    else:
+        lo, hi = limits[:, 0], limits[:, 1]
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     half = np.maximum(half, 1e-3 * half.max() + 1e-12)
     ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
     ax.set_zlim(centre[2] - half[2], centre[2] + half[2])
-    ax.set_box_aspect(tuple(half), zoom=1.0)
-    ax.set_axis_off()
-    fig.legend(handles=_legend_handles(ids, rgb, names), loc="lower right", fontsize=9,
-               frameon=True, framealpha=0.85)
+    ax.set_box_aspect(tuple(half), zoom=0.92 if length_unit is not None else 1.0)
+    if length_unit is None:
+        ax.set_axis_off()
+    else:
+        _style_axes(ax, length_unit)
+    legend.draw(fig, legend.right)
     if title:
         fig.suptitle(title, fontsize=11, y=0.97)
     if path is not None:
@@ -196,8 +245,23 @@ def _plot_matplotlib(mesh, x, facets, face_rgb, ids, rgb, names, path, title, vi
     return fig
 
 
-def _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, names, path, title, view, figsize,
-                  dpi):
+def _style_axes(ax, length_unit: str) -> None:
+    """Light panes, few ticks, axis names with the length unit."""
+    from matplotlib.ticker import MaxNLocator  # noqa: PLC0415
+
+    for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y"), (ax.zaxis, "z")):
+        axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
+        axis.set_major_locator(MaxNLocator(4))
+        axis.set_tick_params(labelsize=7, pad=0)
+        axis.label.set_size(8)
+        axis.labelpad = 0
+    ax.set_xlabel(axis_label("x", length_unit))
+    ax.set_ylabel(axis_label("y", length_unit))
+    ax.set_zlabel(axis_label("z", length_unit))
+
+
+def _plot_pyvista(mesh, x, facets, face_rgb, legend, path, title, view, figsize, dpi,
+                  limits):
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     import pyvista as pv  # noqa: PLC0415
 
@@ -225,17 +289,19 @@ def _plot_pyvista(mesh, x, facets, face_rgb, ids, rgb, names, path, title, view,
     plotter.add_mesh(outline, color="#2b2b2b", line_width=1.0, opacity=0.6)
     plotter.enable_parallel_projection()
     plotter.view_vector(_view_vector(*view), viewup=(0.0, 0.0, 1.0))
-    plotter.reset_camera()
+    if limits is None:
+        plotter.reset_camera()
+    else:  # the animation's box, not this frame's shape: one camera for every frame
+        plotter.reset_camera(bounds=limits.ravel().tolist())
     plotter.camera.zoom(0.9)  # room for the title and legend
     image = plotter.screenshot(return_img=True, window_size=window)
     plotter.close()
     # legend and title by matplotlib, so that both renderers label their pictures alike
     fig = new_figure(figsize, dpi)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax = fig.add_axes((0.0, 0.0, 1.0 - legend.right, 1.0))
     ax.imshow(image, interpolation="antialiased")
     ax.set_axis_off()
-    fig.legend(handles=_legend_handles(ids, rgb, names), loc="lower right", fontsize=9,
-               frameon=True, framealpha=0.85)
+    legend.draw(fig, legend.right)
     if title:
         fig.suptitle(title, fontsize=11, y=0.97)
     save_figure(fig, path)
