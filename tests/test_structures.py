@@ -395,3 +395,24 @@ def test_measure_of_an_unknown_structure_gives_the_distance_only():
 
 def test_box_preset_smoke_is_small():
     assert box(smoke=True).mesh.n_cells < 300
+
+
+def test_errors_name_the_keyword_the_builder_was_given():
+    """A builder that makes inner inputs from its keywords (a preset's ``gel_thickness``
+    becomes ``layers[0].thickness``) reports a bad value under the keyword the user wrote."""
+    import inspect
+
+    from hydrofold.errors import ConfigError
+    from hydrofold.structures import BUILDERS
+
+    checked = 0
+    for name, builder in BUILDERS.items():
+        for key, param in inspect.signature(builder).parameters.items():
+            if not isinstance(param.default, float) or param.default <= 0 or \
+                    (name, key) == ("bilayer", "stop"):  # smoke sets its own stop
+                continue
+            with pytest.raises(ConfigError) as err:
+                builder(smoke=True, **{key: -1.0})
+            assert err.value.field == key, (name, key, err.value.field)
+            checked += 1
+    assert checked > 40  # every positive length and modulus of every builder

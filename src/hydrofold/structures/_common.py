@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields, replace
 from typing import Any
 
@@ -34,7 +35,8 @@ def make_material(spec: MaterialSpec, name: str, field: str) -> Material:
     if isinstance(spec, bool):
         raise ConfigError(field, f"expected a material, a Young's modulus or 'gel', got {spec!r}")
     if isinstance(spec, (int, float, np.floating, np.integer)):
-        return NeoHookean(check_range(f"{field}.E", spec, 0.0, None), PASSIVE_NU, name=name)
+        # the number is the modulus the user wrote under ``field``
+        return NeoHookean(check_range(field, spec, 0.0, None), PASSIVE_NU, name=name)
     if isinstance(spec, str):
         if spec.lower() == "gel":
             return PNIPAMGel.pnipam(name=name)
@@ -123,3 +125,24 @@ def divisions_by_length(lengths: Sequence[float], total: int, minimum: int = 1) 
     lengths = np.asarray(lengths, dtype=float)
     raw = total * lengths / lengths.sum()
     return [max(minimum, round(r)) for r in raw]
+
+
+def keyword_fields(mapping: Mapping[str, str]) -> Callable:
+    """A builder decorator: a ConfigError raised for an inner input that the builder made
+    from one of its keyword arguments names that keyword instead (a preset that builds
+    ``layers[0].thickness`` from ``gel_thickness`` reports ``gel_thickness``).
+
+    ``mapping``: inner field (or the start of one, up to a ``.``) -> keyword, tried in order.
+    The decorated builder keeps its signature (run files check keys against it)."""
+    def decorate(builder: Callable) -> Callable:
+        @functools.wraps(builder)
+        def wrapped(*args, **kwargs):
+            try:
+                return builder(*args, **kwargs)
+            except ConfigError as exc:
+                for inner, keyword in mapping.items():
+                    if exc.field == inner or exc.field.startswith(inner + "."):
+                        raise ConfigError(keyword, exc.message) from None
+                raise
+        return wrapped
+    return decorate

@@ -25,6 +25,7 @@ from ._common import (
     check_cell_type,
     contact_options,
     divisions_by_length,
+    keyword_fields,
     label_of,
     make_material,
     nearest_node,
@@ -253,6 +254,7 @@ DEFAULT_LOWER = (("lower_polymer", 0.5, 0.05), ("lower_gel", 0.5, "gel"))
 DEFAULT_UPPER = (("upper_gel", 0.5, "gel"), ("upper_polymer", 0.5, 0.02))
 
 
+@keyword_fields({"materials.joint": "joint"})
 def parallel_beams(length: float = 20.0, lower: Sequence = DEFAULT_LOWER,
                    upper: Sequence = DEFAULT_UPPER, gap: float = 0.5,
                    joint_length: float = 1.0, joint: Any = 1.0, cells_along: int = 40,

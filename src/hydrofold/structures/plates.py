@@ -260,6 +260,7 @@ def box_net(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3
     ``<panel>_top`` (top face of each panel) and the edges that meet when the box is closed.
     ``smoke``: cells of size 5 and two across each fold line.
     """
+    cell_size = positive("cell_size", cell_size)
     if smoke:
         cell_size, cells_per_hinge = 5.0, 2
     s, t = positive("side", side), positive("thickness", thickness)

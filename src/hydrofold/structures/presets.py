@@ -18,7 +18,7 @@ from ..errors import ConfigError
 from ..materials.neohookean import NeoHookean
 from ..model import Clamp, ContactOptions, Gravity
 from . import beams, plates
-from ._common import positive
+from ._common import keyword_fields, positive
 from .structure import Structure, default_schedule
 
 
@@ -35,6 +35,9 @@ def _bilayer_ends_centre(length, end_length, gel_thickness, polymer_thickness, E
     return length, [end, length - end], layers
 
 
+@keyword_fields({"layers[0].thickness": "gel_thickness",
+                 "layers[1].thickness": "polymer_thickness", "layers.centre": "E_centre",
+                 "layers.ends": "E_ends"})
 def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 0.5,
           polymer_thickness: float = 0.5, E_centre: float = 3.0, E_ends: float = 0.05,
           cells_along: int = 50, cells_per_layer: int = 1, cell_type: str = "quad9",
@@ -56,6 +59,9 @@ def heart(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 
         description="heart (Guo et al. 2013, Fig. 1b): stiff centre, soft ends")
 
 
+@keyword_fields({"layers[0].thickness": "gel_thickness",
+                 "layers[1].thickness": "polymer_thickness", "layers.centre": "E_centre",
+                 "layers.ends": "E_ends"})
 def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: float = 0.5,
                   polymer_thickness: float = 0.5, E_centre: float = 3.0, E_ends: float = 0.05,
                   gravity: float = 5e-5, density: float = 1.0, support: str = "floor",
@@ -94,6 +100,8 @@ def heart_gravity(length: float = 25.0, end_length: float = 7.5, gel_thickness: 
                                     contact=replace(options, enabled=True, floor=floor)))
 
 
+@keyword_fields({"materials.upper_polymer": "E_upper", "materials.lower_polymer": "E_lower",
+                 "joint": "E_joint"})
 def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float = 0.5,
                  joint_length: float = 1.0, E_upper: float = 0.02, E_lower: float = 0.05,
                  E_joint: float = 1.0, cells_along: int = 21, cells_per_layer: int = 1,
@@ -117,6 +125,9 @@ def figure_eight(length: float = 10.5, layer_thickness: float = 0.5, gap: float 
         description="figure eight (Fig. 1d-e): parallel bilayers curling in opposite senses")
 
 
+@keyword_fields({**{f"hinges[{k}].width": "hinge_width" for k in range(3)},
+                 **{f"hinges[{k}].depth": "hinge_depth" for k in range(3)},
+                 "polymer": "E_polymer"})
 def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.9,
                   hinge_depth: float = 0.75, E_polymer: float = 1.0,
                   clamp_length: float = 4.0, free_end: float | None = None,
@@ -148,6 +159,7 @@ def hinged_square(side: float = 10.0, thickness: float = 1.0, hinge_width: float
         description="hinged square (Fig. 3): three gel hinges fold a clamped beam shut")
 
 
+@keyword_fields({"hinges[0].depth": "hinge_depth", "polymer": "E_polymer"})
 def hinge(hinge_width: float = 2.0, hinge_depth: float = 0.75, thickness: float = 1.0,
           panel_length: float = 4.0, E_polymer: float = 1.0, cells_per_unit: int = 3,
           cells_through: int = 3, cell_type: str = "quad9",
@@ -172,6 +184,7 @@ def hinge(hinge_width: float = 2.0, hinge_depth: float = 0.75, thickness: float 
         description="one gel hinge between two polymer panels")
 
 
+@keyword_fields({"polymer": "E_polymer"})
 def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
         hinge_depth: float = 0.75, lid_hinge_width: float = 2.3, lid_hinge_depth: float = 0.75,
         wall_overhang: float = 1.3, lid_offset: float = 1.0, lid_length: float | None = None,
@@ -182,6 +195,7 @@ def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
     """Fig. 4: the box net of :func:`~hydrofold.structures.plates.box_net` cooled from 300 to
     273 K (frames at 290 and 280 K) folds into a closed box. ``smoke``: cells of size 5 and two
     across each fold line."""
+    cell_size = positive("cell_size", cell_size)
     if smoke:
         cell_size, cells_per_hinge = 5.0, 2
     return plates.box_net(
@@ -191,6 +205,9 @@ def box(side: float = 10.0, thickness: float = 1.0, hinge_width: float = 2.3,
         schedule=default_schedule(273.0, (290.0, 280.0)))
 
 
+@keyword_fields({"layers[1].thickness": "gel_thickness",
+                 "layers[0].thickness": "passive_thickness", "passive.nu": "nu",
+                 "passive": "passive_E"})
 def bilayer(length: float = 20.0, gel_thickness: float = 0.5, passive_thickness: float = 0.5,
             passive_E: float = 0.05, nu: float = 0.3, n_length: int = 40, n_layer: int = 1,
             cell_type: str = "quad9", stop: float = 295.0, contact: bool = False,
