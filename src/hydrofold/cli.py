@@ -44,14 +44,53 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Console(logging.Formatter):
+    """Log records on stderr in the command's one style: ``hydrofold run: warning: ...``,
+    ``hydrofold run: error: ...`` (``-v``: ``hydrofold run: debug: logger: ...``). Tracebacks
+    stay in the run's log file."""
+
+    def __init__(self, command: str):
+        super().__init__()
+        self.prefix = f"hydrofold {command}" if command else "hydrofold"
+
+    def format(self, record: logging.LogRecord) -> str:
+        if record.levelno >= logging.ERROR:
+            kind = "error"
+        elif record.levelno >= logging.WARNING:
+            kind = "warning"
+        else:
+            kind = f"{record.levelname.lower()}: {record.name}"
+        return f"{self.prefix}: {kind}: {record.getMessage()}"
+
+
+def _console_handler(command: str, verbose: bool) -> logging.Handler:
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(logging.DEBUG if verbose else logging.WARNING)
+    handler.setFormatter(_Console(command))
+    # records the command reports itself (a failed run, with its hint) are not repeated
+    handler.addFilter(lambda record: getattr(record, "console", True))
+    return handler
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    root = logging.getLogger()
+    handler = _console_handler(args.command, args.verbose)
+    saved_level = root.level
+    root.addHandler(handler)
+    root.setLevel(logging.DEBUG if args.verbose else logging.WARNING)
+    try:
+        return _dispatch(args)
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(saved_level)
+
+
+def _dispatch(args) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
@@ -64,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hydrofold {args.command}: error: {text}", file=sys.stderr)
         return 2
     except ConvergenceError as exc:
-        print(f"hydrofold {args.command}: solve failed: {exc}", file=sys.stderr)
+        print(f"hydrofold {args.command}: error: solve failed: {exc}", file=sys.stderr)
         return 1
     except HydrofoldError as exc:
         print(f"hydrofold {args.command}: error: {exc}", file=sys.stderr)

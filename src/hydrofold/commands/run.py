@@ -62,8 +62,7 @@ def execute(source, args, again: str) -> int:
     summary = run_file(source, args.out, resume=args.resume,
                        progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke,
                        overrides=overrides)
-    for text in summary.data.get("warnings", []):
-        print(f"hydrofold {args.command}: warning: {text}", file=sys.stderr)
+    # the run's warnings reached stderr once already, as they were logged (cli.py)
     if summary.status == "completed":
         if not args.quiet:
             files = ", ".join(summary.data.get("files", {}).values())
@@ -74,7 +73,8 @@ def execute(source, args, again: str) -> int:
     again += "".join(f" --set {shlex.quote(text)}" for text in args.overrides or ())
     hint = f"; continue with: {again} --resume" if summary.status == "interrupted" else \
         f"; converged steps are kept in {summary.out_dir}"
-    print(f"hydrofold {args.command}: {summary.message}{hint}", file=sys.stderr)
+    kind = "" if summary.status == "interrupted" else "error: "
+    print(f"hydrofold {args.command}: {kind}{summary.message}{hint}", file=sys.stderr)
     return summary.exit_code
 
 

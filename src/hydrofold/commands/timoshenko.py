@@ -105,12 +105,18 @@ def _chart_table(chart) -> str:
              f"{chart.passive_thickness:g}, length {chart.length:g}; gel E = {lin.modulus:.4g}, "
              f"nu = {lin.poisson:.3f} (small strain at 300 K); curvature > 0 curls towards "
              "the passive layer",
-             f"{'E_passive':>9}  {'T [K]':>6}  {'e_free':>7}  {'FE':>8}  {'formula':>8}  "
-             f"{'FE/formula-1':>12}"]
+             "columns: the passive layer's Young's modulus, the temperature, the gel's "
+             "free-swelling strain relative to 300 K, the curvature 1/rho of the FE strip and "
+             "of Timoshenko's formula, their relative difference",
+             f"{'E_passive':>10}  {'T':>7}  {'e_free':>7}  {'1/rho FE':>10}  "
+             f"{'1/rho formula':>13}  {'FE/formula-1':>12}",
+             f"{'(kT/v)':>10}  {'(K)':>7}  {'(-)':>7}  {'(1/length)':>10}  {'(1/length)':>13}  "
+             f"{'(-)':>12}"]
     for i, E in enumerate(chart.passive_moduli):
         for j, T in enumerate(chart.temperatures):
-            lines.append(f"{E:9.3g}  {T:6.2f}  {chart.linearizations[j].swelling_strain:7.4f}  "
-                         f"{chart.fe_curvature[i, j]:8.4f}  {chart.formula_curvature[i, j]:8.4f}"
+            lines.append(f"{E:10.3g}  {T:7.2f}  {chart.linearizations[j].swelling_strain:7.4f}"
+                         f"  {chart.fe_curvature[i, j]:10.4f}  "
+                         f"{chart.formula_curvature[i, j]:13.4f}"
                          f"  {chart.relative_difference[i, j]:+12.3f}")
     return "\n".join(lines)
 
@@ -200,7 +206,7 @@ def run(args) -> int:
         print(json.dumps(report))
     else:
         radius = "inf" if report["radius"] is None else f"{report['radius']:.6g}"
-        print(f"curvature 1/rho = {report['curvature']:.6g} per length unit, radius rho = "
+        print(f"curvature 1/rho = {report['curvature']:.6g} (1/length), radius rho = "
               f"{radius} (m = {args.m:g}, n = {args.n:g}, e2 - e1 = {args.strain:g}, "
               f"h = {args.thickness:g})")
     return 0

@@ -101,6 +101,11 @@ class ProgressReporter:
                     f"{'  (output)' if rec.output else ''}  elapsed "
                     f"{format_duration(self.elapsed())}\n")
 
+    def note(self, text: str) -> None:
+        """A one-line note before the run starts (e.g. that the kernels compile now)."""
+        if not self.quiet:
+            self._write(text + "\n")
+
     def end(self, status: str, message: str = "") -> None:
         """End of the run: finish the live line."""
         if self.quiet:

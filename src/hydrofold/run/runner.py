@@ -26,6 +26,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..assembly.kernel_cache import kernels_cached, mark_kernels_cached
 from ..errors import ConfigError, ConvergenceError
 from ..solvers import (ContinuationState, NewtonOptions, Schedule, StepRecord, StepState,
                        build_potential, simulate)
@@ -38,7 +39,12 @@ from .progress import ProgressReporter
 
 log = logging.getLogger(__name__)
 
-__all__ = ["run"]
+__all__ = ["COMPILING", "run"]
+
+#: said before the first run compiles the numba kernels into their on-disk cache
+COMPILING = "compiling kernels (first run only, about 30 s)"
+#: a record the command line reports itself (with a hint) is kept off the console
+QUIET = {"console": False}
 
 
 def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: bool = False,
@@ -91,6 +97,10 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         if (out / SUMMARY).is_file():
             log.warning("replacing the earlier run in %s (resume to continue it)", out)
         clear_outputs(out)
+    if not kernels_cached():
+        log.info(COMPILING)
+        if progress is not None:
+            progress.note(COMPILING)
     with run_log(out / LOG_FILE):
         return _Run(cfg, structure, sched, newton, solver_name, out, progress, smoke).go(
             summary, state)
@@ -185,14 +195,17 @@ class _Run:
         except ConfigError:
             raise
         except Exception as exc:  # noqa: BLE001 (keep the record; the log has the traceback)
-            log.exception("run failed")
+            log.exception("run failed", extra=QUIET)
             status = "failed"
             message = f"{type(exc).__name__} after {self._last()}: {exc}".splitlines()[0]
         finally:
             self.folder.writer = None
         self.summary.update(status=status, message=message)
         self.folder.write_summary()
-        (log.info if status == "completed" else log.error)("%s: %s", status, message)
+        (log.info if status == "completed" else log.error)("%s: %s", status, message,
+                                                           extra=QUIET)
+        if self.summary["steps"]:
+            mark_kernels_cached()
         if self.progress is not None:
             self.progress.end(status, message)
         return RunSummary.of(status, message, self.out, self.summary)
