@@ -41,7 +41,7 @@ class CircleFit:
     Attributes
     ----------
     curvature : signed curvature 1/R (1/length; sign in the module docstring).
-    radius : R = 1/|curvature| (length; inf for a straight line).
+    radius : R = 1 / abs(curvature) (length; inf for a straight line).
     center : ``(2,)`` centre in the bending-plane coordinates ``(plane[0], plane[1])``
         (NaN for a straight line).
     residual : root-mean-square distance of the fitted points from the circle (length).

@@ -28,8 +28,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..fem.elements import facet_linear_pieces, get_element
 from ..mesh.mesh import Mesh, boundary_facets
-from .plot2d import (_check_inputs, _check_limits, _colorbar, _field_colours, axis_label,
-                     material_colors, new_figure, save_figure)
+from .plot2d import (NO_VALUE_COLOR, _check_inputs, _check_limits, _colorbar, _field_colours,
+                     axis_label, material_colors, new_figure, save_figure)
 
 __all__ = ["facet_loops", "facet_normals", "plot_deformed_3d", "pyvista_available"]
 
@@ -193,6 +193,13 @@ class _Legend:
             return
         cax = fig.add_axes((1.0 - 0.55 * right, 0.12, 0.025, 0.72))
         _colorbar(fig, self.field, self.value_label, cax=cax)
+        missing = self.field.missing
+        if np.any(missing):
+            names = dict.fromkeys(self.names[i] for i in sorted(set(self.ids[missing].tolist())))
+            fig.legend(handles=[Patch(facecolor=NO_VALUE_COLOR, edgecolor="#2b2b2b",
+                                      linewidth=0.6,
+                                      label="no value (" + ", ".join(names) + ")")],
+                       loc="lower left", fontsize=9, frameon=False)
 
     @property
     def right(self) -> float:
@@ -232,7 +239,7 @@ def _plot_matplotlib(mesh, x, facets, face_rgb, legend, path, title, view, figsi
     ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
     ax.set_zlim(centre[2] - half[2], centre[2] + half[2])
-    ax.set_box_aspect(tuple(half), zoom=0.92 if length_unit is not None else 1.0)
+    ax.set_box_aspect(tuple(half), zoom=1.0)
     if length_unit is None:
         ax.set_axis_off()
     else:

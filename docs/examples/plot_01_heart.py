@@ -1,0 +1,66 @@
+"""
+Heart (Fig. 1b)
+===============
+
+A straight bilayer, PNIPAM gel under a passive polymer that is stiff in the centre
+(E = 3 kT/v) and soft at the ends (E = 0.05), folds into a heart when it is cooled from
+300 K to 284 K: the gel swells, the soft ends roll up by about 270 degrees while the stiff
+centre bends gently.
+
+``hydrofold run heart --out DIR`` runs the full size; this page runs ``--smoke``.
+"""
+
+# %%
+# The run file
+# ------------
+# The bundled run file (``hydrofold examples --copy DIR heart`` writes an editable copy).
+from hydrofold import viz
+from hydrofold.run import examples
+
+from gallery_helpers import picture_path, run_example, show
+
+print(examples()["heart"].read_text())
+
+# %%
+# The run
+# -------
+# At smoke size: a coarse mesh, the same materials and schedule. The measures are those of
+# :func:`hydrofold.analysis.shapes.measure` at the last temperature.
+summary = run_example("heart")
+print(summary.message)
+final = summary.data["final_measures"] or {}
+for key in ['end_rotation_deg', 'symmetry_error_relative']:
+    if key in final:
+        print(f"{key} = {final[key]}")
+
+# %%
+# The folded shape
+# ----------------
+# The last frame the run drew (``DIR/frames/``).
+frames = [summary.out_dir / f for f in summary.data["frames"]]
+show(frames[-1])
+
+# %%
+# Every output temperature, on one set of axes
+# --------------------------------------------
+# The frames share the view box and the colour scale of the whole run, so they compare
+# directly and the animation does not zoom.
+show(*frames[:-1])
+
+# %%
+# Coloured by a field
+# -------------------
+# :func:`hydrofold.viz.plot_result` redraws the run without recomputing (as
+# ``hydrofold plot DIR --field swelling_ratio`` does), here coloured by the swelling ratio of the gel (current volume over the dry polymer volume; the
+# passive polymer has none and is grey), on the
+# view box and the colour scale of the whole run.
+picture = picture_path("heart-swelling_ratio.png")
+viz.plot_result(summary.out_dir, field="swelling_ratio", step=-1, path=picture)
+show(picture)
+
+# %%
+# The animation
+# -------------
+# ``DIR/folding.gif``: about 3 s, with frames between the output temperatures interpolated
+# from the converged steps.
+show(summary.out_dir / "folding.gif")

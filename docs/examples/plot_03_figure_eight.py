@@ -1,0 +1,63 @@
+"""
+Figure eight (Fig. 1d-e)
+========================
+
+Two parallel bilayers joined and clamped at the left end, their gels facing the gap, curl
+in opposite senses into the two loops of an 8.
+
+``hydrofold run figure-eight --out DIR`` runs the full size; this page runs ``--smoke``.
+"""
+
+# %%
+# The run file
+# ------------
+# The bundled run file (``hydrofold examples --copy DIR figure-eight`` writes an editable copy).
+from hydrofold import viz
+from hydrofold.run import examples
+
+from gallery_helpers import picture_path, run_example, show
+
+print(examples()["figure-eight"].read_text())
+
+# %%
+# The run
+# -------
+# At smoke size: a coarse mesh, the same materials and schedule. The measures are those of
+# :func:`hydrofold.analysis.shapes.measure` at the last temperature.
+summary = run_example("figure-eight")
+print(summary.message)
+final = summary.data["final_measures"] or {}
+for key in ['upper_tip_rotation_deg', 'lower_tip_rotation_deg', 'opposite_senses']:
+    if key in final:
+        print(f"{key} = {final[key]}")
+
+# %%
+# The folded shape
+# ----------------
+# The last frame the run drew (``DIR/frames/``).
+frames = [summary.out_dir / f for f in summary.data["frames"]]
+show(frames[-1])
+
+# %%
+# Every output temperature, on one set of axes
+# --------------------------------------------
+# The frames share the view box and the colour scale of the whole run, so they compare
+# directly and the animation does not zoom.
+show(*frames[:-1])
+
+# %%
+# Coloured by a field
+# -------------------
+# :func:`hydrofold.viz.plot_result` redraws the run without recomputing (as
+# ``hydrofold plot DIR --field von_mises`` does), here coloured by the von Mises stress (kT/v), on the
+# view box and the colour scale of the whole run.
+picture = picture_path("figure-eight-von_mises.png")
+viz.plot_result(summary.out_dir, field="von_mises", step=-1, path=picture)
+show(picture)
+
+# %%
+# The animation
+# -------------
+# ``DIR/folding.gif``: about 3 s, with frames between the output temperatures interpolated
+# from the converged steps.
+show(summary.out_dir / "folding.gif")
