@@ -235,3 +235,41 @@ def test_3d_frames_with_one_box_have_one_view(tmp_path):
 
 def test_result_files_are_the_run_folder_files():
     assert viz.RESULT_FILES == (SUMMARY, f"{SERIES}.xdmf")
+
+
+def test_the_gif_steps_survive_a_resume(tmp_path):
+    """The converged steps the GIF interpolates are saved with each output; a resume takes
+    back those up to the checkpoint's step."""
+    from hydrofold.run.folder import _Path
+
+    path = _Path()
+    for k in range(4):
+        path.add(k, 0.25 * k, 300.0 - 0.25 * k, np.full((3, 2), k), np.full(2, 10.0 * k))
+    path.save(tmp_path / "animation.npz")
+    back = _Path.load(tmp_path / "animation.npz", last_index=2)
+    assert back.indices == [0, 1, 2] and back.values == [300.0, 299.75, 299.5]
+    np.testing.assert_array_equal(back.displacements[2], np.full((3, 2), 2.0))
+    np.testing.assert_array_equal(back.fields[1], [10.0, 10.0])
+    assert _Path.load(tmp_path / "none.npz", 5).indices == []
+
+
+def test_pyvista_frames_keep_one_camera(tmp_path):
+    pytest.importorskip("pyvista")
+    from hydrofold.mesh import grid
+
+    mesh = grid([[0, 4], [0, 2], [0, 0.5, 1.0]], [[4], 2, 1], "hexahedron")
+    ids = mesh.region_id_per_cell(["z0", "z1"])
+    scene = viz.Scene(mesh, ids, ("gel", "polymer"), ("gel", "polymer"), "plate")
+    lift = np.zeros((mesh.n_nodes, 3))
+    lift[:, 2] = 0.3 * mesh.points[:, 0] ** 2
+    box = viz.extent(scene, [np.zeros_like(lift), lift])
+    style = viz.FrameStyle(backend="pyvista").with_box(box, None)
+    images = []
+    for k, u in enumerate([np.zeros_like(lift), lift]):
+        viz.draw_frame(scene, u, tmp_path / f"{k}.png", "t", None, style)
+        with Image.open(tmp_path / f"{k}.png") as im:
+            images.append(np.asarray(im.convert("RGB"), float))
+    assert images[0].shape == images[1].shape
+    # the flat plate sits where the lifted one starts (one camera): the left end's pixels agree
+    # more than a re-framed picture would
+    assert np.mean(np.abs(images[0] - images[1]) > 30) < 0.2

@@ -153,7 +153,7 @@ def plot_deformed_3d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
             raise ConfigError("path", "the pyvista backend needs a path to write")
         try:
             return _plot_pyvista(mesh, x, facets, face_rgb, legend, path, title, view,
-                                 figsize, dpi, lim)
+                                 figsize, dpi, lim, length_unit)
         except (ImportError, RuntimeError, OSError) as exc:
             if backend == "pyvista":
                 raise
@@ -268,7 +268,7 @@ def _style_axes(ax, length_unit: str) -> None:
 
 
 def _plot_pyvista(mesh, x, facets, face_rgb, legend, path, title, view, figsize, dpi,
-                  limits):
+                  limits, length_unit):
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     import pyvista as pv  # noqa: PLC0415
 
@@ -294,6 +294,13 @@ def _plot_pyvista(mesh, x, facets, face_rgb, legend, path, title, view, figsize,
     actor.mapper.SetResolveCoincidentTopologyToPolygonOffset()
     actor.mapper.SetRelativeCoincidentTopologyPolygonOffsetParameters(1.0, 1.0)
     plotter.add_mesh(outline, color="#2b2b2b", line_width=1.0, opacity=0.6)
+    if length_unit is not None:  # the box's edges with ticks, titled with the unit
+        box = (limits if limits is not None else np.stack([x.min(axis=0), x.max(axis=0)], 1))
+        plotter.show_bounds(bounds=box.ravel().tolist(), grid=False, location="outer",
+                            xtitle=axis_label("x", length_unit),
+                            ytitle=axis_label("y", length_unit),
+                            ztitle=axis_label("z", length_unit), font_size=12, color="#444444",
+                            n_xlabels=4, n_ylabels=4, n_zlabels=3, fmt="%.3g")
     plotter.enable_parallel_projection()
     plotter.view_vector(_view_vector(*view), viewup=(0.0, 0.0, 1.0))
     if limits is None:
