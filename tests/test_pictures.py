@@ -156,7 +156,7 @@ def test_plot_redraws_a_frame_without_recomputing(run_dir, tmp_path, capsys):
         assert im.size == tuple(data["picture"]["size"])
     assert main(["plot", str(out), "--field", "material", "--out", str(tmp_path / "a.gif")]) == 0
     with Image.open(tmp_path / "a.gif") as gif:
-        assert gif.n_frames == 30  # 3 s at 10 frames a second
+        assert gif.n_frames == 3  # the written steps in turn, 1 s each
 
 
 @pytest.mark.parametrize("argv, field, words", [

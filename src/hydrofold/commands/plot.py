@@ -2,8 +2,8 @@
 
 Draws a written step of the run in DIR (default the last) coloured by material or by a cell
 field, on the view box and colour scale of the whole run, from DIR/summary.json and
-DIR/result.xdmf: nothing is recomputed. FILE ending in ``.gif`` draws the animation of the
-written steps instead.
+DIR/result.xdmf: nothing is recomputed. FILE ending in ``.gif`` draws the written steps in
+turn as an animation (3 s) instead.
 """
 
 from __future__ import annotations
@@ -42,7 +42,9 @@ def run(args) -> int:
     if args.out is not None and Path(args.out).suffix.lower() == ".gif":
         if not Path(args.out).parent.is_dir():
             plot_path(args.out, "--out")  # the one-line error for a missing folder
-        path = animate_result(frames, args.out, style.field, cmap=style.cmap)
+        # the written steps themselves: interpolating between outputs several kelvin apart
+        # would shorten a rolling strip (the run's own GIF interpolates between its steps)
+        path = animate_result(frames, args.out, style.field, cmap=style.cmap, fps=0)
     else:
         k = frames.step_index(args.step)
         path = plot_path(args.out, "--out") if args.out is not None else \

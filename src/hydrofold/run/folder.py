@@ -476,7 +476,7 @@ class RunFolder:
         """The frame field of output step ``index`` (None when coloured by material)."""
         if self.style.field == "material":
             return None
-        fields = self._fields.get(index, {})
+        fields = self._fields.pop(index, {})
         if self.style.field not in fields:
             raise ConfigError("output.field", f"no {self.style.field} at step {index}")
         return fields[self.style.field]
@@ -503,6 +503,7 @@ class RunFolder:
         by_index = {int(o["index"]): k for k, o in enumerate(self.summary["outputs"])}
         style = self._style(shown + list(self.path.displacements), values)
         entries = [o for o in self.summary["outputs"] if "frame" in o]
+        fig = None
         for entry in entries:
             k = by_index[int(entry["index"])]
             if k >= len(shown):
@@ -513,7 +514,7 @@ class RunFolder:
             "scene": self.scene.to_json(), "field": style.field, "colormap": style.cmap,
             "limits": [list(r) for r in style.limits], "dpi": style.dpi,
             "value_range": None if style.value_range is None else list(style.value_range),
-            **frame_geometry(fig)}
+            **(frame_geometry(fig) if fig is not None else {})}
         return style
 
     def _gif(self, path: Path, frames: list[Path], style: FrameStyle | None) -> None:

@@ -221,8 +221,9 @@ def animate_result(source: str | os.PathLike | SimulationResult | ResultFrames,
                    cmap: str | None = None, duration_s: float = 3.0, fps: float = 10.0,
                    interpolate: bool = True) -> Path:
     """A looping GIF of a result's written steps (see
-    :func:`~hydrofold.viz.frames.write_animation`), on the whole result's view box and colour
-    scale."""
+    :func:`~hydrofold.viz.frames.write_animation`: ``fps = 0`` shows the steps in turn, else
+    ``duration_s * fps`` frames interpolated between them), on the whole result's view box
+    and colour scale."""
     frames = _frames(source)
     style = frames.style_for(field, cmap)
     return write_animation(frames.scene, frames.times, frames.values, frames.displacements,
