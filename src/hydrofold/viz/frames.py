@@ -38,7 +38,7 @@ __all__ = ["COLOUR_FIELDS", "FrameStyle", "Scene", "check_field", "draw_frame", 
 COLOUR_FIELDS = ("material", *SCALAR_FIELDS)
 
 _LABELS = {"von_mises": "von Mises stress", "swelling_ratio": "swelling ratio V/V_dry",
-           "polymer_fraction": "polymer fraction phi", "volume_ratio": "volume ratio J = V/V0"}
+           "polymer_fraction": "polymer fraction \u03c6", "volume_ratio": "volume ratio J = V/V0"}
 
 
 def field_label(name: str) -> str:
