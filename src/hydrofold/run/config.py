@@ -53,12 +53,12 @@ from ..errors import ConfigError
 from ..structures import BUILDERS
 from ..structures.dimensions import PARAMETER_KINDS
 from ..units import QuantityError, UnitSystem, is_quantity_text
-from .overrides import apply_overrides, override_of
-from .schema import (Conversion, In, Integer, NonNegative, Number, Numbers, Positive, Real,
-                     RunFileError, UnitsSection, _kind, _Section, did_you_mean, listing,
-                     unit_system)
 from ..viz import check_field
 from ..viz import colormap as _colormap
+from .overrides import apply_overrides, override_of
+from .schema import (Checked, Conversion, In, Integer, NonNegative, Number, Numbers, Positive,
+                     Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean, listing,
+                     unit_system)
 
 __all__ = ["STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
            "did_you_mean", "listing", "load_config"]
@@ -212,21 +212,6 @@ class SolverSection(_Section):
     volumetric_integration: Literal["full", "reduced"] | None = None  # a Model option
 
 
-def _checked_by(check):
-    """A pydantic validator of a string that ``check(value)`` accepts (a ConfigError's
-    message becomes the run file's one-line error)."""
-    def validate(value):
-        if not isinstance(value, str):
-            raise PydanticCustomError("type", "expected a string, got {got}",
-                                      {"got": f"{value!r} ({_kind(value)})"})
-        try:
-            check(value)
-        except ConfigError as exc:
-            raise PydanticCustomError("choice", "{msg}", {"msg": exc.message}) from None
-        return value
-    return Annotated[str, PlainValidator(validate)]
-
-
 class OutputSection(_Section):
     """What the runner writes besides the series and the summary, and how pictures look."""
 
@@ -234,8 +219,8 @@ class OutputSection(_Section):
     gif: bool = True
     vtu: bool = False
     view: Numbers(length=2) = [25.0, -60.0]
-    field: _checked_by(check_field) = "material"
-    colormap: _checked_by(_colormap) = "viridis"
+    field: Checked(check_field) = "material"
+    colormap: Checked(_colormap) = "viridis"
     gif_duration: Number(0.0, 60.0, high_incl=True) = 3.0
     fps: Number(0.0, 50.0, high_incl=True) = 10.0
     interpolate: bool = False

@@ -121,6 +121,21 @@ def Numbers(low=None, high=None, length=None, scalar_ok=False):  # noqa: N802
                                                        scalar_ok=scalar_ok))]
 
 
+def Checked(check):  # noqa: N802 (a type)
+    """A pydantic validator of a string that ``check(value)`` accepts (a ConfigError's
+    message becomes the run file's one-line error)."""
+    def validate(value):
+        if not isinstance(value, str):
+            raise PydanticCustomError("type", "expected a string, got {got}",
+                                      {"got": f"{value!r} ({_kind(value)})"})
+        try:
+            check(value)
+        except ConfigError as exc:
+            raise PydanticCustomError("choice", "{msg}", {"msg": exc.message}) from None
+        return value
+    return Annotated[str, PlainValidator(validate)]
+
+
 Positive = Number(0.0)
 NonNegative = Number(0.0, low_incl=True)
 Real = Number()
