@@ -273,3 +273,17 @@ def test_pyvista_frames_keep_one_camera(tmp_path):
     # the flat plate sits where the lifted one starts (one camera): the left end's pixels agree
     # more than a re-framed picture would
     assert np.mean(np.abs(images[0] - images[1]) > 30) < 0.2
+
+
+@pytest.mark.parametrize("units, output, label", [
+    ("", "", "h"),
+    ('[units]\nlength = "1 mm"\n', "", "mm"),
+    ('[units]\nlength = "50 um"\n', "", "50 um"),
+    ('[units]\nlength = "1 mm"\n', 'length_unit = "L"\n', "L"),
+])
+def test_the_axis_unit_follows_the_units_table(tmp_path, units, output, label):
+    from hydrofold.run.folder import _length_unit
+
+    path = tmp_path / "u.toml"
+    path.write_text(units + RUN.replace("[output]\n", "[output]\n" + output))
+    assert _length_unit(load_config(path)) == label
