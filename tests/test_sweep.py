@@ -72,7 +72,8 @@ def test_cases_run_and_failures_are_recorded(swept):
     tmp, path, result, seen = swept
     assert [c.status for c in result.cases] == ["completed"] * 4 + ["failed"]
     failed = result.cases[4]
-    assert "hinges[0].depth" in failed.message and "1.5" in failed.message, failed.message
+    # the error names the key the sweep set, not the hinge list the builder made of it
+    assert "structure.hinge_depth: 1.5" in failed.message, failed.message
     angles = [c.measures["fold_angle_deg"] for c in result.cases[:4]]
     assert min(angles) > 0.5  # the hinges fold (up, on cooling)
     assert len(set(angles)) == 4  # each case is its own run
