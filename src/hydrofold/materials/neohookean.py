@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jax import jnp
+from .._jax import jax, jnp
 from ..errors import ConfigError
 from .base import positive_jacobian
 from .invariants import IsotropicEnergy
@@ -17,8 +17,10 @@ from .invariants import IsotropicEnergy
 def lame_from_young(E, nu):
     """``(shear_modulus, lame_lambda)`` (units of ``E``) from Young's modulus ``E`` (a float or
     an array) and Poisson's ratio ``nu``: ``G = E / (2 (1 + nu))``,
-    ``lambda = E nu / ((1 + nu)(1 - 2 nu))``."""
-    E = np.asarray(E, dtype=float)
+    ``lambda = E nu / ((1 + nu)(1 - 2 nu))``. A JAX array (a tracer too) stays one, so that
+    the adjoint differentiates a design's moduli through this map."""
+    if not isinstance(E, jax.Array):
+        E = np.asarray(E, dtype=float)
     shear_modulus = E / (2.0 * (1.0 + nu))
     lame_lambda = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
     return shear_modulus, lame_lambda
