@@ -198,9 +198,13 @@ class ResidualSensitivity:
             out[region.name] = total
         return out
 
-    def coordinates(self, u: np.ndarray, T: float, lam: np.ndarray,
-                    load_factor: float = 1.0) -> np.ndarray:
-        """``d(lambda . R)/dX`` ``(n_nodes, dim)`` of the elastic energy and gravity."""
+    def zero_parameters(self) -> dict[str, dict[str, np.ndarray]]:
+        """Zeros shaped like :meth:`parameters`."""
+        return {region.name: {k: np.zeros(region.cells.size) for k in
+                              region.material.parameters()} for region in self.regions}
+
+    def elastic_coordinates(self, u: np.ndarray, T: float, lam: np.ndarray) -> np.ndarray:
+        """``d(lambda . R_elastic)/dX`` ``(n_nodes, dim)``."""
         dim = self.dim
         out = np.zeros((self.mesh.n_nodes, dim))
         for region in self.regions:
@@ -213,12 +217,21 @@ class ResidualSensitivity:
                 dX = _elastic_kernel(part.energy, dim, 0)(Xe, ue, le, float(T), params,
                                                           part.dN, part.weights)
                 np.add.at(out, conn, np.asarray(dX)[:n])
-            if self._density is not None and load_factor != 0.0:
-                rho = _pad(self._density[region.cells], n_pad)
-                acc = np.asarray(self.model.gravity.acceleration, float)
-                dX = _gravity_kernel(Xe, le, rho, acc, self._N_full, self._dN_full,
-                                     self._w_full)
-                np.add.at(out, conn, load_factor * np.asarray(dX)[:n])
+        return out
+
+    def gravity_coordinates(self, lam: np.ndarray, load_factor: float = 1.0) -> np.ndarray:
+        """``d(lambda . R_gravity)/dX`` ``(n_nodes, dim)`` (zero without gravity)."""
+        out = np.zeros((self.mesh.n_nodes, self.dim))
+        if self._density is None or load_factor == 0.0:
+            return out
+        acc = np.asarray(self.model.gravity.acceleration, float)
+        zero = np.zeros(lam.shape)
+        for region in self.regions:
+            n = region.cells.size
+            Xe, _, le, n_pad = self._cell_arrays(region.cells, zero, lam)
+            rho = _pad(self._density[region.cells], n_pad)
+            dX = _gravity_kernel(Xe, le, rho, acc, self._N_full, self._dN_full, self._w_full)
+            np.add.at(out, self.mesh.cells[region.cells], load_factor * np.asarray(dX)[:n])
         return out
 
     def residual_work(self, u: np.ndarray, T: float, lam: np.ndarray) -> float:

@@ -1,0 +1,189 @@
+"""The adjoint of equilibrium states: gradients of an objective of the written states with
+respect to material parameters and reference coordinates, one linear solve per state.
+
+Every written step of a path is an equilibrium ``R(u_k, p, T_k) = 0`` of one total potential
+(elastic energy + gravity + contact barrier; ``R`` its gradient over the free dofs), so an
+objective ``J(u_1, ..., u_K, p)`` of the written states needs no time-stepping adjoint: the
+path only selects the branch, each state depends on ``p`` through its own equilibrium. Per
+state::
+
+    K_k lambda_k = dJ/du_k              (free-free block of the exact tangent at u_k)
+    dJ/dp = dJ/dp|explicit - sum_k lambda_k . dR_k/dp
+
+``K_k`` is the exact tangent of the converged state, the contact barrier's exact Hessian
+included (:meth:`TotalPotential.gradient_and_tangent` with ``projected=False``): symmetric and,
+at a stable equilibrium, positive definite. Newton's last factorization is of the tangent at
+the iterate *before* the converged one (the converged state's tangent is assembled for the
+convergence test, and is reused here when that test used the exact tangent, but it is never
+factorized), so the adjoint factorizes once per state; the cost is measured by
+``benchmarks/adjoint.py``.
+
+``lambda . dR/dp`` comes from :class:`~hydrofold.assembly.sensitivity.ResidualSensitivity`
+(JAX at the quadrature point) for the material parameters of every cell, and, term by term,
+for the reference coordinates: the elastic energy and gravity through ``dN/dX`` and the
+Jacobian, the contact barrier, which depends on the positions ``x = X + u`` only, through its
+exact Hessian (``d(lambda . grad B)/dX = H lambda``). A design maps its variables to those
+(:mod:`hydrofold.run.design`). The barrier's stiffness and activation distance are taken as
+fixed numbers (a design fixes them, so that the barrier is a function of the positions only).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from functools import singledispatch
+from typing import Mapping, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..assembly import ElasticEnergy, ExternalForce, GravityPotential
+from ..assembly.sensitivity import ResidualSensitivity
+from ..contact import ContactTerm
+from ..errors import ConfigError
+from ..model import LoadState
+from .linear import NotPositiveDefinite, make_linear_solver
+from .potential import TotalPotential
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Adjoint", "AdjointStats", "EquilibriumState", "Sensitivities"]
+
+
+@dataclass(frozen=True)
+class EquilibriumState:
+    """A converged state: the full displacement ``u`` ``(n_dofs,)`` at ``load``."""
+
+    u: np.ndarray
+    load: LoadState
+
+
+@dataclass(frozen=True)
+class Sensitivities:
+    """``sum_k lambda_k . dR_k/d(...)``: with respect to every material parameter of every
+    cell (``{region: {parameter: (n_cells_region,)}}``, in the order of the region's cells)
+    and to the reference coordinates ``(n_nodes, dim)`` (None when not asked for)."""
+
+    parameters: Mapping[str, Mapping[str, np.ndarray]]
+    coordinates: np.ndarray | None
+
+
+@dataclass
+class AdjointStats:
+    """Wall time (s) of the adjoint's parts: tangent assembly, factorization and solve,
+    residual sensitivities; ``states``: adjoint solves done."""
+
+    tangent_s: float = 0.0
+    solve_s: float = 0.0
+    sensitivity_s: float = 0.0
+    states: int = 0
+    indefinite: int = 0
+    history: list = field(default_factory=list)
+
+    @property
+    def total_s(self) -> float:
+        return self.tangent_s + self.solve_s + self.sensitivity_s
+
+
+def _full_matrix(K: sp.csr_matrix, storage: str) -> sp.csc_matrix:
+    if storage != "upper":
+        return sp.csc_matrix(K)
+    return sp.csc_matrix(K + K.T - sp.diags(K.diagonal()))
+
+
+class Adjoint:
+    """Adjoint solves and residual sensitivities of one :class:`TotalPotential`.
+
+    linear_solver : the linear solver's name (as for the forward solve); an indefinite exact
+        tangent (an unstable state) falls back to scipy's LU and is counted in
+        ``stats.indefinite``.
+    """
+
+    def __init__(self, potential: TotalPotential, linear_solver: str = "auto"):
+        self.potential = potential
+        self.linear = make_linear_solver(linear_solver, potential.mesh.points,
+                                         potential.free_dofs, potential.dim)
+        self.sensitivity = ResidualSensitivity(potential.model)
+        self.stats = AdjointStats()
+
+    def multiplier(self, state: EquilibriumState, dJdu: np.ndarray) -> np.ndarray:
+        """``lambda`` ``(n_dofs,)`` (zero at the prescribed dofs) with ``K lambda = dJ/du``
+        over the free dofs, ``K`` the exact tangent at ``state``; ``dJdu`` ``(n_dofs,)``."""
+        pot = self.potential
+        free = pot.free_dofs
+        t0 = time.perf_counter()
+        storage = self.linear.storage
+        _, K = pot.gradient_and_tangent(state.u, state.load, projected=False, storage=storage)
+        t1 = time.perf_counter()
+        rhs = np.asarray(dJdu, dtype=float)[free]
+        try:
+            lam_free = self.linear.solve(K, rhs)
+        except NotPositiveDefinite:
+            self.stats.indefinite += 1
+            log.warning("the exact tangent at %s is not positive definite (an unstable "
+                        "state); the adjoint uses an LU factorization", state.load)
+            lam_free = spla.splu(_full_matrix(K, storage)).solve(rhs)
+        t2 = time.perf_counter()
+        self.stats.tangent_s += t1 - t0
+        self.stats.solve_s += t2 - t1
+        self.stats.states += 1
+        lam = np.zeros(pot.n_dofs)
+        lam[free] = lam_free
+        return lam
+
+    def sensitivities(self, states: Sequence[EquilibriumState], dJdu: Sequence[np.ndarray],
+                      coordinates: bool = False) -> Sensitivities:
+        """``sum_k lambda_k . dR_k/dp`` over the ``states`` with objective gradients
+        ``dJdu[k]`` ``(n_dofs,)``: for every cell parameter and, with ``coordinates``, for
+        the reference coordinates."""
+        params: dict[str, dict[str, np.ndarray]] | None = None
+        coords = np.zeros(self.potential.mesh.points.shape) if coordinates else None
+        for state, g in zip(states, dJdu, strict=True):
+            if not np.any(g):
+                continue
+            lam = self.multiplier(state, g)
+            t0 = time.perf_counter()
+            T = state.load.temperature
+            p = self.sensitivity.parameters(state.u, T, lam)
+            params = p if params is None else {
+                r: {k: params[r][k] + v for k, v in d.items()} for r, d in p.items()}
+            if coords is not None:
+                for term in self.potential.terms:
+                    coords += coordinate_work(term, self.sensitivity, state, lam)
+            self.stats.sensitivity_s += time.perf_counter() - t0
+        if params is None:  # no state enters the objective
+            params = self.sensitivity.zero_parameters()
+        return Sensitivities(params, coords)
+
+
+@singledispatch
+def coordinate_work(term, sensitivity: ResidualSensitivity, state: EquilibriumState,
+                    lam: np.ndarray) -> np.ndarray:
+    """``d(lambda . grad E_term)/dX`` ``(n_nodes, dim)`` of one energy term at ``state``."""
+    raise ConfigError("design", f"the energy term {term.name!r} does not say how it depends "
+                      "on the reference coordinates; a design that moves the mesh cannot "
+                      "use it")
+
+
+@coordinate_work.register
+def _(term: ElasticEnergy, sensitivity, state, lam):
+    return sensitivity.elastic_coordinates(state.u, state.load.temperature, lam)
+
+
+@coordinate_work.register
+def _(term: GravityPotential, sensitivity, state, lam):
+    return sensitivity.gravity_coordinates(lam, state.load.load_factor)
+
+
+@coordinate_work.register
+def _(term: ExternalForce, sensitivity, state, lam):
+    return np.zeros(sensitivity.mesh.points.shape)  # fixed nodal forces
+
+
+@coordinate_work.register
+def _(term: ContactTerm, sensitivity, state, lam):
+    # the barrier is a function of x = X + u: d/dX of its gradient is its Hessian
+    H = term.barrier_hessian(state.u, project=False)
+    return (H @ lam).reshape(-1, sensitivity.dim)
