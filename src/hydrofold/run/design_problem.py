@@ -146,6 +146,8 @@ class DesignProblem:
                          for v in self.variables if isinstance(v, CellField)}
         self.z0 = self._initial(base)
         self._warm: _Warm | None = None
+        self._prepared: tuple[np.ndarray, list[PreparedTerm]] | None = None
+        self.prepared_terms(base)
 
     # ------------------------------------------------------------------ set-up
     def _temperatures(self) -> tuple[float, ...]:
@@ -258,11 +260,15 @@ class DesignProblem:
             built = self.build(set_path(self.params, v.key, float(t)))
             meshes.append(built)
         pts = [s.mesh.points for s in meshes]
-        for s in meshes[::2]:
-            if s.mesh.cells.shape != meshes[1].mesh.cells.shape or \
-                    not np.array_equal(s.mesh.cells, meshes[1].mesh.cells):
-                raise ConfigError(f"design.variables.{v.name}", f"{v.key} changes the mesh's "
-                                  f"cells near {value:g}; fix the cell counts of the builder")
+        same = [s.mesh.cells.shape == meshes[1].mesh.cells.shape
+                and np.array_equal(s.mesh.cells, meshes[1].mesh.cells) for s in meshes]
+        if not (same[0] or same[2]):
+            raise ConfigError(f"design.variables.{v.name}", f"{v.key} changes the mesh's "
+                              f"cells on both sides of {value:g}; fix the cell counts of the "
+                              "builder")
+        for s, ok in zip(meshes, same):
+            if not ok:
+                continue
             for region, m in s.model.materials.items():
                 ref = meshes[1].model.materials[region].parameters()
                 if any(not np.array_equal(np.asarray(a), np.asarray(ref[k]))
@@ -270,6 +276,10 @@ class DesignProblem:
                     raise ConfigError(f"design.variables.{v.name}", f"{v.key} changes the "
                                       f"material of region {region!r}; design it as "
                                       f"materials.{region}.<field>")
+        if not same[0]:
+            return (pts[2] - pts[1]) / h
+        if not same[2]:
+            return (pts[1] - pts[0]) / h
         left = (pts[1] - pts[0]) / h
         right = (pts[2] - pts[1]) / h
         scale = max(1.0, float(np.max(np.abs(left))), float(np.max(np.abs(right))))
@@ -318,7 +328,17 @@ class DesignProblem:
 
     # ------------------------------------------------------------------ evaluate
     def prepared_terms(self, structure: Structure) -> list[PreparedTerm]:
-        return [t.prepare(structure) for t in self.objective]
+        """The objective terms bound to ``structure``: prepared once on the first structure of
+        a mesh topology and reused (their constants, such as the length that normalises a
+        distance, stay those of that structure, so that the objective is one function of
+        the positions across designs that move the mesh)."""
+        cells = structure.mesh.cells
+        cached = self._prepared
+        if cached is None or cached[0].shape != cells.shape or \
+                not np.array_equal(cached[0], cells):
+            cached = (cells, [t.prepare(structure) for t in self.objective])
+            self._prepared = cached
+        return cached[1]
 
     def evaluate(self, z: np.ndarray, gradient: bool = True, newton: NewtonOptions | None = None,
                  warm: _Warm | None = None, keep: bool = True) -> Evaluation:
@@ -453,7 +473,15 @@ class DesignProblem:
         dirs = rng.standard_normal((directions, self.n))
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
 
+        cells = base_cells = self.structure(self.values(z)).mesh.cells
+
         def J(zz):
+            # a step that changes the cell counts (a mesh-moving variable near a rounding of
+            # the builder's divisions) leaves the objective's node set: no difference there
+            if any(isinstance(v, StructureVariable) for v in self.variables):
+                cells = self.structure(self.values(zz)).mesh.cells
+                if cells.shape != base_cells.shape or not np.array_equal(cells, base_cells):
+                    return np.nan
             return self.evaluate(zz, gradient=False, newton=newton, warm=warm,
                                  keep=False).objective
 
@@ -461,7 +489,9 @@ class DesignProblem:
             return (J(z + h * d) - J(z - h * d)) / (2.0 * h)
         sweep = [(float(h), fd(dirs[0], h)) for h in steps]
         spread = [abs(sweep[i][1] - sweep[i + 1][1]) for i in range(len(sweep) - 1)]
+        spread = [np.inf if not np.isfinite(v) else v for v in spread]
         h_best = sweep[int(np.argmin(spread))][0]
+        del cells
         adjoint, finite, errors = [], [], []
         for k, d in enumerate(dirs):
             a = float(base.gradient @ d)
