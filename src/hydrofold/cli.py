@@ -22,7 +22,8 @@ from .run import RunFileError
 
 #: Library field names of inputs that the command line takes as arguments.
 FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy",
-         "overrides": "--set", "scheduler": "--scheduler", "workers": "--workers"}
+         "overrides": "--set", "scheduler": "--scheduler", "workers": "--workers",
+         "check_gradient": "--check-gradient"}
 
 
 class _Parser(argparse.ArgumentParser):

@@ -232,6 +232,9 @@ class RunConfig(_Section):
     output: OutputSection = OutputSection()
     units: UnitsSection | None = None
     sweep: dict[str, Any] | None = None  # checked by hydrofold.run.sweep_spec
+    # ``hydrofold design``'s table, validated by hydrofold.run.design_config (``hydrofold run``
+    # runs the starting design and leaves it alone)
+    design: dict[str, Any] | None = None
 
     _source: str = PrivateAttr("<dict>")
     _base_dir: Path = PrivateAttr(Path("."))

@@ -42,22 +42,24 @@ from ..errors import ConfigError, ConvergenceError
 from ..fem.kinematics import cell_geometry
 from ..materials.design import design_fields, field_value, parameter_map, with_field
 from ..materials.neohookean import NeoHookean
-from ..solvers import NewtonOptions, Schedule, Solver, build_potential, simulate
+from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_linear_solver,
+                       simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
 from ..structures import Structure
+from ..structures._common import label_of
 from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
                                VolumeFraction, density_filter, from_scaled, get_path,
                                neighbour_pairs, scaled_jnp, set_path, to_scaled)
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DesignProblem", "Evaluation", "TIGHT_NEWTON"]
+__all__ = ["DesignProblem", "Evaluation", "TIGHT_NEWTON", "WarmStart"]
 
 #: Newton settings of the gradient check: forward solves converged to round-off.
 TIGHT_NEWTON = NewtonOptions(rtol=1e-12, atol=1e-14, xtol=1e-14, max_iterations=60)
 
 
-@dataclass
+@dataclass(eq=False)
 class Evaluation:
     """One design evaluated: the scaled vector ``z``, the objective, its gradient in ``z``
     (None without one), the objective terms by name, the constraint values (``<= 0``) and
@@ -77,8 +79,8 @@ class Evaluation:
     adjoint: AdjointStats | None = None
 
 
-@dataclass
-class _Warm:
+@dataclass(eq=False)
+class WarmStart:
     """The previous design's equilibria: free unknowns per temperature, and the path's
     residual reference (the Newton tolerance's force scale)."""
 
@@ -122,7 +124,8 @@ class DesignProblem:
         self.penalties = tuple(penalties)
         self.constraints = tuple(constraints)
         self.newton = newton
-        self.linear_solver = linear_solver
+        # one solver object for every solve of the design (a PARDISO handle costs 1-2 s)
+        self.linear_solver = make_linear_solver(linear_solver)
         self.warm_start = warm_start
         self.max_jump = float(max_jump)
         names = [v.name for v in self.variables]
@@ -145,7 +148,7 @@ class DesignProblem:
                                                 float(v.filter_radius)).toarray()
                          for v in self.variables if isinstance(v, CellField)}
         self.z0 = self._initial(base)
-        self._warm: _Warm | None = None
+        self.warm: WarmStart | None = None
         self._prepared: tuple[np.ndarray, list[PreparedTerm]] | None = None
         self.prepared_terms(base)
 
@@ -248,7 +251,10 @@ class DesignProblem:
                 materials[v.region] = with_field(materials[v.region], "E", E, v.name)
         model = replace(built.model, materials=materials, contact=self._contact
                         if self._contact is not None else built.model.contact)
-        return built.with_model(model)
+        labels = {**built.labels, **{v.region: label_of(materials[v.region])
+                                     for v in self.variables if not isinstance(
+                                         v, StructureVariable)}}
+        return built.with_model(model, labels=labels)
 
     def coordinate_map(self, v: StructureVariable, value: float) -> np.ndarray:
         """``dX/dv`` ``(n_nodes, dim)`` of a structure variable at ``value``: the builder's
@@ -295,7 +301,7 @@ class DesignProblem:
         return replace(self.schedule, stop=temps[-1], outputs=temps[:-1])
 
     def forward(self, structure: Structure, potential, newton: NewtonOptions,
-                warm: _Warm | None) -> tuple[dict[float, EquilibriumState], str, _Warm]:
+                warm: WarmStart | None) -> tuple[dict[float, EquilibriumState], str, WarmStart]:
         """The equilibria at the objective's temperatures (warm or by the path)."""
         n_free = potential.n_free
         size = float(np.linalg.norm(np.ptp(structure.mesh.points, axis=0)))
@@ -313,7 +319,7 @@ class DesignProblem:
                     xs[T] = res.x
                     states[T] = EquilibriumState(potential.full_vector(res.x,
                                                                        load.load_factor), load)
-                return states, "warm", _Warm(n_free, xs, warm.force_scale)
+                return states, "warm", WarmStart(n_free, xs, warm.force_scale)
             except ConvergenceError as exc:
                 log.info("warm start refused (%s); following the path", exc.reason)
         result = simulate(potential, self._path_schedule(), newton, self.linear_solver)
@@ -324,7 +330,7 @@ class DesignProblem:
             states[T] = EquilibriumState(st.displacement.reshape(-1),
                                          self.schedule.load(T))
         scale = result.steps[-1].continuation.force_scale
-        return states, "path", _Warm(n_free, xs, scale)
+        return states, "path", WarmStart(n_free, xs, scale)
 
     # ------------------------------------------------------------------ evaluate
     def prepared_terms(self, structure: Structure) -> list[PreparedTerm]:
@@ -341,7 +347,7 @@ class DesignProblem:
         return cached[1]
 
     def evaluate(self, z: np.ndarray, gradient: bool = True, newton: NewtonOptions | None = None,
-                 warm: _Warm | None = None, keep: bool = True) -> Evaluation:
+                 warm: WarmStart | None = None, keep: bool = True) -> Evaluation:
         """The objective (and gradient) at ``z``; ``warm`` (default: the last design's)
         seeds the forward solves; ``keep`` makes this design the next one's warm start."""
         z = np.asarray(z, dtype=float)
@@ -350,9 +356,9 @@ class DesignProblem:
         structure = self.structure(values)
         potential = build_potential(structure.model)
         states, mode, new_warm = self.forward(structure, potential, newton or self.newton,
-                                              self._warm if warm is None else warm)
+                                              self.warm if warm is None else warm)
         if keep:
-            self._warm = new_warm
+            self.warm = new_warm
         t1 = time.perf_counter()
         X = structure.mesh.points
         prepared = self.prepared_terms(structure)
@@ -468,7 +474,7 @@ class DesignProblem:
         plateau between truncation and round-off). Returns a JSON-ready dict."""
         z = self.z0 if z is None else np.asarray(z, dtype=float)
         base = self.evaluate(z, gradient=True, newton=newton)
-        warm = self._warm
+        warm = self.warm
         rng = np.random.default_rng(seed)
         dirs = rng.standard_normal((directions, self.n))
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
@@ -499,7 +505,7 @@ class DesignProblem:
             adjoint.append(a)
             finite.append(f)
             errors.append(abs(a - f) / max(abs(a), 1e-300))
-        self._warm = warm
+        self.warm = warm
         return {"directions": int(directions), "step": h_best,
                 "sweep": [[h, f] for h, f in sweep], "adjoint": adjoint,
                 "finite_difference": finite, "relative_errors": errors,

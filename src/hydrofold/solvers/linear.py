@@ -218,8 +218,11 @@ def rigid_body_modes_2d(X: np.ndarray) -> np.ndarray:
     return B.reshape(n * 2, 3)
 
 
-def make_linear_solver(name: str = "auto", coordinates=None, free_dofs=None, dim: int = 3):
-    """A linear solver by name (see the module table)."""
+def make_linear_solver(name="auto", coordinates=None, free_dofs=None, dim: int = 3):
+    """A linear solver by name (see the module table); a solver object made before is
+    returned as it is (reused: a new PARDISO handle locates MKL, 1-2 s)."""
+    if not isinstance(name, str):
+        return name
     if name not in SOLVERS:
         raise ConfigError("solver.linear_solver", f"unknown solver {name!r}; allowed: "
                           f"{', '.join(SOLVERS)}")

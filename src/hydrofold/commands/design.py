@@ -1,0 +1,59 @@
+"""``hydrofold design FILE_OR_EXAMPLE --out DIR``: optimise the ``[design]`` of a run file.
+
+Progress is one line per iteration (iteration, objective, gradient norm, wall time). Exit
+status: 0 completed or stopped at the iteration cap (``DIR/design.json`` says which), 1 the
+design failed, 2 bad input, 130 interrupted (``--resume`` goes on).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..run import resolve_run_file
+from ..run.design import DesignProgress
+from ..run.design import design as run_design
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add the ``design`` subcommand (``func=run``)."""
+    p = subparsers.add_parser(
+        "design", help="inverse design: optimise a run file's [design] by adjoint gradients",
+        description="Optimise the [design] table of a run file (docs/design.md) and write "
+                    "DIR/design.json, DIR/best.toml (a run file of the best design), "
+                    "DIR/best/ (its run folder), DIR/history.png and DIR/checkpoint.npz. "
+                    "Exit status: 0 done, 1 failed, 2 bad input, 130 interrupted.")
+    p.add_argument("file", metavar="FILE_OR_EXAMPLE",
+                   help="a run file with a [design] table, or a bundled design example")
+    p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the design in DIR from its checkpoint")
+    p.add_argument("--check-gradient", action="store_true",
+                   help="first compare the adjoint gradient with finite differences along "
+                        "10 random directions (stored in design.json)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    p.add_argument("--smoke", action="store_true", help="the builder's smoke size")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    path = resolve_run_file(args.file)
+    summary = run_design(path, args.out, resume=args.resume,
+                         check_gradient=args.check_gradient,
+                         progress=DesignProgress(quiet=args.quiet), smoke=args.smoke)
+    data = summary.data
+    if summary.status in ("completed", "max_iterations"):
+        if not args.quiet:
+            values = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else
+                               f"{k} = [{len(v)} cell values]"
+                               for k, v in data["variables"].items())
+            final = data["objective"][-1] if data["objective"] else float("nan")
+            print(f"{summary.status} after {data['iterations']} iterations, objective "
+                  f"{final:.6g}; best design: {values}; results in {summary.out_dir}")
+        return summary.exit_code
+    again = f"hydrofold design {args.file} --out {args.out}" + (" --smoke" if args.smoke
+                                                               else "")
+    hint = f"; continue with: {again} --resume" if summary.status == "interrupted" else ""
+    print(f"hydrofold design: {summary.message}{hint}", file=sys.stderr)
+    return summary.exit_code

@@ -1,0 +1,436 @@
+"""The design runner behind ``hydrofold design FILE.toml --out DIR``.
+
+:func:`design` validates the run file and its ``[design]`` table
+(:mod:`hydrofold.run.design_config`), builds the :class:`~hydrofold.run.design_problem.
+DesignProblem` (:mod:`hydrofold.run.design_build`) before it touches the output folder, then
+optimises in the scaled variables ``z`` in [0, 1] with L-BFGS-B (scipy) or, for constrained
+problems, MMA (nlopt), every objective and gradient from one forward solve (warm-started from
+the previous design where that stays on its branch) and one adjoint. It writes:
+
+- ``checkpoint.npz`` after every evaluation (atomically): every evaluated design with its
+  objective, gradient and constraints, the iterations so far, the gradient check and the
+  warm-start states. ``resume=True`` runs the (deterministic) optimiser again from the start,
+  answering the evaluations it has already made from the checkpoint, so an interrupted design
+  goes on where it stopped;
+- ``design.json``: ``{"status", "iterations", "objective" (one value per iteration, the
+  start first), "variables" (the best design; a cell field as a list), "gradient_check"
+  (``--check-gradient``'s result, or null)}``; status ``completed`` (the optimiser's
+  tolerance met), ``max_iterations``, ``failed`` or ``interrupted``;
+- ``best.toml``: a plain run file of the best design (``hydrofold run`` reproduces it; a
+  smoke-size design with ``--smoke``), ``best/``: its run folder (frames, GIF, XDMF),
+  ``history.png`` (objective and gradient norm per iteration) and ``target.png`` (2D: the
+  target beside the best design);
+- ``design.log``: the design's log at INFO level.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, TextIO
+
+import numpy as np
+import scipy.optimize
+import tomli_w
+
+from ..analysis.objectives import CurveDistance, NodeDistance
+from ..errors import ConfigError, ConvergenceError
+from ..io.atomic import atomic_path, write_json_atomic, write_text_atomic
+from ..viz.design import plot_design_history, plot_target_and_result
+from .bundled import resolve_run_file
+from .config import RunConfig, config_from_dict, config_hash, load_config
+from .design_build import best_run_file, design_problem
+from .design_config import design_section
+from .design_problem import DesignProblem, Evaluation, WarmStart
+from .folder import run_log
+from .runner import run as run_file
+
+log = logging.getLogger(__name__)
+
+__all__ = ["DESIGN_JSON", "DesignProgress", "DesignSummary", "design"]
+
+DESIGN_JSON = "design.json"
+CHECKPOINT = "checkpoint.npz"
+LOG_FILE = "design.log"
+EXIT_CODES = {"completed": 0, "max_iterations": 0, "failed": 1, "interrupted": 130}
+#: a constraint value at most this is satisfied (the optimiser's own tolerance)
+FEASIBLE = 1e-6
+
+
+@dataclass(frozen=True)
+class DesignSummary:
+    """What :func:`design` returns: the status, a one-line message, the folder and the
+    content of ``design.json``."""
+
+    status: str
+    message: str
+    out_dir: Path
+    data: Mapping[str, Any]
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_CODES.get(self.status, 1)
+
+
+class DesignProgress:
+    """One line per iteration (iteration, objective, gradient norm, wall time) on
+    ``stream`` (default stderr); nothing when ``quiet``."""
+
+    def __init__(self, stream: TextIO | None = None, quiet: bool = False):
+        self.stream = sys.stderr if stream is None else stream
+        self.quiet = quiet
+
+    def on_iteration(self, iteration: int, objective: float, gradient_norm: float,
+                     wall_s: float, forward: str) -> None:
+        if not self.quiet:
+            self.stream.write(f"iteration {iteration:3d}  objective {objective:.6e}  "
+                              f"|gradient| {gradient_norm:.3e}  wall {wall_s:7.1f} s  "
+                              f"({forward})\n")
+            self.stream.flush()
+
+    def message(self, text: str) -> None:
+        if not self.quiet:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+
+
+class _Record:
+    """Evaluations and iterations of one design run, and its checkpoint."""
+
+    def __init__(self, out: Path, problem: DesignProblem, fingerprint: dict):
+        self.out, self.problem, self.fingerprint = out, problem, fingerprint
+        self.evaluations: list[Evaluation] = []
+        self.iterations: list[int] = []  # index into evaluations of each iteration's design
+        self.gradient_check: dict | None = None
+        self.cache: dict[bytes, Evaluation] = {}
+        self.t0 = time.perf_counter()
+        self.wall_before = 0.0
+        self.failures = 0
+
+    @property
+    def wall_s(self) -> float:
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def add(self, ev: Evaluation) -> None:
+        self.evaluations.append(ev)
+        self.cache[ev.z.tobytes()] = ev
+
+    def checkpoint(self) -> None:
+        evs = self.evaluations
+        n, m = self.problem.n, len(self.problem.constraints)
+        warm = self.problem.warm
+        state = {"fingerprint": self.fingerprint, "iterations": self.iterations,
+                 "gradient_check": self.gradient_check, "wall_s": self.wall_s,
+                 "forward": [e.forward for e in evs], "terms": [e.terms for e in evs],
+                 "warm_temperatures": sorted(warm.states) if warm else [],
+                 "warm_force_scale": None if warm is None else warm.force_scale,
+                 "failures": self.failures}
+        arrays = {"z": np.array([e.z for e in evs]).reshape(len(evs), n),
+                  "objective": np.array([e.objective for e in evs], dtype=float),
+                  "gradient": np.array([e.gradient for e in evs]).reshape(len(evs), n),
+                  "constraints": np.array([e.constraints for e in evs]).reshape(len(evs), m),
+                  "constraint_gradients": np.array([e.constraint_gradients for e in evs]
+                                                   ).reshape(len(evs), m, n)}
+        if warm is not None:
+            for k, T in enumerate(sorted(warm.states)):
+                arrays[f"warm_{k}"] = warm.states[T]
+        with atomic_path(self.out / CHECKPOINT) as tmp, open(tmp, "wb") as f:
+            np.savez(f, state_json=json.dumps(state), **arrays)
+
+    def restore(self) -> None:
+        """Load the checkpoint in the folder (its evaluations answer the replay)."""
+        path = self.out / CHECKPOINT
+        with np.load(path, allow_pickle=False) as ck:
+            arrays = {k: ck[k] for k in ck.files}
+        state = json.loads(str(arrays.pop("state_json")))
+        if state["fingerprint"] != self.fingerprint:
+            raise ConfigError("resume", f"{str(self.out)!r} holds a design of different "
+                              "settings; use a new output folder")
+        for k in range(arrays["z"].shape[0]):
+            ev = Evaluation(arrays["z"][k], float(arrays["objective"][k]),
+                            arrays["gradient"][k], state["terms"][k],
+                            arrays["constraints"][k], arrays["constraint_gradients"][k],
+                            state["forward"][k], {})
+            self.add(ev)
+        self.gradient_check = state["gradient_check"]
+        self.wall_before = float(state["wall_s"])
+        self.failures = int(state.get("failures", 0))
+        temps = state["warm_temperatures"]
+        if temps:
+            states = {float(T): arrays[f"warm_{k}"] for k, T in enumerate(temps)}
+            self.problem.warm = WarmStart(next(iter(states.values())).size, states,
+                                       state["warm_force_scale"])
+        log.info("resuming: %d evaluations in the checkpoint", len(self.evaluations))
+
+
+def _fingerprint(cfg: RunConfig, smoke: bool) -> dict:
+    return {"config_hash": config_hash(cfg), "smoke": bool(smoke)}
+
+
+def design(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: bool = False,
+           check_gradient: bool = False, progress: DesignProgress | None = None,
+           smoke: bool = False) -> DesignSummary:
+    """Optimise the design of a run file (or a validated RunConfig, or a bundled example's
+    name) into ``out_dir`` (see the module docstring).
+
+    resume : go on with the design in ``out_dir`` from its checkpoint.
+    check_gradient : compare the adjoint gradient at the starting design with finite
+        differences first (:meth:`DesignProblem.check_gradient`); the result goes to
+        ``design.json``'s ``gradient_check``.
+    smoke : the builder's smoke size.
+
+    Raises ConfigError for bad input before anything is written; a failed solve or an
+    interrupt is reported by the returned status.
+    """
+    cfg = config_or_path if isinstance(config_or_path, RunConfig) else \
+        load_config(resolve_run_file(config_or_path))
+    section = design_section(cfg)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("out_dir", f"{str(out)!r} exists and is not a directory")
+    if resume and not (out / CHECKPOINT).is_file():
+        raise ConfigError("resume", f"nothing to resume in {str(out)!r}: no {CHECKPOINT}")
+    progress = progress or DesignProgress(quiet=True)
+    problem = design_problem(cfg, section, smoke)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError("out_dir", f"cannot create the output folder {str(out)!r}: "
+                          f"{exc.strerror or exc}") from None
+    record = _Record(out, problem, _fingerprint(cfg, smoke))
+    if resume:
+        record.restore()
+    else:
+        for name in (DESIGN_JSON, CHECKPOINT, "best.toml", "history.png", "target.png"):
+            (out / name).unlink(missing_ok=True)
+    with run_log(out / LOG_FILE):
+        return _Design(cfg, section, problem, record, progress, smoke).go(check_gradient)
+
+
+class _Design:
+    """One design while it runs (not part of the API)."""
+
+    def __init__(self, cfg, section, problem: DesignProblem, record: _Record,
+                 progress: DesignProgress, smoke: bool):
+        self.cfg, self.section, self.problem, self.record = cfg, section, problem, record
+        self.progress, self.smoke = progress, smoke
+        self.scale: float | None = None
+        self.last_good: Evaluation | None = None
+
+    # ------------------------------------------------------------- evaluations
+    def evaluate(self, z: np.ndarray) -> Evaluation:
+        z = np.asarray(z, dtype=float).copy()
+        ev = self.record.cache.get(z.tobytes())
+        if ev is None:
+            try:
+                ev = self.problem.evaluate(z)
+            except ConvergenceError as exc:
+                # a design whose path fails: worse than every design seen, so that the
+                # optimiser's line search steps back (its gradient: the last good one's)
+                self.record.failures += 1
+                worst = max(e.objective for e in self.record.evaluations) \
+                    if self.record.evaluations else 1.0
+                log.warning("design at z = %s failed (%s); objective set to %g",
+                            np.array2string(z, precision=4), exc, 10.0 * abs(worst) + 1.0)
+                good = self.last_good
+                ev = Evaluation(z, 10.0 * abs(worst) + 1.0,
+                                np.zeros(z.size) if good is None else good.gradient.copy(),
+                                {}, np.zeros(len(self.problem.constraints)) if good is None
+                                else good.constraints.copy(),
+                                np.zeros((len(self.problem.constraints), z.size)) if good is None
+                                else good.constraint_gradients.copy(), "failed", {})
+            self.record.add(ev)
+            self.record.checkpoint()
+        if ev.forward != "failed":
+            self.last_good = ev
+        if self.scale is None:
+            self.scale = abs(ev.objective) if ev.objective != 0.0 else 1.0
+        return ev
+
+    def iteration(self, z: np.ndarray) -> None:
+        ev = self.evaluate(z)
+        index = next(i for i, e in enumerate(self.record.evaluations) if e is ev)
+        if self.record.iterations and self.record.iterations[-1] == index:
+            return
+        self.record.iterations.append(index)
+        k = len(self.record.iterations) - 1
+        self.record.checkpoint()
+        self.progress.on_iteration(k, ev.objective, float(np.linalg.norm(ev.gradient)),
+                                   self.record.wall_s, ev.forward)
+        log.info("iteration %d: objective %.9g, |gradient| %.3g, %s (%s)", k, ev.objective,
+                 float(np.linalg.norm(ev.gradient)), ev.terms, ev.forward)
+
+    # ------------------------------------------------------------- optimisers
+    def _lbfgsb(self) -> tuple[bool, str]:
+        p = self.problem
+        n_done = [0]
+
+        def fun(z):
+            ev = self.evaluate(z)
+            return ev.objective / self.scale, ev.gradient / self.scale
+
+        def callback(z):
+            self.iteration(z)
+            n_done[0] += 1
+
+        res = scipy.optimize.minimize(
+            fun, p.z0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * p.n,
+            callback=callback, options={"maxiter": self.section.max_iterations,
+                                        "ftol": self.section.tolerance,
+                                        "gtol": self.section.tolerance, "maxls": 30})
+        capped = n_done[0] >= self.section.max_iterations
+        return bool(res.success) and not capped, str(res.message)
+
+    def _mma(self) -> tuple[bool, str]:
+        import nlopt  # noqa: PLC0415 (optional optimiser, loaded when a design asks for it)
+
+        p = self.problem
+        opt = nlopt.opt(nlopt.LD_MMA, p.n)
+        opt.set_lower_bounds(np.zeros(p.n))
+        opt.set_upper_bounds(np.ones(p.n))
+        opt.set_maxeval(self.section.max_iterations)
+        opt.set_ftol_rel(self.section.tolerance)
+
+        def objective(z, grad):
+            ev = self.evaluate(z)
+            self.iteration(z)
+            if grad.size:
+                grad[:] = ev.gradient / self.scale
+            return float(ev.objective / self.scale)
+
+        opt.set_min_objective(objective)
+        for i in range(len(p.constraints)):
+            def constraint(z, grad, i=i):
+                ev = self.evaluate(z)
+                if grad.size:
+                    grad[:] = ev.constraint_gradients[i]
+                return float(ev.constraints[i])
+            opt.add_inequality_constraint(constraint, 1e-8)
+        opt.optimize(p.z0.copy())
+        code = opt.last_optimize_result()
+        return code in (nlopt.SUCCESS, nlopt.FTOL_REACHED, nlopt.XTOL_REACHED,
+                        nlopt.STOPVAL_REACHED), f"nlopt result {code}"
+
+    # ------------------------------------------------------------- the run
+    def go(self, check_gradient: bool) -> DesignSummary:
+        rec, p = self.record, self.problem
+        status, message = "completed", ""
+        cfg = self.cfg
+        log.info("design %s: %d variables (%d unknowns), %d objective terms, %s", cfg.source,
+                 len(p.variables), p.n, len(p.objective), self.section.optimizer)
+        try:
+            if check_gradient and rec.gradient_check is None:
+                self.progress.message("checking the gradient against finite differences ...")
+                rec.gradient_check = p.check_gradient()
+                rec.checkpoint()
+                self.progress.message(f"gradient check: max relative error "
+                                      f"{rec.gradient_check['max_relative_error']:.2e} "
+                                      f"over {rec.gradient_check['directions']} directions")
+            self.iteration(p.z0)
+            ok, text = self._mma() if self.section.optimizer == "mma" else self._lbfgsb()
+            status = "completed" if ok else "max_iterations"
+            message = text
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
+                "iterations"
+        except ConvergenceError as exc:
+            status, message = "failed", str(exc)
+        summary = self.finish(status, message)
+        (log.info if status in ("completed", "max_iterations") else log.error)(
+            "%s: %s", status, message)
+        return summary
+
+    def best(self) -> Evaluation | None:
+        ok = [e for e in self.record.evaluations if e.forward != "failed"
+              and (not e.constraints.size or np.all(e.constraints <= FEASIBLE))]
+        return min(ok, key=lambda e: e.objective) if ok else None
+
+    def finish(self, status: str, message: str) -> DesignSummary:
+        rec, p, out = self.record, self.problem, self.record.out
+        best = self.best()
+        values = {} if best is None else p.values(best.z)
+        objective = [rec.evaluations[i].objective for i in rec.iterations]
+        data = {"status": status, "iterations": max(0, len(rec.iterations) - 1),
+                "objective": objective,
+                "variables": {k: (v.tolist() if isinstance(v, np.ndarray) else float(v))
+                              for k, v in values.items()},
+                "gradient_check": rec.gradient_check}
+        write_json_atomic(out / DESIGN_JSON, data)
+        if objective:
+            try:
+                grads = [float(np.linalg.norm(rec.evaluations[i].gradient))
+                         for i in rec.iterations]
+                plot_design_history(objective, grads, out / "history.png",
+                                    f"{Path(self.cfg.source).stem}: {status}")
+            except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
+                log.warning("history.png failed: %s", exc)
+        if best is not None and status != "interrupted":
+            self.write_best(best, values)
+        return DesignSummary(status, message, out, data)
+
+    def write_best(self, best: Evaluation, values: Mapping[str, Any]) -> None:
+        out = self.record.out
+        table = best_run_file(self.cfg, self.problem, values)
+        header = (f"# best design of {Path(self.cfg.source).name} (hydrofold design): "
+                  f"objective {best.objective:.6g}\n")
+        write_text_atomic(out / "best.toml", header + tomli_w.dumps(_toml_ready(table)))
+        best_cfg = config_from_dict(table, str(out / "best.toml"), out)
+        summary = run_file(best_cfg, out / "best", smoke=self.smoke)
+        if summary.status != "completed":
+            log.warning("the best design's run: %s", summary.message)
+        try:
+            self.picture(best_cfg, summary)
+        except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
+            log.warning("target.png failed: %s", exc)
+
+    def picture(self, best_cfg: RunConfig, summary) -> None:
+        """``target.png``: the target beside the best design at the first term's
+        temperature (2D, node or curve targets)."""
+        p = self.problem
+        term = next((t for t in p.objective if isinstance(t, (NodeDistance, CurveDistance))),
+                    None)
+        best = self.best()
+        if term is None or best is None or p.base.mesh.dim != 2:
+            return
+        structure = p.structure(p.values(best.z))
+        ev = p.evaluate(best.z, gradient=False, keep=False)
+        u = ev.states[term.temperature]
+        u_full = structure.model.dofs.full(u).reshape(-1, 2)
+        model = structure.model
+        ids = model.material_of_cell()
+        names = [structure.label(r) for r in model.materials]
+        kinds = [m.kind for m in model.materials.values()]
+        contact = model.contact
+        floor = contact.floor if contact is not None and contact.enabled else None
+        if isinstance(term, NodeDistance) and term.nodes is None:
+            target_u = np.asarray(term.target) - structure.mesh.points
+            plot_target_and_result(structure.mesh, u_full, ids, names, kinds,
+                                   self.record.out / "target.png",
+                                   target_displacement=target_u, floor=floor,
+                                   target_title=f"target at {term.temperature:g} K",
+                                   result_title=f"design at {term.temperature:g} K")
+        else:
+            pts = np.asarray(term.target, float)
+            plot_target_and_result(structure.mesh, u_full, ids, names, kinds,
+                                   self.record.out / "target.png", target_points=pts,
+                                   floor=floor, target_title=f"target at "
+                                   f"{term.temperature:g} K",
+                                   result_title=f"design at {term.temperature:g} K")
+
+
+def _toml_ready(value):
+    """Tuples as lists, numpy numbers as floats (what tomli_w writes)."""
+    if isinstance(value, Mapping):
+        return {k: _toml_ready(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_toml_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError("design", f"cannot write {value} to a run file")
+    return value

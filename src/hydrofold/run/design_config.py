@@ -1,0 +1,172 @@
+"""The ``[design]`` table of a run file (``hydrofold design``), validated before anything runs.
+
+::
+
+    [design]
+    optimizer = "lbfgsb"      # L-BFGS-B (scipy); "mma" (nlopt) for constrained problems
+    max_iterations = 60
+    tolerance = 1e-12         # relative decrease of the objective that stops the optimiser
+
+    [[design.variables]]      # a region's design field ...
+    name = "E_ends"
+    parameter = "materials.ends.E"
+    lower = 0.01
+    upper = 10.0
+    log = true
+    initial = 0.5             # default: the file's value
+
+    [[design.variables]]      # ... a builder argument that moves the mesh ...
+    name = "hinge_width"
+    parameter = "structure.hinge_width"
+    lower = 2.0
+    upper = 4.0
+
+    [[design.variables]]      # ... or a density per cell interpolating Young's modulus
+    name = "stiffness"
+    parameter = "materials.polymer.E"
+    per_cell = true
+    between = [0.02, 1.0]     # E at density 0 and 1
+    interpolation = "simp"    # or "ramp"
+    penalty = 3.0
+    filter_radius = 1.0
+
+    [[design.objective]]      # one table per term, summed
+    type = "nodes"            # nodes | curve | tip_position | tip_rotation | fold_angles |
+    temperature = 284.0       # closure_gap | total_variation
+    target = { run = "heart" }
+
+    [[design.constraints]]
+    type = "volume_fraction"
+    variable = "stiffness"
+    max = 0.5
+
+Every error is a :class:`~hydrofold.run.config.RunFileError` naming the field.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import Field, ValidationError
+
+from .config import RunConfig, _from_validation
+from .schema import Integer, Number, Numbers, Positive, Real, _Section
+
+__all__ = ["DesignSection", "design_section"]
+
+
+class VariableSection(_Section):
+    name: str
+    parameter: str
+    lower: Real | None = None
+    upper: Real | None = None
+    log: bool = False
+    initial: Numbers(scalar_ok=True) | None = None
+    per_cell: bool = False
+    between: Numbers(0.0, length=2) | None = None
+    interpolation: Literal["simp", "ramp"] = "simp"
+    penalty: Positive = 3.0
+    filter_radius: Number(0.0, low_incl=True) = 0.0
+
+
+class _Term(_Section):
+    temperature: Positive
+    weight: Positive = 1.0
+
+
+class NodesTerm(_Term):
+    type: Literal["nodes"]
+    target: Any
+    nodes: str | None = None
+
+
+class CurveTerm(_Term):
+    type: Literal["curve"]
+    target: Any
+    line: Annotated[list, Field(min_length=2, max_length=2)]
+    softness: Positive | None = None
+
+
+class TipPositionTerm(_Term):
+    type: Literal["tip_position"]
+    nodes: str
+    target: Numbers()
+
+
+class TipRotationTerm(_Term):
+    type: Literal["tip_rotation"]
+    target: Real
+
+
+class FoldAnglesTerm(_Term):
+    type: Literal["fold_angles"]
+    target: Numbers(scalar_ok=True)
+
+
+class ClosureGapTerm(_Term):
+    type: Literal["closure_gap"]
+    softness: Positive | None = None
+
+
+class TotalVariationTerm(_Section):
+    type: Literal["total_variation"]
+    variable: str
+    weight: Positive = 1e-3
+    epsilon: Positive = 1e-3
+
+
+ObjectiveSection = Annotated[Union[NodesTerm, CurveTerm, TipPositionTerm, TipRotationTerm,
+                                   FoldAnglesTerm, ClosureGapTerm, TotalVariationTerm],
+                             Field(discriminator="type")]
+
+
+class VolumeFractionSection(_Section):
+    type: Literal["volume_fraction"]
+    variable: str
+    max: Number(0.0, 1.0, high_incl=True)
+
+
+class DesignSection(_Section):
+    optimizer: Literal["lbfgsb", "mma"] = "lbfgsb"
+    max_iterations: Integer(1) = 60
+    tolerance: Positive = 1e-12
+    warm_start: bool = True
+    variables: Annotated[list[VariableSection], Field(min_length=1)]
+    objective: Annotated[list[ObjectiveSection], Field(min_length=1)]
+    constraints: list[VolumeFractionSection] = []
+
+
+def design_section(cfg: RunConfig) -> DesignSection:
+    """The validated ``[design]`` table of ``cfg``; a RunFileError if it has none or it is
+    wrong."""
+    raw = cfg.design
+    if raw is None:
+        raise cfg.error("design", "the run file has no [design] table (see docs/design.md)")
+    try:
+        section = DesignSection.model_validate(raw)
+    except ValidationError as exc:
+        err = _from_validation(exc, {"design": raw}, cfg.source)
+        field = err.field if err.field.startswith("design") else f"design.{err.field}"
+        raise cfg.error(field, err.message) from None
+    if section.optimizer == "lbfgsb" and section.constraints:
+        raise cfg.error("design.optimizer", "constraints need optimizer = 'mma' (L-BFGS-B "
+                        "takes bounds only)")
+    names = [v.name for v in section.variables]
+    for i, v in enumerate(section.variables):
+        where = f"design.variables[{i}]"
+        if names.count(v.name) > 1:
+            raise cfg.error(f"{where}.name", f"{v.name!r} names two variables")
+        if v.per_cell:
+            if v.between is None:
+                raise cfg.error(f"{where}.between", "a per-cell field needs between = [E at "
+                                "density 0, E at density 1]")
+        elif v.lower is None or v.upper is None:
+            raise cfg.error(f"{where}.lower", "a variable needs lower and upper bounds")
+        elif not v.lower < v.upper:
+            raise cfg.error(f"{where}.upper", f"{v.upper:g} must be > lower {v.lower:g}")
+        elif v.log and v.lower <= 0.0:
+            raise cfg.error(f"{where}.lower", f"{v.lower:g} must be > 0 on a log scale")
+    for i, c in enumerate(section.constraints):
+        if c.variable not in names:
+            raise cfg.error(f"design.constraints[{i}].variable", f"no variable {c.variable!r}")
+    return section
