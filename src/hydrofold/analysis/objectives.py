@@ -132,7 +132,8 @@ def _curve_distance(x, X, d):
     t = d["target"]
     to_target = _softmin(_point_segment_d2(p, t[:-1], t[1:]), d["softness"])
     to_curve = _softmin(_point_segment_d2(t, p[:-1], p[1:]), d["softness"])
-    return (jnp.mean(to_target) + jnp.mean(to_curve)) / d["scale"] ** 2
+    ends = jnp.sum((p[0] - t[0]) ** 2) + jnp.sum((p[-1] - t[-1]) ** 2)
+    return (jnp.mean(to_target) + jnp.mean(to_curve) + d["ends"] * ends) / d["scale"] ** 2
 
 
 @dataclass(frozen=True)
@@ -141,13 +142,17 @@ class CurveDistance:
     order; e.g. a strip's centre line) against a target polyline ``target`` ``(m, dim)``,
     without correspondence: the mean soft-min squared distance of the nodes to the target's
     segments plus that of the target's points to the deformed line's segments, over ``L^2``.
-    ``softness`` (length; default a tenth of the mean target segment) sets the soft-min."""
+    ``softness`` (length; default a tenth of the mean target segment) sets the soft-min.
+    ``match_ends`` adds the squared distances of the line's first and last nodes to the
+    target's ends: a correspondence-free distance alone lets a curve that rolls too far lay
+    its end on the target's beginning (the chamfer distance's local minimum)."""
 
     target: Any
     temperature: float
     line: tuple[int, float]
     softness: float | None = None
     weight: float = 1.0
+    match_ends: bool = False
 
     def prepare(self, structure: Structure) -> PreparedTerm:
         nodes = line_nodes(structure, int(self.line[0]), float(self.line[1]))
@@ -159,7 +164,8 @@ class CurveDistance:
         soft = self.softness or 0.1 * float(np.mean(np.linalg.norm(np.diff(target, axis=0),
                                                                    axis=1)))
         data = {"nodes": jnp.asarray(nodes), "target": jnp.asarray(target),
-                "softness": float(soft), "scale": _scale(structure.mesh.points)}
+                "softness": float(soft), "scale": _scale(structure.mesh.points),
+                "ends": 1.0 if self.match_ends else 0.0}
         return PreparedTerm("curve", _curve_distance, data, self.temperature, self.weight)
 
     def max_distance(self, structure: Structure, x: np.ndarray) -> float:

@@ -43,7 +43,7 @@ def run(args) -> int:
                          check_gradient=args.check_gradient,
                          progress=DesignProgress(quiet=args.quiet), smoke=args.smoke)
     data = summary.data
-    if summary.status in ("completed", "max_iterations"):
+    if summary.exit_code == 0:
         if not args.quiet:
             values = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else
                                f"{k} = [{len(v)} cell values]"

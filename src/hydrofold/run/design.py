@@ -15,7 +15,8 @@ the previous design where that stays on its branch) and one adjoint. It writes:
 - ``design.json``: ``{"status", "iterations", "objective" (one value per iteration, the
   start first), "variables" (the best design; a cell field as a list), "gradient_check"
   (``--check-gradient``'s result, or null)}``; status ``completed`` (the optimiser's
-  tolerance met), ``max_iterations``, ``failed`` or ``interrupted``;
+  tolerance met), ``max_iterations`` (the cap reached), ``stopped`` (the optimiser gave up
+  first, e.g. its line search found no decrease), ``failed`` or ``interrupted``;
 - ``best.toml``: a plain run file of the best design (``hydrofold run`` reproduces it; a
   smoke-size design with ``--smoke``), ``best/``: its run folder (frames, GIF, XDMF),
   ``history.png`` (objective and gradient norm per iteration) and ``target.png`` (2D: the
@@ -57,7 +58,8 @@ __all__ = ["DESIGN_JSON", "DesignProgress", "DesignSummary", "design"]
 DESIGN_JSON = "design.json"
 CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "design.log"
-EXIT_CODES = {"completed": 0, "max_iterations": 0, "failed": 1, "interrupted": 130}
+EXIT_CODES = {"completed": 0, "max_iterations": 0, "stopped": 0, "failed": 1,
+              "interrupted": 130}
 #: a constraint value at most this is satisfied (the optimiser's own tolerance)
 FEASIBLE = 1e-6
 
@@ -284,7 +286,8 @@ class _Design:
                                         "ftol": self.section.tolerance,
                                         "gtol": self.section.tolerance, "maxls": 30})
         capped = n_done[0] >= self.section.max_iterations
-        return bool(res.success) and not capped, str(res.message)
+        return ("completed" if res.success and not capped else
+                "max_iterations" if capped else "stopped"), str(res.message)
 
     def _mma(self) -> tuple[bool, str]:
         import nlopt  # noqa: PLC0415 (optional optimiser, loaded when a design asks for it)
@@ -313,8 +316,10 @@ class _Design:
             opt.add_inequality_constraint(constraint, 1e-8)
         opt.optimize(p.z0.copy())
         code = opt.last_optimize_result()
-        return code in (nlopt.SUCCESS, nlopt.FTOL_REACHED, nlopt.XTOL_REACHED,
-                        nlopt.STOPVAL_REACHED), f"nlopt result {code}"
+        done = code in (nlopt.SUCCESS, nlopt.FTOL_REACHED, nlopt.XTOL_REACHED,
+                        nlopt.STOPVAL_REACHED)
+        return ("completed" if done else "max_iterations" if code == nlopt.MAXEVAL_REACHED
+                else "stopped"), f"nlopt result {code}"
 
     # ------------------------------------------------------------- the run
     def go(self, check_gradient: bool) -> DesignSummary:
@@ -332,16 +337,15 @@ class _Design:
                                       f"{rec.gradient_check['max_relative_error']:.2e} "
                                       f"over {rec.gradient_check['directions']} directions")
             self.iteration(p.z0)
-            ok, text = self._mma() if self.section.optimizer == "mma" else self._lbfgsb()
-            status = "completed" if ok else "max_iterations"
-            message = text
+            status, message = (self._mma() if self.section.optimizer == "mma"
+                               else self._lbfgsb())
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
                 "iterations"
         except ConvergenceError as exc:
             status, message = "failed", str(exc)
         summary = self.finish(status, message)
-        (log.info if status in ("completed", "max_iterations") else log.error)(
+        (log.info if EXIT_CODES.get(status) == 0 else log.error)(
             "%s: %s", status, message)
         return summary
 

@@ -172,7 +172,7 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
                 else:
                     target = _points(cfg, t.target, f"{field}.target")
                 terms.append(CurveDistance(target, t.temperature, (int(axis), float(t.line[1])),
-                                           t.softness, t.weight))
+                                           t.softness, t.weight, t.match_ends))
             elif isinstance(t, TipPositionTerm):
                 terms.append(TipPosition(t.nodes, t.target, t.temperature, t.weight))
             elif isinstance(t, TipRotationTerm):

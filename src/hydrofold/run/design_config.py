@@ -85,6 +85,7 @@ class CurveTerm(_Term):
     target: Any
     line: Annotated[list, Field(min_length=2, max_length=2)]
     softness: Positive | None = None
+    match_ends: bool = False
 
 
 class TipPositionTerm(_Term):

@@ -149,7 +149,7 @@ class DesignProblem:
                          for v in self.variables if isinstance(v, CellField)}
         self.z0 = self._initial(base)
         self.warm: WarmStart | None = None
-        self._prepared: tuple[np.ndarray, list[PreparedTerm]] | None = None
+        self._prepared: list[PreparedTerm] | None = None
         self.prepared_terms(base)
 
     # ------------------------------------------------------------------ set-up
@@ -194,7 +194,8 @@ class DesignProblem:
                     raise ConfigError(f"{where}.lower", f"needs lower < upper (and > 0 on a "
                                       f"log scale), got {v.lower:g}, {v.upper:g}")
             if isinstance(v, StructureVariable):
-                self.coordinate_map(v, self.initial_value(v, base))  # checks it moves X only
+                # checks that it moves X only
+                self.coordinate_map(v, set_path(self.params, v.key, self.initial_value(v, base)))
 
     def _size(self, v, base: Structure) -> int:
         return base.mesh.cells_of(v.region).size if isinstance(v, CellField) else 1
@@ -256,14 +257,16 @@ class DesignProblem:
                                          v, StructureVariable)}}
         return built.with_model(model, labels=labels)
 
-    def coordinate_map(self, v: StructureVariable, value: float) -> np.ndarray:
-        """``dX/dv`` ``(n_nodes, dim)`` of a structure variable at ``value``: the builder's
-        mesh at ``value +- h`` (``h`` 1e-4 of the range), central where the map is affine
-        there, else one-sided on the side without a jump (a cell count that changes)."""
+    def coordinate_map(self, v: StructureVariable, params: Mapping[str, Any]) -> np.ndarray:
+        """``dX/dv`` ``(n_nodes, dim)`` of a structure variable at the builder arguments
+        ``params``: the builder's mesh with the variable moved by ``+- h`` (``h`` 1e-4 of
+        its range), central where the map is affine there, else one-sided on the side
+        without a jump (a cell count that changes)."""
         h = 1e-4 * (v.upper - v.lower)
+        value = float(get_path(params, v.key))
         meshes = []
         for t in (value - h, value, value + h):
-            built = self.build(set_path(self.params, v.key, float(t)))
+            built = self.build(set_path(params, v.key, float(t)))
             meshes.append(built)
         pts = [s.mesh.points for s in meshes]
         same = [s.mesh.cells.shape == meshes[1].mesh.cells.shape
@@ -334,17 +337,15 @@ class DesignProblem:
 
     # ------------------------------------------------------------------ evaluate
     def prepared_terms(self, structure: Structure) -> list[PreparedTerm]:
-        """The objective terms bound to ``structure``: prepared once on the first structure of
-        a mesh topology and reused (their constants, such as the length that normalises a
-        distance, stay those of that structure, so that the objective is one function of
-        the positions across designs that move the mesh)."""
-        cells = structure.mesh.cells
+        """The objective terms bound to ``structure``; the earlier preparation is kept while
+        its node and station indices stay the same (its constants, such as the length that
+        normalises a distance, stay those of the first structure, so that the objective is
+        one function of the positions across designs that move the mesh)."""
+        fresh = [t.prepare(structure) for t in self.objective]
         cached = self._prepared
-        if cached is None or cached[0].shape != cells.shape or \
-                not np.array_equal(cached[0], cells):
-            cached = (cells, [t.prepare(structure) for t in self.objective])
-            self._prepared = cached
-        return cached[1]
+        if cached is None or not all(_same_indices(a, b) for a, b in zip(cached, fresh)):
+            self._prepared = fresh
+        return self._prepared
 
     def evaluate(self, z: np.ndarray, gradient: bool = True, newton: NewtonOptions | None = None,
                  warm: WarmStart | None = None, keep: bool = True) -> Evaluation:
@@ -397,9 +398,10 @@ class DesignProblem:
         grad = np.zeros(self.n)
         materials = structure.model.materials
         mesh = structure.mesh
+        params = self.structure_params(values)
         for v, a, b in zip(self.variables, self.offsets[:-1], self.offsets[1:]):
             if isinstance(v, StructureVariable):
-                dX = self.coordinate_map(v, values[v.name])
+                dX = self.coordinate_map(v, params)
                 total_dX = dJdX + sum(dJdx.values()) - sens.coordinates
                 dv = float(np.sum(total_dX * dX))
                 grad[a] = dv * float(jax.grad(lambda s, v=v: _jax_value(v, s))(float(z[a])))
@@ -513,6 +515,18 @@ class DesignProblem:
                 "passed": bool(max(errors) <= tolerance),
                 "gradient_norm": float(np.linalg.norm(base.gradient)),
                 "objective": base.objective, "forward": base.forward}
+
+
+def _same_indices(a: PreparedTerm, b: PreparedTerm) -> bool:
+    """Whether two preparations of a term select the same nodes and stations (their integer
+    data agree)."""
+    for key, value in a.data.items():
+        other = b.data[key]
+        if np.issubdtype(np.asarray(value).dtype, np.integer):
+            va, vb = np.asarray(value), np.asarray(other)
+            if va.shape != vb.shape or not np.array_equal(va, vb):
+                return False
+    return True
 
 
 def _cell_volumes(structure: Structure, cells: np.ndarray) -> np.ndarray:
