@@ -15,11 +15,12 @@ from hydrofold.structures import BUILDERS
 
 NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box"]
 SWEEPS = ["sweep-hinge"]  # design sweeps (hydrofold sweep; tests/test_sweep.py runs them)
+DESIGNS = ["design-heart", "design-hinges", "design-field"]  # tests/test_design.py
 
 
 def test_every_example_is_bundled_with_a_description():
-    assert sorted(examples()) == sorted(NAMES + SWEEPS)
-    for name in NAMES + SWEEPS:
+    assert sorted(examples()) == sorted(NAMES + SWEEPS + DESIGNS)
+    for name in NAMES + SWEEPS + DESIGNS:
         bundled = examples()[name]
         assert bundled.is_file(), bundled
         first = bundled.read_text().splitlines()[0]

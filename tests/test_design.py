@@ -1,0 +1,139 @@
+"""``hydrofold design``: the bundled design examples converge to their targets (smoke size
+here, full size in the slow suite), the folder it writes, resume after an interrupt, bad
+input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import tomli_w
+
+from hydrofold.cli import FLAGS, build_parser, main
+from hydrofold.run import build_structure, examples, load_config
+from hydrofold.run.design import CHECKPOINT, design
+from hydrofold.run.design_build import design_problem
+from hydrofold.run.design_config import design_section
+from hydrofold.run.design_problem import DesignProblem
+
+DESIGNS = ["design-field", "design-heart", "design-hinges"]
+
+
+def check_folder(out, status=("completed", "max_iterations", "stopped")):
+    data = json.loads((out / "design.json").read_text())
+    assert list(data) == ["status", "iterations", "objective", "variables", "gradient_check"]
+    assert data["status"] in status
+    assert len(data["objective"]) == data["iterations"] + 1
+    for name in ("best.toml", "history.png", "checkpoint.npz", "design.log"):
+        assert (out / name).is_file(), name
+    best = json.loads((out / "best" / "summary.json").read_text())
+    assert best["status"] == "completed"
+    assert (out / "best" / "result.xdmf").is_file() and (out / "best" / "folding.gif").is_file()
+    return data, best
+
+
+def test_design_examples_are_bundled():
+    names = examples()
+    for name in DESIGNS:
+        assert name in names
+        cfg = load_config(names[name])
+        section = design_section(cfg)
+        assert section.variables and section.objective
+        build_structure(cfg, smoke=True)  # hydrofold run runs the starting design
+
+
+def test_design_heart_smoke_recovers_the_moduli_with_a_gradient_check(tmp_path):
+    out = tmp_path / "heart"
+    summary = design(examples()["design-heart"], out, smoke=True, check_gradient=True)
+    data, best = check_folder(out)
+    assert summary.exit_code == 0
+    assert data["iterations"] <= 60
+    values = data["variables"]
+    # within 2 % of the heart's moduli in log
+    assert abs(math.log(values["E_centre"] / 3.0)) < 0.02
+    assert abs(math.log(values["E_ends"] / 0.05)) < 0.02
+    check = data["gradient_check"]
+    assert check["passed"] and check["max_relative_error"] <= 1e-6
+    assert len(check["relative_errors"]) == 10
+    # best.toml is a plain run file: it reproduces the best design's shape
+    assert best["final_measures"]["end_rotation_deg"] == pytest.approx(272.8, abs=2.0)
+    assert data["objective"][-1] < 1e-3 * data["objective"][0]
+
+
+def test_design_field_smoke_follows_the_spiral(tmp_path):
+    out = tmp_path / "field"
+    cfg = load_config(examples()["design-field"])
+    design(cfg, out, smoke=True)
+    data, _ = check_folder(out)
+    problem = design_problem(cfg, design_section(cfg), smoke=True)
+    z = np.asarray(data["variables"]["stiffness"])
+    assert z.size == 16 and np.ptp(z) > 0.2  # a pattern, not a uniform strip
+    ev = problem.evaluate(z, gradient=False)
+    structure = problem.structure(problem.values(z))
+    u = structure.model.dofs.full(ev.states[288.0]).reshape(-1, 2)
+    curve = problem.objective[0]
+    assert curve.max_distance(structure, structure.mesh.points + u) <= 0.01 * 16.0
+    assert structure.model.contact is not None and structure.model.contact.enabled
+
+
+@pytest.mark.slow
+def test_design_hinges_smoke_closes_at_290(tmp_path):
+    out = tmp_path / "hinges"
+    design(examples()["design-hinges"], out, smoke=True)
+    _, best = check_folder(out)
+    m = best["final_measures"]
+    np.testing.assert_allclose(m["hinge_angles_deg"], 90.0, atol=1.0)
+    assert m["end_gap_relative"] < 0.01 and not m["intersecting"]
+
+
+def test_an_interrupted_design_resumes_where_it_stopped(tmp_path, monkeypatch):
+    cfg = load_config(examples()["design-heart"])
+    data = cfg.model_dump(mode="json", exclude_unset=True)
+    data["design"]["max_iterations"] = 3
+    path = tmp_path / "short.toml"
+    path.write_text(tomli_w.dumps(data))
+    calls = []
+    original = DesignProblem.evaluate
+
+    def counted(self, z, *args, **kwargs):
+        calls.append(np.array(z))
+        if len(calls) == 3:  # Ctrl-C in the third evaluation
+            raise KeyboardInterrupt
+        return original(self, z, *args, **kwargs)
+
+    monkeypatch.setattr(DesignProblem, "evaluate", counted)
+    out = tmp_path / "run"
+    first = design(path, out, smoke=True)
+    assert first.status == "interrupted" and (out / CHECKPOINT).is_file()
+    assert not (out / "best.toml").exists()
+    done = len(calls)
+    second = design(path, out, smoke=True, resume=True)
+    assert second.status in ("completed", "max_iterations", "stopped")
+    # the evaluations of the first part came from the checkpoint
+    assert not any(np.array_equal(c, calls[0]) for c in calls[done:])
+    monkeypatch.setattr(DesignProblem, "evaluate", original)
+    fresh = design(path, tmp_path / "fresh", smoke=True)
+    np.testing.assert_allclose(second.data["objective"], fresh.data["objective"], rtol=1e-6)
+
+
+def test_cli_design_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(examples()["design-heart"].read_text().replace(
+        'parameter = "materials.ends.E"', 'parameter = "materials.tips.E"'))
+    assert main(["design", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "tips" in err[0] and "design.variables" in err[0]
+    nodesign = tmp_path / "plain.toml"
+    nodesign.write_text(examples()["heart"].read_text())
+    assert main(["design", str(nodesign), "--out", str(tmp_path / "p")]) == 2
+    assert "[design]" in capsys.readouterr().err
+    assert main(["design", "design-heart", "--out", str(tmp_path / "q"), "--resume"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_cli_design_help_lists_check_gradient(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        build_parser().parse_args(["design", "--help"])
+    assert exit_info.value.code == 0
+    assert "--check-gradient" in capsys.readouterr().out
+    assert FLAGS["check_gradient"] == "--check-gradient"
