@@ -393,38 +393,46 @@ class _Design:
             log.warning("target.png failed: %s", exc)
 
     def picture(self, best_cfg: RunConfig, summary) -> None:
-        """``target.png``: the target beside the best design at the first term's
-        temperature (2D, node or curve targets)."""
+        """``target.png`` (2D): the target beside the best design at the first term's
+        temperature; for a node or curve target the target itself, for other objectives
+        (fold angles, tips, gaps) the starting design."""
         p = self.problem
-        term = next((t for t in p.objective if isinstance(t, (NodeDistance, CurveDistance))),
-                    None)
         best = self.best()
-        if term is None or best is None or p.base.mesh.dim != 2:
+        if best is None or p.base.mesh.dim != 2:
             return
-        structure = p.structure(p.values(best.z))
-        ev = p.evaluate(best.z, gradient=False, keep=False)
-        u = ev.states[term.temperature]
-        u_full = structure.model.dofs.full(u).reshape(-1, 2)
+        term = next((t for t in p.objective if isinstance(t, (NodeDistance, CurveDistance))),
+                    p.objective[0])
+        T = term.temperature
+
+        def state(z):
+            structure = p.structure(p.values(z))
+            ev = p.evaluate(z, gradient=False, keep=False)
+            return structure, structure.model.dofs.full(ev.states[T]).reshape(-1, 2)
+
+        structure, u = state(best.z)
         model = structure.model
         ids = model.material_of_cell()
         names = [structure.label(r) for r in model.materials]
         kinds = [m.kind for m in model.materials.values()]
         contact = model.contact
         floor = contact.floor if contact is not None and contact.enabled else None
+        common = dict(floor=floor, result_title=f"design at {T:g} K")
+        path = self.record.out / "target.png"
         if isinstance(term, NodeDistance) and term.nodes is None:
-            target_u = np.asarray(term.target) - structure.mesh.points
-            plot_target_and_result(structure.mesh, u_full, ids, names, kinds,
-                                   self.record.out / "target.png",
-                                   target_displacement=target_u, floor=floor,
-                                   target_title=f"target at {term.temperature:g} K",
-                                   result_title=f"design at {term.temperature:g} K")
+            plot_target_and_result(structure.mesh, u, ids, names, kinds, path,
+                                   target_displacement=np.asarray(term.target)
+                                   - structure.mesh.points, target_title=f"target at {T:g} K",
+                                   **common)
+        elif isinstance(term, CurveDistance):
+            plot_target_and_result(structure.mesh, u, ids, names, kinds, path,
+                                   target_points=np.asarray(term.target, float),
+                                   target_title=f"target at {T:g} K", **common)
         else:
-            pts = np.asarray(term.target, float)
-            plot_target_and_result(structure.mesh, u_full, ids, names, kinds,
-                                   self.record.out / "target.png", target_points=pts,
-                                   floor=floor, target_title=f"target at "
-                                   f"{term.temperature:g} K",
-                                   result_title=f"design at {term.temperature:g} K")
+            start, u0 = state(p.z0)
+            plot_target_and_result(structure.mesh, u, ids, names, kinds, path,
+                                   target_displacement=u0, target_mesh=start.mesh,
+                                   target_material_ids=start.model.material_of_cell(),
+                                   target_title=f"start at {T:g} K", overlay=False, **common)
 
 
 def _toml_ready(value):

@@ -40,14 +40,18 @@ def plot_target_and_result(mesh, displacement, material_ids, material_names, mat
                            path: str | Path, target_points: np.ndarray | None = None,
                            target_displacement: np.ndarray | None = None,
                            result_title: str = "designed", target_title: str = "target",
-                           floor=None) -> Path:
-    """Two panels: the target (the target shape of the mesh, ``target_displacement``, or a
-    curve / point set ``target_points`` ``(m, 2)``) and the designed shape with the target
-    drawn over it (dashed). 2D meshes; PNG at ``path``."""
+                           floor=None, target_mesh=None, target_material_ids=None,
+                           overlay: bool = True) -> Path:
+    """Two panels: the target (the target shape ``target_displacement`` of ``target_mesh``,
+    default ``mesh``, with ``target_material_ids``, default ``material_ids``; or a curve / point set ``target_points`` ``(m, 2)``) and the designed
+    shape, with the target drawn over it (dashed, or dots; not with ``overlay=False``). 2D
+    meshes; PNG at ``path``."""
+    target_mesh = mesh if target_mesh is None else target_mesh
     x = mesh.points + np.asarray(displacement).reshape(mesh.points.shape)
     shapes = [x]
     if target_displacement is not None:
-        shapes.append(mesh.points + np.asarray(target_displacement).reshape(x.shape))
+        shapes.append(target_mesh.points + np.asarray(target_displacement).reshape(
+            target_mesh.points.shape))
     if target_points is not None:
         shapes.append(np.asarray(target_points, float))
     pts = np.concatenate(shapes)
@@ -58,7 +62,8 @@ def plot_target_and_result(mesh, displacement, material_ids, material_names, mat
     fig = new_figure((11.0, max(3.0, min(6.0, 5.0 * aspect))), 100)
     left, right = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     if target_displacement is not None:
-        plot_deformed_2d(mesh, target_displacement, material_ids, material_names, None,
+        ids = material_ids if target_material_ids is None else target_material_ids
+        plot_deformed_2d(target_mesh, target_displacement, ids, material_names, None,
                          target_title, ax=left, material_kinds=material_kinds, limits=limits,
                          floor=floor)
     else:
@@ -73,8 +78,9 @@ def plot_target_and_result(mesh, displacement, material_ids, material_names, mat
     if target_points is not None:
         for ax in (left, right):
             ax.plot(target_points[:, 0], target_points[:, 1], "k--", linewidth=1.4, zorder=4)
-    elif target_displacement is not None:
+    elif target_displacement is not None and overlay:
         outline = mesh.points + np.asarray(target_displacement).reshape(x.shape)
         right.plot(outline[:, 0], outline[:, 1], ".", color="k", markersize=2.0, zorder=4)
     fig.tight_layout()
     return save_figure(fig, path)
+
