@@ -32,6 +32,8 @@ TOL = 1e-6
 
 def checked(problem: DesignProblem, **kw) -> dict:
     out = problem.check_gradient(**kw)
+    print(f"gradient check: step {out['step']:g}, max relative error "
+          f"{out['max_relative_error']:.2e}, |gradient| {out['gradient_norm']:.3g}")
     assert out["gradient_norm"] > 0.0
     assert out["directions"] == 10
     assert out["max_relative_error"] <= TOL, out

@@ -137,3 +137,30 @@ def test_cli_design_help_lists_check_gradient(capsys):
     assert exit_info.value.code == 0
     assert "--check-gradient" in capsys.readouterr().out
     assert FLAGS["check_gradient"] == "--check-gradient"
+
+
+def test_mma_keeps_a_volume_fraction_constraint(tmp_path):
+    """A constrained design (nlopt's MMA): a stiffness field whose stiff fraction is capped;
+    the tip's target asks for a stiffer strip than the cap allows, so the constraint is
+    active at the end."""
+    from hydrofold.run import config_from_dict
+    data = {
+        "structure": {"builder": "layered_beam", "length": 8.0, "clamp": "left",
+                      "layers": [["gel", 0.5, "gel"], ["polymer", 0.5, 0.3]]},
+        "schedule": {"start": 300.0, "stop": 296.0, "outputs": [298.0]},
+        "design": {"optimizer": "mma", "max_iterations": 8,
+                   "variables": [{"name": "rho", "parameter": "materials.polymer.E",
+                                  "per_cell": True, "between": [0.05, 3.0], "initial": 0.3}],
+                   "objective": [{"type": "tip_rotation", "temperature": 296.0,
+                                  "target": 5.0}],
+                   "constraints": [{"type": "volume_fraction", "variable": "rho",
+                                    "max": 0.4}]}}
+    cfg = config_from_dict(data, "mma.toml", tmp_path)
+    summary = design(cfg, tmp_path / "mma", smoke=True)
+    rho = np.asarray(summary.data["variables"]["rho"])
+    assert summary.data["iterations"] >= 3
+    assert summary.data["objective"][-1] < summary.data["objective"][0]
+    assert np.mean(rho) <= 0.4 + 1e-6 and np.mean(rho) > 0.35  # the cap binds
+    bad = {**data, "design": {**data["design"], "optimizer": "lbfgsb"}}
+    with pytest.raises(Exception, match="mma"):
+        design(config_from_dict(bad, "bad.toml", tmp_path), tmp_path / "bad", smoke=True)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import inspect
 import logging
 from dataclasses import replace
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np

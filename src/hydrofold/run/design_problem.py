@@ -481,9 +481,9 @@ class DesignProblem:
         dirs = rng.standard_normal((directions, self.n))
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
 
-        cells = base_cells = self.structure(self.values(z)).mesh.cells
+        base_cells = self.structure(self.values(z)).mesh.cells
 
-        def J(zz):
+        def objective(zz):
             # a step that changes the cell counts (a mesh-moving variable near a rounding of
             # the builder's divisions) leaves the objective's node set: no difference there
             if any(isinstance(v, StructureVariable) for v in self.variables):
@@ -494,12 +494,11 @@ class DesignProblem:
                                  keep=False).objective
 
         def fd(d, h):
-            return (J(z + h * d) - J(z - h * d)) / (2.0 * h)
+            return (objective(z + h * d) - objective(z - h * d)) / (2.0 * h)
         sweep = [(float(h), fd(dirs[0], h)) for h in steps]
         spread = [abs(sweep[i][1] - sweep[i + 1][1]) for i in range(len(sweep) - 1)]
         spread = [np.inf if not np.isfinite(v) else v for v in spread]
         h_best = sweep[int(np.argmin(spread))][0]
-        del cells
         adjoint, finite, errors = [], [], []
         for k, d in enumerate(dirs):
             a = float(base.gradient @ d)

@@ -42,10 +42,11 @@ def plot_target_and_result(mesh, displacement, material_ids, material_names, mat
                            result_title: str = "designed", target_title: str = "target",
                            floor=None, target_mesh=None, target_material_ids=None,
                            overlay: bool = True) -> Path:
-    """Two panels: the target (the target shape ``target_displacement`` of ``target_mesh``,
-    default ``mesh``, with ``target_material_ids``, default ``material_ids``; or a curve / point set ``target_points`` ``(m, 2)``) and the designed
-    shape, with the target drawn over it (dashed, or dots; not with ``overlay=False``). 2D
-    meshes; PNG at ``path``."""
+    """Two panels: the target and the designed shape with the target drawn over it (dashed,
+    or dots; not with ``overlay=False``). The target is a shape, ``target_displacement`` of
+    ``target_mesh`` (default ``mesh``) with ``target_material_ids`` (default
+    ``material_ids``), or a curve / point set ``target_points`` ``(m, 2)``. 2D meshes; PNG
+    at ``path``."""
     target_mesh = mesh if target_mesh is None else target_mesh
     x = mesh.points + np.asarray(displacement).reshape(mesh.points.shape)
     shapes = [x]
