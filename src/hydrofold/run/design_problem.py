@@ -45,8 +45,7 @@ from ..materials.neohookean import NeoHookean
 from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_linear_solver,
                        simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
-from ..structures import Structure
-from ..structures._common import label_of
+from ..structures import Structure, label_of
 from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
                                VolumeFraction, density_filter, from_scaled, get_path,
                                neighbour_pairs, scaled_jnp, set_path, to_scaled)
