@@ -232,6 +232,8 @@ class _Design:
             try:
                 ev = self.problem.evaluate(z)
             except ConvergenceError as exc:
+                if not self.record.evaluations:
+                    raise  # the starting design itself: nothing to step back to
                 # a design whose path fails: worse than every design seen, so that the
                 # optimiser's line search steps back (its gradient: the last good one's)
                 self.record.failures += 1
@@ -343,7 +345,7 @@ class _Design:
             status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
                 "iterations"
         except ConvergenceError as exc:
-            status, message = "failed", str(exc)
+            status, message = "failed", f"the starting design's path failed: {exc}"
         summary = self.finish(status, message)
         (log.info if EXIT_CODES.get(status) == 0 else log.error)(
             "%s: %s", status, message)
