@@ -464,7 +464,8 @@ class DesignProblem:
 
     # ------------------------------------------------------------------ the check
     def check_gradient(self, z: np.ndarray | None = None, directions: int = 10, seed: int = 0,
-                       steps: Sequence[float] = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5),
+                       steps: Sequence[float] = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5,
+                                                 3e-6, 1e-6),
                        newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6
                        ) -> dict[str, Any]:
         """The adjoint gradient at ``z`` (default the start) against central differences
@@ -472,7 +473,9 @@ class DesignProblem:
         (seeded), every forward solve converged with ``newton`` and warm-started from the
         solution at ``z``. The step ``h`` is chosen by a sweep over ``steps`` along the first
         direction: the step whose difference agrees best with the next smaller one (the
-        plateau between truncation and round-off). Returns a JSON-ready dict."""
+        plateau between truncation and round-off; small steps matter where a contact pair
+        sits at the barrier's activation distance, whose third derivative jumps there, so
+        that the central difference converges only linearly). Returns a JSON-ready dict."""
         z = self.z0 if z is None else np.asarray(z, dtype=float)
         base = self.evaluate(z, gradient=True, newton=newton)
         warm = self.warm
