@@ -239,3 +239,16 @@ def test_gradient_full_size_hinged_square_and_heart():
          MaterialVariable("E_ends", "ends", "E", 0.01, 10.0, True, 0.5)],
         [NodeDistance(target, 284.0)])
     checked(problem)
+
+
+def test_gradient_gel_parameters_of_a_region():
+    """lambda0 and Nv of the gel layer (each also sets the stress-free mu, through the JAX
+    parameter map)."""
+    params = dict(length=8.0, layers=[["gel", 0.5, "gel"], ["polymer", 0.5, 0.05]],
+                  clamp="left")
+    problem = DesignProblem(
+        lambda p: BUILDERS["layered_beam"](smoke=True, **p), params,
+        [MaterialVariable("lambda0", "gel", "lambda0", 1.3, 1.7),
+         MaterialVariable("nv", "gel", "nv", 0.005, 0.02, True)],
+        [TipPosition("right", [5.0, 3.0], 296.0)], linear_solver="superlu")
+    checked(problem)
