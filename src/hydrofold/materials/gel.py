@@ -104,6 +104,9 @@ class PNIPAMGel:
     entropic_factor : multiply the energy by T/T_ref (default
         :data:`ENTROPIC_FACTOR_DEFAULT`, off).
     name, density : label, and mass per reference volume for gravity.
+    diffusivity : D of the solvent in the gel (length^2 per unit time, > 0; default 1: time
+        in units of l^2/D), used by swelling kinetics only (:mod:`hydrofold.materials.solvent`,
+        ``docs/kinetics.md``); equilibrium never depends on it.
 
     Defaults are Cai & Suo (2011) PNIPAM; :meth:`pnipam` is the named preset.
     """
@@ -119,10 +122,12 @@ class PNIPAMGel:
     entropic_factor: bool = ENTROPIC_FACTOR_DEFAULT
     name: str = "gel"
     density: float = 0.0
+    diffusivity: float = 1.0
     kind = "gel"
 
     def __post_init__(self):
-        lower = {"nv": 0.0, "lambda0": 1.0, "reference_temperature": 0.0, "density": 0.0}
+        lower = {"nv": 0.0, "lambda0": 1.0, "reference_temperature": 0.0, "density": 0.0,
+                 "diffusivity": 0.0}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in ("name", "entropic_factor") or (f.name == "mu" and value is None):

@@ -1,0 +1,153 @@
+"""Time schedules of swelling kinetics: the temperature (and the bath's chemical potential) as
+functions of time, the output times and the step control.
+
+Time is measured in units of ``l^2 / D`` for the length unit ``l`` of the geometry and a gel of
+diffusivity ``D = 1`` (a gel's ``diffusivity`` rescales its own clock). The temperature is
+uniform in space and a function of time only: heat diffuses through a water-swollen gel about a
+hundred times faster than the solvent does (thermal diffusivity of water about 1.4e-7 m^2/s
+against 1e-9 m^2/s for the solvent in PNIPAM; ``docs/kinetics.md``), so across a structure the
+temperature has evened out long before the solvent has moved.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import ClassVar, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..model import LoadState
+from .continuation import ContinuationOptions
+
+__all__ = ["History", "TimeSchedule"]
+
+
+@dataclass(frozen=True)
+class History:
+    """A function of time given by ``(time, value)`` pairs: linear between them, constant
+    before the first and after the last. Two pairs at one time make a jump: the value at that
+    time and after is the second one's (right-continuous), :attr:`initial` is the first's.
+
+    ``field`` names the input in errors.
+    """
+
+    points: tuple[tuple[float, float], ...]
+    field: str = "history"
+
+    def __post_init__(self):
+        try:
+            pts = tuple((float(t), float(v)) for t, v in self.points)
+        except (TypeError, ValueError):
+            raise ConfigError(self.field, "expected (time, value) pairs") from None
+        if not pts:
+            raise ConfigError(self.field, "needs at least one (time, value) pair")
+        times = [t for t, _ in pts]
+        if not all(math.isfinite(t) and math.isfinite(v) for t, v in pts):
+            raise ConfigError(self.field, "times and values must be finite")
+        for k in range(1, len(times)):
+            if times[k] < times[k - 1]:
+                raise ConfigError(f"{self.field}[{k}]", f"time {times[k]:g} is before the "
+                                  f"previous one ({times[k - 1]:g}); times must not decrease")
+            if k >= 2 and times[k] == times[k - 2]:
+                raise ConfigError(f"{self.field}[{k}]", "at most two pairs may share a time "
+                                  "(a jump)")
+        object.__setattr__(self, "points", pts)
+
+    @classmethod
+    def constant(cls, value: float, field: str = "history") -> History:
+        return cls(((0.0, float(value)),), field)
+
+    @classmethod
+    def ramp(cls, start_value: float, stop_value: float, rate: float, start_time: float = 0.0,
+             field: str = "ramp_rate") -> History:
+        """From ``start_value`` at ``start_time`` to ``stop_value`` at ``rate`` (> 0, value
+        per unit time), held after."""
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ConfigError(field, f"{rate:g} is outside the allowed range (0, inf)")
+        duration = abs(float(stop_value) - float(start_value)) / rate
+        return cls(((start_time, float(start_value)),
+                    (start_time + duration, float(stop_value))), field)
+
+    @property
+    def initial(self) -> float:
+        """The value before anything happens (before a jump at the first time)."""
+        return self.points[0][1]
+
+    @property
+    def values(self) -> tuple[float, ...]:
+        return tuple(v for _, v in self.points)
+
+    def __call__(self, t: float) -> float:
+        times = [p[0] for p in self.points]
+        k = int(np.searchsorted(times, float(t), side="right"))
+        if k == 0:
+            return self.points[0][1]
+        if k == len(times):
+            return self.points[-1][1]
+        (t0, v0), (t1, v1) = self.points[k - 1], self.points[k]
+        return v0 + (v1 - v0) * (float(t) - t0) / (t1 - t0)
+
+    def monotone(self) -> bool:
+        """Whether the values never change direction."""
+        d = np.diff(self.values)
+        return bool(np.all(d >= 0) or np.all(d <= 0))
+
+
+@dataclass(frozen=True)
+class TimeSchedule:
+    """A schedule in time for swelling kinetics.
+
+    stop : the end time (units l^2/D), after ``start`` (default 0).
+    outputs : times where results are written (``stop`` always is one).
+    temperature : T(t) in K, a :class:`History` (default 300 K throughout). The run starts
+        from the equilibrium at ``temperature.initial``.
+    bath : the shift of the bath's chemical potential from each gel's ``mu`` (kT) in time
+        (default 0): immersed surfaces are held at ``mu + bath(t)``.
+    steps : step control; sizes left None default to 1e-4 (initial), 1e-9 (minimum) and 1/10
+        (maximum) of the span.
+    """
+
+    stop: float = 1.0
+    outputs: Sequence[float] = ()
+    temperature: History = History.constant(300.0, "schedule.temperature_history")
+    bath: History = History.constant(0.0, "schedule.bath_mu_history")
+    start: float = 0.0
+    steps: ContinuationOptions = ContinuationOptions()
+
+    parameter: ClassVar[str] = "time"
+
+    def __post_init__(self):
+        for name in ("start", "stop"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"schedule.{name}", "must be finite")
+        if not self.stop > self.start:
+            raise ConfigError("schedule.stop", f"{self.stop:g} is outside the allowed range "
+                              f"({self.start:g}, inf) (after start)")
+        for v in self.temperature.values:
+            if not v > 0:
+                raise ConfigError(self.temperature.field, f"temperature {v:g} K is outside "
+                                  "the allowed range (0, inf)")
+        outputs = tuple(float(v) for v in self.outputs)
+        for i, v in enumerate(outputs):
+            if not self.start < v <= self.stop:
+                raise ConfigError(f"schedule.outputs[{i}]", f"{v:g} is outside the schedule; "
+                                  f"allowed: ({self.start:g}, {self.stop:g}]")
+        object.__setattr__(self, "outputs", outputs)
+        span = self.stop - self.start
+        s = self.steps
+        object.__setattr__(self, "steps", replace(
+            s, initial_step=s.initial_step or 1e-4 * span, min_step=s.min_step or 1e-9 * span,
+            max_step=s.max_step or 0.1 * span))
+
+    def load(self, t: float) -> LoadState:
+        """The (temperature, load factor 1) at time ``t``."""
+        return LoadState(float(self.temperature(t)), 1.0)
+
+    def temperature_at(self, t: float) -> float:
+        return float(self.temperature(t))
+
+    def where(self, t: float) -> str:
+        """A time in words: ``t = 0.25 (T = 296 K)``."""
+        return f"t = {t:.6g} (T = {self.temperature_at(t):.6g} K)"
