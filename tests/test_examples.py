@@ -1,4 +1,5 @@
-"""The six bundled examples: files, and a smoke-size run of each with one regression number.
+"""The bundled examples: files, and a smoke-size run of each equilibrium example with one
+regression number (the two kinetic examples run in tests/test_kinetics_run.py).
 
 The regression values were measured at smoke size (``smoke=True``) on this code; each test
 also asserts the physically meaningful facts of its figure (mirror symmetry, opposite senses,
@@ -16,11 +17,12 @@ from hydrofold.structures import BUILDERS
 NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box"]
 SWEEPS = ["sweep-hinge"]  # design sweeps (hydrofold sweep; tests/test_sweep.py runs them)
 DESIGNS = ["design-heart", "design-hinges", "design-field"]  # tests/test_design.py
+KINETIC = ["heart-kinetics", "sequential-folding"]  # tests/test_kinetics_run.py
 
 
 def test_every_example_is_bundled_with_a_description():
-    assert sorted(examples()) == sorted(NAMES + SWEEPS + DESIGNS)
-    for name in NAMES + SWEEPS + DESIGNS:
+    assert sorted(examples()) == sorted(NAMES + SWEEPS + DESIGNS + KINETIC)
+    for name in NAMES + SWEEPS + DESIGNS + KINETIC:
         bundled = examples()[name]
         assert bundled.is_file(), bundled
         first = bundled.read_text().splitlines()[0]
@@ -35,6 +37,14 @@ def test_every_example_loads_and_builds_at_smoke_size(name):
     assert built.name == cfg.structure.builder
     sched = schedule(cfg, built)
     assert sched.start == 300.0 and sched.stop in (284.0, 273.0)
+
+
+@pytest.mark.parametrize("name", KINETIC)
+def test_kinetic_examples_load_with_a_time_schedule(name):
+    cfg = load_config(examples()[name])
+    sched = schedule(cfg, build_structure(cfg, smoke=True))
+    assert sched.parameter == "time" and sched.start == 0.0 and sched.stop == 40.0
+    assert sched.temperature.initial == 300.0 and sched.temperature(sched.stop) == 284.0
 
 
 def run(builder: str, **params):

@@ -256,9 +256,12 @@ class MixedGel:
         self._Nm, self._dNm, self._dV_raw = Nm, dNm, dV
 
         # padded copies for the jitted kernels (padding repeats cell 0 with zero weight)
-        # small meshes pad to a power of two (3D cells are costly: 8 hex27 padded to 64 spent
-        # 8x the work), larger ones to the buckets of the elastic energy
-        n_pad = 1 << max(2, (n - 1).bit_length()) if n <= 64 else padded_size(n)
+        # padded cell counts are compiled once each: small meshes share one size, at least
+        # as many cells as cost 64 quad9/quad4 elements (22 unknowns each), at most 64 (8 hex27
+        # padded to 64 spent 8x the work), larger ones the elastic energy's buckets
+        n_e = element.n_nodes * mesh.dim + nc
+        floor = 1 << max(2, int(np.log2(64 * 22**2 / n_e**2)))
+        n_pad = max(floor, 1 << max(0, (n - 1).bit_length())) if n <= 64 else padded_size(n)
         pad = np.zeros(n_pad, dtype=np.int64)
         pad[:n] = np.arange(n)
         self._n_pad = n_pad
@@ -324,6 +327,10 @@ class MixedGel:
         """The bath's mu at the immersed nodes ``(n_immersed,)``: each node's gel ``mu``
         plus ``shift`` (kT)."""
         return self._bath[self.immersed] + float(shift)
+
+    def cell_bath_mu(self) -> np.ndarray:
+        """Each gel cell's material ``mu`` (its bath's chemical potential) ``(n_cells,)``."""
+        return np.asarray(self._params["mu"])[:self.cells.size]
 
     def uniform_mu(self, shift: float = 0.0) -> np.ndarray:
         """mu over all mu nodes in equilibrium with the bath ``(n_mu,)``."""

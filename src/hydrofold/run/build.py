@@ -20,10 +20,12 @@ from ..materials import NeoHookean, UserMaterial
 from ..materials.gel import PNIPAMGel
 from ..mesh import read_mesh
 from ..model import Clamp, ContactOptions, Gravity, Model, Prescribed
-from ..solvers import ContinuationOptions, NewtonOptions, Schedule, pardiso_available
+from ..solvers import (ContinuationOptions, NewtonOptions, Schedule, TimeSchedule,
+                       pardiso_available)
 from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule, label_of
 from .config import (STEP_KEYS, ClampSection, GelSection, NeoHookeanSection, RunConfig,
                      did_you_mean, listing)
+from .timeplan import is_time_schedule, time_schedule
 
 __all__ = ["build_structure", "linear_solver", "newton_options", "schedule"]
 
@@ -156,11 +158,15 @@ def _schedule_keys(sched: Schedule) -> dict:
     return out
 
 
-def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule:
+def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule | TimeSchedule:
     """The :class:`~hydrofold.solvers.Schedule`: the structure's default schedule overridden
     key by key by ``[schedule]``. Default outputs outside a changed range are dropped; the
-    file's own are checked."""
-    defaults = _schedule_keys(structure.schedule) if structure is not None else {}
+    file's own are checked. A time schedule (swelling kinetics) is
+    :func:`hydrofold.run.timeplan.time_schedule`'s."""
+    if is_time_schedule(cfg, structure):
+        return time_schedule(cfg, structure)
+    defaults = (_schedule_keys(structure.schedule) if structure is not None
+                and isinstance(structure.schedule, Schedule) else {})
     given = cfg.schedule.model_dump(exclude_unset=True)
     merged = {**defaults, **given}
     temp = merged.get("parameter", "temperature") == "temperature"

@@ -13,7 +13,9 @@ TOML               Python
 ``[[constraints]]``:class:`~hydrofold.model.Clamp`, :class:`~hydrofold.model.Prescribed`
 ``[gravity]``      :class:`~hydrofold.model.Gravity`
 ``[contact]``      :class:`~hydrofold.model.ContactOptions` (overrides the builder's)
-``[schedule]``     :class:`~hydrofold.solvers.Schedule` + ``ContinuationOptions``
+``[schedule]``     :class:`~hydrofold.solvers.Schedule` + ``ContinuationOptions`` (or, with
+                   ``parameter = "time"``, :class:`~hydrofold.solvers.TimeSchedule`)
+``[kinetics]``     :class:`~hydrofold.assembly.mixed.SolventBoundary` (immersed / sealed)
 ``[solver]``       :class:`~hydrofold.solvers.NewtonOptions` + the linear solver name
 ``[output]``       what the runner writes besides ``result.xdmf`` and ``summary.json``
 ``[units]``        the model's units (:class:`hydrofold.units.UnitSystem`): length, v, T of kT/v
@@ -123,6 +125,7 @@ class GelSection(_Section):
     reference_temperature: Annotated[Positive, In("temperature")] | None = None
     entropic_factor: bool | None = None
     density: Density | None = None
+    diffusivity: Positive | None = None  # length^2 per unit time (time: units of l^2/D)
 
 
 class UserSection(_Section):
@@ -183,9 +186,13 @@ class ContactSection(_Section):
 
 
 class ScheduleSection(_Section):
-    """Every key optional: given keys override the builder's default schedule."""
+    """Every key optional: given keys override the builder's default schedule. A time
+    schedule (``parameter = "time"``, swelling kinetics) takes the temperature from
+    ``temperature_history`` or a ramp (``ramp_rate`` with ``ramp_temperatures``), else holds
+    ``temperature``; ``bath_mu_history`` shifts the bath's chemical potential in time
+    (:mod:`hydrofold.run.timeplan`)."""
 
-    parameter: Literal["temperature", "load"] | None = None
+    parameter: Literal["temperature", "load", "time"] | None = None
     start: Annotated[Real, In("schedule_value")] | None = None
     stop: Annotated[Real, In("schedule_value")] | None = None
     outputs: Annotated[list[Real], In("schedule_value")] | None = None
@@ -197,6 +204,20 @@ class ScheduleSection(_Section):
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
     predictor: Literal["extrapolate", "previous"] | None = None
+    temperature_history: list[Numbers(length=2)] | None = None
+    ramp_rate: Positive | None = None
+    ramp_temperatures: Annotated[Numbers(0.0, length=2), In("temperature")] | None = None
+    bath_mu_history: list[Numbers(length=2)] | None = None
+
+
+class KineticsSection(_Section):
+    """Swelling kinetics (a time schedule): which free gel surfaces touch the bath
+    (``immersed``: regions, default every free gel surface; ``sealed``: regions taken out),
+    and whether to follow the equilibrium path at the output temperatures for comparison."""
+
+    immersed: list[str] | None = None
+    sealed: list[str] = []
+    equilibrium_reference: bool = False
 
 
 class SolverSection(_Section):
@@ -225,6 +246,7 @@ class OutputSection(_Section):
     fps: Number(0.0, 50.0, high_incl=True) = 10.0
     interpolate: bool = False
     length_unit: str | None = None  # None: [units] length, else "h" (the layer thickness)
+    measures: list[str] | None = None  # plotted against time in measures.png (time schedules)
 
 
 class RunConfig(_Section):
@@ -238,6 +260,7 @@ class RunConfig(_Section):
     gravity: GravitySection | None = None
     contact: ContactSection | None = None
     schedule: ScheduleSection = ScheduleSection()
+    kinetics: KineticsSection | None = None
     solver: SolverSection = SolverSection()
     output: OutputSection = OutputSection()
     units: UnitsSection | None = None

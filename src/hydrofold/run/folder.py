@@ -35,17 +35,19 @@ from ..io.xdmf import XdmfSeriesWriter, read_xdmf_series, write_vtu
 from ..materials import NeoHookean, UserMaterial
 from ..materials.gel import PNIPAMGel
 from ..model import Clamp
-from ..solvers import ContinuationState, Schedule, StepState, pardiso_available
+from ..solvers import (ContinuationState, KineticProblem, KineticStepState, Schedule, StepState,
+                       TimeSchedule, pardiso_available)
 from ..structures import Structure
 from ..viz import (RESULT_FILES, FrameStyle, Scene, draw_frame, extent, frame_geometry,
-                   make_gif, value_range, write_animation)
+                   make_gif, plot_measures, plottable_measures, value_range,
+                   write_animation)
 from .config import STEP_KEYS, RunConfig, config_hash
 from .overrides import changed_keys
 from .report import summary_report, units_entry
 
-__all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "PATH_FILE", "SERIES", "SUMMARY",
-           "RunFolder",
-           "RunSummary", "clear_outputs", "material_type", "read_resume", "run_log"]
+__all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "MEASURES_PLOT", "PATH_FILE", "SERIES",
+           "SUMMARY", "RunFolder", "RunSummary", "clear_outputs", "material_type", "read_resume",
+           "run_log"]
 
 # the run's records, wherever they are written from, come from the runner's logger
 log = logging.getLogger("hydrofold.run.runner")
@@ -55,8 +57,10 @@ CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "hydrofold.log"
 SERIES = "result"
 PATH_FILE = "animation.npz"
+MEASURES_PLOT = "measures.png"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
-_OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, PATH_FILE, "folding.gif", "final.vtu")
+_OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, PATH_FILE, "folding.gif", "final.vtu",
+              MEASURES_PLOT)
 #: hydrofold.viz redraws a run folder from these files (its RESULT_FILES names them too)
 PICTURE_FILES = RESULT_FILES
 
@@ -226,6 +230,34 @@ def _measures(structure: Structure, displacement: np.ndarray) -> dict | None:
         return None
 
 
+def _schedule_summary(sched: Schedule | TimeSchedule) -> dict[str, Any]:
+    """The schedule as JSON: its parameter, range, outputs and step control; a time schedule
+    with its temperature and bath histories as (time, value) pairs."""
+    out = {"parameter": sched.parameter, "start": sched.start, "stop": sched.stop,
+           "outputs": list(sched.outputs), "steps": dataclasses.asdict(sched.steps)}
+    if isinstance(sched, TimeSchedule):
+        out.update(temperature_history=[list(p) for p in sched.temperature.points],
+                   bath_mu_history=[list(p) for p in sched.bath.points],
+                   time_unit="l^2/D (l: the length unit, D: a gel diffusivity of 1)")
+    else:
+        out["temperature"] = sched.temperature
+    return out
+
+
+def _equilibrium_at_times(entries, equilibrium) -> list[dict] | None:
+    """The equilibrium measures at each kinetic output's temperature, with its time: the
+    reference path of the measures plot (None without an equilibrium path)."""
+    if not equilibrium:
+        return None
+    by_temperature = {round(float(e["temperature"]), 9): e for e in equilibrium}
+    out = []
+    for e in entries:
+        ref = by_temperature.get(round(float(e["temperature"]), 9))
+        if ref is not None:
+            out.append({**ref, "time": e["time"]})
+    return out
+
+
 def _resolved_solver(name: str) -> str:
     return ("pardiso" if pardiso_available() else "superlu") if name == "auto" else name
 
@@ -288,8 +320,10 @@ class RunFolder:
     ``summary`` (the content of ``summary.json``), the XDMF series ``writer``, the
     checkpoint, frames and the final files."""
 
-    def __init__(self, out: Path, cfg: RunConfig, structure: Structure, schedule: Schedule):
+    def __init__(self, out: Path, cfg: RunConfig, structure: Structure,
+                 schedule: Schedule | TimeSchedule, kinetics: KineticProblem | None = None):
         self.out, self.cfg, self.structure, self.schedule = out, cfg, structure, schedule
+        self.kinetics = kinetics  # the kinetic problem of a time schedule (output fields)
         self.model = structure.model
         self.mesh = self.model.mesh
         self.material_ids = self.model.material_of_cell()
@@ -326,10 +360,7 @@ class RunFolder:
                                                               exclude_unset=True),
                 "config_hash": config_hash(self.cfg), "overrides": self.cfg.overrides,
                 "units": units_entry(self.cfg, sched, mesh.dim),
-                "schedule": {"parameter": sched.parameter, "start": sched.start,
-                             "stop": sched.stop, "outputs": list(sched.outputs),
-                             "temperature": sched.temperature,
-                             "steps": dataclasses.asdict(sched.steps)},
+                "schedule": _schedule_summary(sched),
                 "wall_time_s": 0.0, "dim": mesh.dim, "cell_type": mesh.cell_type,
                 "n_nodes": mesh.n_nodes, "n_cells": mesh.n_cells, "n_dofs": dofs.n_dofs,
                 "n_free_dofs": dofs.n_free, "materials": materials, "regions": regions,
@@ -379,13 +410,18 @@ class RunFolder:
         index = st.record.index
         u3 = np.zeros((mesh.n_nodes, 3))
         u3[:, :mesh.dim] = st.displacement
+        point = {"displacement": u3}
+        kinetic = isinstance(st, KineticStepState) and self.kinetics is not None
+        if kinetic:
+            point.update(mu=st.chemical_potential, solvent_concentration=st.concentration)
         try:
-            fields = cell_fields(self.model, st.displacement, st.temperature, geometry)
+            fields = (self.kinetics.cell_fields(st) if kinetic else
+                      cell_fields(self.model, st.displacement, st.temperature, geometry))
         except Exception as exc:  # noqa: BLE001 (derived fields must not stop a run)
             self.warn(f"derived cell fields at step {index} failed: {exc}")
             fields = {}
         self._fields[index] = fields
-        self.writer.write_step(self.time(st.record.value), {"displacement": u3}, fields,
+        self.writer.write_step(self.time(st.record.value), point, fields,
                                {"temperature": st.temperature, "load_factor": st.load_factor,
                                 "index": index})
 
@@ -402,7 +438,11 @@ class RunFolder:
         self.summary["outputs"].append(entry)
         measures = _measures(self.structure, st.displacement)
         if measures is not None:
-            self.summary["measures"].append({"index": index, "value": value, **measures})
+            extra = ({"time": st.time, "temperature": st.temperature,
+                      "gel_volume_ratio": st.gel_volume_ratio}
+                     if isinstance(st, KineticStepState) else {})
+            self.summary["measures"].append({"index": index, "value": value, **extra,
+                                             **measures})
             if measures.get("intersecting"):
                 contact = self.model.contact is not None and self.model.contact.enabled
                 self.warn(f"surfaces pass through each other at {self.schedule.where(value)}"
@@ -461,8 +501,8 @@ class RunFolder:
         """Draw the frame of output ``k`` on the view box and colour scale of the frames so
         far (:meth:`finish` redraws them all on those of the whole run)."""
         value = st.record.value
-        label = (f"T={value:.3f}" if self.schedule.parameter == "temperature"
-                 else f"load={value:.4f}")
+        label = {"temperature": f"T={value:.3f}", "time": f"t={value:.4g}"}.get(
+            self.schedule.parameter, f"load={value:.4f}")
         name = f"frames/frame_{k:03d}_{label}.png"
         path = self.out / name
         path.parent.mkdir(exist_ok=True)
@@ -561,9 +601,29 @@ class RunFolder:
                 files["vtu"] = "final.vtu"
         if self.summary["frames"]:
             files["frames"] = "frames/"
+        if isinstance(self.schedule, TimeSchedule) and self.summary["measures"]:
+            try:
+                self._measures_plot()
+                files["measures"] = MEASURES_PLOT
+            except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
+                self.warn(f"{MEASURES_PLOT} failed: {type(exc).__name__}: {exc}")
         self.summary["files"] = files
         self.summary["units"] = units_entry(self.cfg, self.schedule, self.mesh.dim,
                                             self.summary.get("final_measures"))
         report = summary_report(self.cfg, self.summary, self.model.materials)
         if report is not None:
             self.summary["report"] = report
+
+    def _measures_plot(self) -> None:
+        """``measures.png``: the chosen measures (``[output] measures``, default all that are
+        numbers, the gel's volume ratio first) against time, the equilibrium path dashed."""
+        entries = self.summary["measures"]
+        names = self.cfg.output.measures or plottable_measures(entries)
+        unknown = [n for n in names if n not in plottable_measures(entries)]
+        if unknown:
+            self.warn(f"output.measures: {', '.join(map(repr, unknown))} not among the "
+                      f"measures of this structure: {', '.join(plottable_measures(entries))}")
+            names = [n for n in names if n not in unknown]
+        reference = _equilibrium_at_times(entries, self.summary.get("equilibrium_measures"))
+        plot_measures(entries, names, self.out / MEASURES_PLOT,
+                      f"{self.structure.name}: measures against time", reference)

@@ -69,8 +69,8 @@ class ProgressReporter:
     def begin(self, schedule, resumed_from: float | None = None, step: int = 0) -> None:
         """Start of a run (or of its resumed part, from ``resumed_from`` after ``step``)."""
         self._step = int(step)
-        temp = schedule.parameter == "temperature"
-        self._symbol, self._unit = ("T", " K") if temp else ("load", "")
+        self._symbol, self._unit = {"temperature": ("T", " K"), "time": ("t", "")}.get(
+            schedule.parameter, ("load", ""))
         self._start, self._stop = float(schedule.start), float(schedule.stop)
         self._from = self._start if resumed_from is None else float(resumed_from)
         self._value = self._done = self._from

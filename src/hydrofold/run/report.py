@@ -16,7 +16,7 @@ import numpy as np
 from ..analysis.shapes import MEASURE_UNITS
 from ..materials import NeoHookean
 from ..materials.gel import PNIPAMGel
-from ..solvers import Schedule
+from ..solvers import Schedule, TimeSchedule
 from ..units import UnitSystem, unit_text
 from .config import RunConfig
 
@@ -46,13 +46,13 @@ def _measure_unit(name: str, system: UnitSystem) -> str:
     return system.model_unit("length") if unit == "length" else unit
 
 
-def units_entry(cfg: RunConfig, schedule: Schedule, dim: int, measures: dict | None = None
-                ) -> dict[str, Any]:
+def units_entry(cfg: RunConfig, schedule: Schedule | TimeSchedule, dim: int,
+                measures: dict | None = None) -> dict[str, Any]:
     """The ``units`` entry of ``summary.json``: the model's units, the reference they rest
     on, the unit of every reported field, and the units of the ``report`` entry."""
     system = cfg.unit_system
-    temp = schedule.parameter == "temperature"
-    value_unit = "K" if temp else "1 (load factor)"
+    value_unit = {"temperature": "K", "time": "l^2/D (time; l the length unit, D = 1)"}.get(
+        schedule.parameter, "1 (load factor)")
     stress, length = system.model_unit("stress"), system.model_unit("length")
     per = "" if dim == 3 else " per unit thickness"
     fields = {
@@ -72,6 +72,14 @@ def units_entry(cfg: RunConfig, schedule: Schedule, dim: int, measures: dict | N
         "cauchy_stress, von_mises (result.xdmf)": stress,
         "displacement (result.xdmf)": length,
     }
+    if schedule.parameter == "time":  # swelling kinetics (docs/kinetics.md)
+        fields.update({"steps.time": value_unit, "steps.gel_volume_ratio": "1",
+                       "steps.solvent_volume": f"L^{dim}{per} (solvent volume)",
+                       "materials.parameters.diffusivity": "L^2 per unit time",
+                       "mu (result.xdmf)": system.model_unit("energy"),
+                       "solvent_concentration (result.xdmf)": "1 (solvent volume per "
+                       "reference volume)"})
+        fields.pop("schedule.temperature")
     for name in sorted(measures or {}):
         unit = _measure_unit(name, system)
         if unit:

@@ -28,14 +28,16 @@ from typing import Any
 
 from ..assembly.kernel_cache import kernels_cached, mark_kernels_cached
 from ..errors import ConfigError, ConvergenceError
-from ..solvers import (ContinuationState, NewtonOptions, Schedule, StepRecord, StepState,
-                       build_potential, simulate)
+from ..solvers import (ContinuationState, KineticProblem, KineticStepState, NewtonOptions,
+                       Schedule, StepRecord, StepState, TimeSchedule, build_potential, simulate,
+                       simulate_kinetics)
 from ..structures import Structure
 from .build import build_structure, linear_solver, newton_options, schedule
 from .config import RunConfig, load_config
 from .bundled import resolve_run_file
 from .folder import LOG_FILE, SUMMARY, RunFolder, RunSummary, clear_outputs, read_resume, run_log
 from .progress import ProgressReporter
+from .timeplan import equilibrium_reference, solvent_boundary
 
 log = logging.getLogger(__name__)
 
@@ -77,12 +79,19 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
     sched = schedule(cfg, structure)
     newton = newton_options(cfg)
     solver_name = linear_solver(cfg)
+    problem, n_free = None, structure.model.dofs.n_free
+    if isinstance(sched, TimeSchedule):  # swelling kinetics: (u, mu) unknowns
+        try:
+            problem = KineticProblem(structure.model, solvent_boundary(cfg), solver_name)
+        except ConfigError as exc:
+            raise cfg.error(exc.field, exc.message) from None
+        n_free = problem.n_free
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError("out_dir", f"{str(out)!r} exists and is not a directory")
     summary = state = None
     if resume:
-        summary, state = read_resume(out, cfg, structure.model.dofs.n_free, smoke)
+        summary, state = read_resume(out, cfg, n_free, smoke)
         if summary.get("status") == "completed":
             return RunSummary.of("completed", "already completed; nothing to resume", out,
                                  summary)
@@ -102,22 +111,25 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         if progress is not None:
             progress.note(COMPILING)
     with run_log(out / LOG_FILE):
-        return _Run(cfg, structure, sched, newton, solver_name, out, progress, smoke).go(
-            summary, state)
+        return _Run(cfg, structure, sched, newton, solver_name, out, progress, smoke,
+                    problem).go(summary, state)
 
 
 class _Run:
     """One run while it is followed (not part of the API); its files are written by a
     :class:`~hydrofold.run.folder.RunFolder`."""
 
-    def __init__(self, cfg: RunConfig, structure: Structure, sched: Schedule,
+    def __init__(self, cfg: RunConfig, structure: Structure, sched: Schedule | TimeSchedule,
                  newton: NewtonOptions, solver_name: str, out: Path,
-                 progress: ProgressReporter | None, smoke: bool):
+                 progress: ProgressReporter | None, smoke: bool,
+                 problem: KineticProblem | None = None):
         self.cfg, self.structure, self.schedule, self.newton = cfg, structure, sched, newton
         self.solver_name, self.out, self.progress, self.smoke = solver_name, out, progress, smoke
         self.mesh = structure.model.mesh
-        self.folder = RunFolder(out, cfg, structure, sched)
+        self.problem = problem  # the kinetic problem of a time schedule
+        self.folder = RunFolder(out, cfg, structure, sched, problem)
         self.potential = None
+        self.geometry = None if problem is None else problem.geometry
         self.last: StepState | None = None  # the latest converged step
 
     @property
@@ -126,15 +138,18 @@ class _Run:
 
     def on_step(self, st: StepState) -> None:
         rec = st.record
-        self.summary["steps"].append({
-            "index": rec.index, "temperature": st.temperature, "load_factor": st.load_factor,
-            "value": rec.value, "newton_iterations": rec.iterations, "energy": rec.energy,
-            "residual_norm": rec.residual_norm, "cuts": rec.cuts, "output": bool(rec.output)})
+        entry = {"index": rec.index, "temperature": st.temperature, "load_factor": st.load_factor,
+                 "value": rec.value, "newton_iterations": rec.iterations, "energy": rec.energy,
+                 "residual_norm": rec.residual_norm, "cuts": rec.cuts, "output": bool(rec.output)}
+        if isinstance(st, KineticStepState):
+            entry.update(time=st.time, gel_volume_ratio=st.gel_volume_ratio,
+                         solvent_volume=st.solvent_volume)
+        self.summary["steps"].append(entry)
         self.folder.checkpoint(st.continuation)
         self.last = st
         self.folder.record_step(self.potential.geometry, st)
         if rec.output:
-            self.folder.write_series_step(self.potential.geometry, st)
+            self.folder.write_series_step(self.geometry, st)
             self.folder.record_output(st)
         self.folder.write_summary()
         if self.progress is not None:
@@ -143,11 +158,13 @@ class _Run:
     def _restored(self, state: ContinuationState) -> StepState:
         """The converged step a checkpointed state stands for (no iterations, energy
         unknown)."""
+        nan = float("nan")
+        record = StepRecord(state.index, state.value, 0, nan, nan, False)
+        if self.problem is not None:
+            return self.problem.step_state(record, state, self.schedule)
         load = self.schedule.load(state.value)
         u = self.potential.full_vector(state.x, load.load_factor).reshape(-1, self.mesh.dim)
-        nan = float("nan")
-        return StepState(StepRecord(state.index, state.value, 0, nan, nan, False),
-                         load.temperature, load.load_factor, u, state)
+        return StepState(record, load.temperature, load.load_factor, u, state)
 
     def go(self, summary: dict | None, state: ContinuationState | None) -> RunSummary:
         sched = self.schedule
@@ -155,13 +172,15 @@ class _Run:
         self.folder.summary = (self.folder.new_summary(self.solver_name, self.smoke)
                                if summary is None else summary)
         try:
-            self.potential = build_potential(self.structure.model)
+            if self.problem is None:
+                self.potential = build_potential(self.structure.model)
+                self.geometry = self.potential.geometry
             if state is None:
                 self.folder.open_series()
             else:
                 self.folder.resume(summary, state.index)
                 self.last = self._restored(state)
-                self.folder.recover_output(self.potential.geometry, self.last)
+                self.folder.recover_output(self.geometry, self.last)
                 log.info("resuming %s from step %d (%s)", self.cfg.source, state.index,
                          sched.where(state.value))
             self.summary.update(status="running", message="")
@@ -169,17 +188,22 @@ class _Run:
             if self.progress is not None:
                 self.progress.begin(sched, None if state is None else state.value,
                                     0 if state is None else state.index)
-            log.info("run %s: %d cells, %d dofs, %s from %g to %g", self.cfg.source,
-                     self.mesh.n_cells, self.potential.n_dofs, sched.parameter,
+            log.info("run %s: %d cells, %d unknowns, %s from %g to %g", self.cfg.source,
+                     self.mesh.n_cells, self.structure.model.dofs.n_free if self.problem is None
+                     else self.problem.n_free, sched.parameter,
                      sched.start if state is None else state.value, sched.stop)
-            result = simulate(self.potential, sched, self.newton, self.solver_name,
-                              on_step=self.on_step,
-                              on_iteration=None if self.progress is None else
-                              self.progress.on_iteration,
-                              on_attempt=None if self.progress is None else
-                              self.progress.on_attempt, state=state)
+            follow = simulate if self.problem is None else simulate_kinetics
+            result = follow(self.potential or self.problem, sched, self.newton,
+                            self.solver_name, on_step=self.on_step,
+                            on_iteration=None if self.progress is None else
+                            self.progress.on_iteration,
+                            on_attempt=None if self.progress is None else
+                            self.progress.on_attempt, state=state)
             self.summary["linear_solver"] = result.linear_solver
-            self.folder.finish(self.potential.geometry, self.last, gif=self.cfg.output.gif)
+            if self.problem is not None and self.cfg.kinetics is not None and \
+                    self.cfg.kinetics.equilibrium_reference:
+                self._equilibrium_reference()
+            self.folder.finish(self.geometry, self.last, gif=self.cfg.output.gif)
             message = f"completed {len(self.summary['steps'])} steps"
         except ConvergenceError as exc:
             status = "failed"
@@ -187,8 +211,7 @@ class _Run:
             if exc.value is not None:
                 place.append(sched.where(exc.value))
             message = f"solve failed at {', '.join(place) or 'an unknown step'}: {exc.reason}"
-            self.folder.finish(self.potential.geometry if self.potential else None, self.last,
-                               gif=self.cfg.output.gif, vtu=False)
+            self.folder.finish(self.geometry, self.last, gif=self.cfg.output.gif, vtu=False)
         except KeyboardInterrupt:
             status = "interrupted"
             message = f"interrupted after {self._last()}"
@@ -209,6 +232,18 @@ class _Run:
         if self.progress is not None:
             self.progress.end(status, message)
         return RunSummary.of(status, message, self.out, self.summary)
+
+    def _equilibrium_reference(self) -> None:
+        """The equilibrium path through the output temperatures of the kinetic run, its
+        measures in the summary (``equilibrium_measures``) for the lag the plot shows."""
+        try:
+            entries = equilibrium_reference(self.structure, self.schedule, self.summary,
+                                            self.newton, self.solver_name)
+        except (ConfigError, ConvergenceError) as exc:
+            self.folder.warn(f"equilibrium reference skipped: {exc}")
+            return
+        self.summary["equilibrium_measures"] = entries
+        self.folder.write_summary()
 
     def _last(self) -> str:
         steps = self.summary["steps"]

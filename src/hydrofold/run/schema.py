@@ -168,9 +168,10 @@ class Conversion:
 
 def _schedule_kind(kind: str, info: ValidationInfo) -> str:
     """start, stop, outputs are temperatures, the step sizes temperature differences, unless
-    the schedule is a load schedule (then they are load factors)."""
+    the schedule is a load schedule (then they are load factors) or a time schedule (plain
+    numbers, time in units of l^2/D)."""
     if kind.startswith("schedule_"):
-        load = (info.data or {}).get("parameter") == "load"
+        load = (info.data or {}).get("parameter") in ("load", "time")
         if kind == "schedule_value":
             return "dimensionless" if load else "temperature"
         return "dimensionless" if load else "temperature_difference"

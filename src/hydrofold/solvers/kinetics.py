@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..assembly import ElasticEnergy, GravityPotential
+from ..assembly import ElasticEnergy, GravityPotential, cell_fields
 from ..assembly.mixed import MixedGel, SolventBoundary, StepStart, kinetic_regions
 from ..contact import make_contact_term
 from ..errors import ConfigError, ConvergenceError
@@ -264,6 +264,21 @@ class KineticProblem:
         return KineticStepState(record, load.temperature, 1.0, u.reshape(-1, self.mesh.dim),
                                 cstate, float(t), gel.nodal_mu(mu), gel.nodal_content(u),
                                 cell_mu, v_now / v_ref, solvent)
+
+
+    def cell_fields(self, st: KineticStepState) -> dict[str, np.ndarray]:
+        """The output fields per cell of :func:`hydrofold.assembly.cell_fields` at the step
+        ``st``, with the gel's Cauchy stress at its own mu: the energy's mu term is the
+        pressure ``sigma = -s mu I`` exactly (``docs/kinetics.md``), so the stress computed
+        at the material's bath mu is shifted by ``-s (mu_cell - mu_bath) I`` with
+        ``mu_cell`` the cell's mean mu (von Mises is unchanged by a pressure)."""
+        fields = cell_fields(self.model, st.displacement, st.temperature, self.geometry)
+        gel = self.gel
+        shift = gel.scale(st.temperature) * (st.cell_mu[gel.cells] - gel.cell_bath_mu())
+        sigma = fields["cauchy_stress"].reshape(-1, 3, 3)
+        sigma[gel.cells] -= shift[:, None, None] * np.eye(3)
+        fields["cauchy_stress"] = sigma.reshape(-1, 9)
+        return fields
 
 
 def _shifted(model: Model, shift: float) -> Model:

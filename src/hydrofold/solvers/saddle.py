@@ -23,8 +23,9 @@ system instead (the exact Newton direction descends it).
 from __future__ import annotations
 
 import logging
+import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -62,6 +63,10 @@ class SymmetricIndefiniteSolver:
 
             self._ps = pypardiso.PyPardisoSolver(mtype=-2)
             self._errors = pypardiso.pardiso_wrapper.PyPardisoError
+            # pypardiso searches sys.prefix for MKL at every new handle unless its documented
+            # PYPARDISO_MKL_RT names the library (measured: 1 s per handle here, two per
+            # kinetic run): name the one it found, the same library for every later handle
+            os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
 
     def _full(self, K: sp.csr_matrix) -> sp.csr_matrix:
         if self.storage == "full":
@@ -144,22 +149,15 @@ class SaddleFunctions:
     max_step: Callable[[np.ndarray, np.ndarray], float] | None = None
 
 
-@dataclass
-class _Iterate:
-    x: np.ndarray
-    merit: float
-    history: list = field(default_factory=list)
-
-
 def saddle_newton(x0: np.ndarray, f: SaddleFunctions, solver: SymmetricIndefiniteSolver,
                   options: NewtonOptions = NewtonOptions(),
                   residual_reference: float | None = None,
                   on_iteration: Callable[[int, float], None] | None = None) -> NewtonResult:
     """Solve the stationarity of the saddle problem ``f`` from ``x0`` (see the module
-    docstring); converged on the norm of the displacement residual (the mu residual is zero
-    at every iterate with an inner solve; otherwise on the whole residual) as
-    :func:`hydrofold.solvers.newton.newton` is. Raises ConvergenceError on an inadmissible
-    start, a failed line search or too many iterations."""
+    docstring); converged on the norm of the residual (with an inner solve its mu part
+    vanishes at every iterate) as :func:`hydrofold.solvers.newton.newton` is. Raises
+    ConvergenceError on an inadmissible start, a failed line search or too many
+    iterations."""
     n_u = f.n_u
     x = np.array(x0, dtype=float, copy=True)
     energy_merit = f.inner is not None
@@ -173,7 +171,6 @@ def saddle_newton(x0: np.ndarray, f: SaddleFunctions, solver: SymmetricIndefinit
     ref = residual_reference
     energy_scale = max(abs(E), 1e-300)
     last_update = np.inf
-    g = np.zeros_like(x)
     for it in range(options.max_iterations + 1):
         # "auto": the projected tangent until the residual has fallen below
         # exact_tangent_below of this solve's first (the path's force scale sets only the
@@ -183,8 +180,7 @@ def saddle_newton(x0: np.ndarray, f: SaddleFunctions, solver: SymmetricIndefinit
         projected = energy_merit and (options.tangent == "projected" or (
             options.tangent == "auto" and rel > options.exact_tangent_below))
         g, K = f.gradient_and_tangent(x, projected)
-        residual = g[:n_u] if energy_merit else g
-        gnorm = float(np.linalg.norm(residual))
+        gnorm = float(np.linalg.norm(g))
         history.append(gnorm)
         if ref is None:
             ref = max(gnorm, 1e-300)
@@ -196,52 +192,57 @@ def saddle_newton(x0: np.ndarray, f: SaddleFunctions, solver: SymmetricIndefinit
             return NewtonResult(x, True, it, gnorm, E if energy_merit else f.energy(x), history)
         if it == options.max_iterations:
             break
-        if energy_merit:
-            d = _descent(g, K, projected, x, f, solver)
-            slope = float(g[:n_u] @ d[:n_u])
-        else:
-            d = solver.solve(K, -g)
-            E = 0.5 * gnorm**2
-            slope = -gnorm**2
-        alpha = 1.0
-        if f.max_step is not None:
-            alpha = min(1.0, f.max_step(x, d))
-            if not alpha > 0.0:
-                raise ConvergenceError("the collision-free step is zero (surfaces touch)")
-        accepted = False
-        for _ in range(options.max_backtracks):
-            x_try = x + alpha * d
-            if energy_merit:
-                x_try[n_u:] = f.inner(x_try[:n_u])
-                E_try = f.energy(x_try)
-            else:
-                E_try = f.energy(x_try)
-                if np.isfinite(E_try):
-                    E_try = 0.5 * float(np.linalg.norm(f.gradient_and_tangent(x_try, False)[0])
-                                        ) ** 2
-            if np.isfinite(E_try):
-                if E_try <= E + options.armijo * alpha * slope:
-                    accepted = True
-                    break
-                # near convergence the decrease falls below the rounding error of the energy:
-                # the full step is taken when it reduces the residual (as in newton())
-                if energy_merit and alpha == 1.0 and -slope <= 1e-6 * energy_scale:
-                    g_try = f.gradient_and_tangent(x_try, False)[0][:n_u]
-                    if np.linalg.norm(g_try) < gnorm:
-                        accepted = True
-                        break
-            alpha *= 0.5
-        if not accepted:
-            raise ConvergenceError(f"line search failed after {options.max_backtracks} "
-                                   f"halvings (residual {gnorm:.3e})")
-        last_update = float(np.max(np.abs(x_try[:n_u] - x[:n_u])))
-        log.debug("saddle Newton %d: |g| %.3e, step %.3g, slope %.3e, dE %.3e", it, gnorm,
-                  alpha, slope, E_try - E)
-        x, E = x_try, E_try
+        x, E, last_update = _line_search(x, E, g, K, gnorm, projected, energy_scale, f,
+                                         solver, options)
         if energy_merit:
             energy_scale = max(energy_scale, abs(E))
     raise ConvergenceError(f"no convergence in {options.max_iterations} iterations "
                            f"(residual {history[-1]:.3e}, tolerance {tol:.3e})")
+
+
+def _line_search(x, E, g, K, gnorm, projected, energy_scale, f: SaddleFunctions, solver,
+                 options: NewtonOptions):
+    """One damped Newton iteration: (x, merit, largest update of u). With an inner solve the
+    merit is Phi (Armijo from the largest admissible, collision-free step, mu re-solved at
+    every trial point); without, half the squared residual norm."""
+    n_u = f.n_u
+    energy_merit = f.inner is not None
+    if energy_merit:
+        d = _descent(g, K, projected, x, f, solver)
+        slope = float(g[:n_u] @ d[:n_u])
+    else:
+        d = solver.solve(K, -g)
+        E = 0.5 * gnorm**2
+        slope = -gnorm**2
+    alpha = 1.0
+    if f.max_step is not None:
+        alpha = min(1.0, f.max_step(x, d))
+        if not alpha > 0.0:
+            raise ConvergenceError("the collision-free step is zero (surfaces touch)")
+    for _ in range(options.max_backtracks):
+        x_try = x + alpha * d
+        if energy_merit:
+            x_try[n_u:] = f.inner(x_try[:n_u])
+            E_try = f.energy(x_try)
+        else:
+            E_try = f.energy(x_try)
+            if np.isfinite(E_try):
+                E_try = 0.5 * float(np.linalg.norm(f.gradient_and_tangent(x_try, False)[0])) ** 2
+        if np.isfinite(E_try):
+            if E_try <= E + options.armijo * alpha * slope:
+                break
+            # near convergence the decrease falls below the rounding error of the energy:
+            # the full step is taken when it reduces the residual (as in newton())
+            if energy_merit and alpha == 1.0 and -slope <= 1e-6 * energy_scale:
+                if np.linalg.norm(f.gradient_and_tangent(x_try, False)[0]) < gnorm:
+                    break
+        alpha *= 0.5
+    else:
+        raise ConvergenceError(f"line search failed after {options.max_backtracks} "
+                               f"halvings (residual {gnorm:.3e})")
+    log.debug("saddle Newton: |g| %.3e, step %.3g, slope %.3e, dE %.3e", gnorm, alpha, slope,
+              E_try - E)
+    return x_try, E_try, float(np.max(np.abs(x_try[:n_u] - x[:n_u])))
 
 
 def _descent(g, K, projected, x, f: SaddleFunctions, solver) -> np.ndarray:

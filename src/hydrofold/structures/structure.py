@@ -12,7 +12,7 @@ from typing import Mapping, Union
 
 from ..materials.base import Material
 from ..model import Model
-from ..solvers import ContinuationOptions, Schedule
+from ..solvers import ContinuationOptions, Schedule, TimeSchedule
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,9 @@ class Structure:
 
     name : the structure's name (``"heart"``; a mesh file's ``"mesh:part.msh"``).
     model : the finite-element model.
-    schedule : its default schedule (a run file's ``[schedule]`` overrides it key by key).
+    schedule : its default schedule (a run file's ``[schedule]`` overrides it key by key): a
+        temperature or load :class:`~hydrofold.solvers.Schedule`, or a
+        :class:`~hydrofold.solvers.TimeSchedule` (swelling kinetics).
     geometry : a geometry value of the structure's kind (the shape measures dispatch on its
         type).
     labels : region -> legend label (regions of equal label share a colour and an entry).
@@ -122,7 +124,7 @@ class Structure:
 
     name: str
     model: Model
-    schedule: Schedule
+    schedule: Schedule | TimeSchedule
     geometry: Geometry
     labels: Mapping[str, str] = field(default_factory=dict)
     description: str = ""
