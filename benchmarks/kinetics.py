@@ -46,7 +46,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--cells", type=int, default=80, help="quad9 cells along (4 through)")
-    ap.add_argument("--ramp", type=float, default=4.0, help="duration of the 300 -> 290 K ramp")
+    ap.add_argument("--ramp", type=float, default=4.0, help="duration of the 300 -> 296 K ramp")
     args = ap.parse_args()
 
     mesh = grid([[0.0, 20.0], [0.0, 0.5, 1.0]], [args.cells, [2, 2]], "quad9")
@@ -54,12 +54,12 @@ def main():
                   [Clamp("left")])
     stop = 2.0 * args.ramp
     dt = stop / args.steps
-    schedule = TimeSchedule(stop=stop, temperature=History(((0.0, 300.0), (args.ramp, 290.0))),
+    schedule = TimeSchedule(stop=stop, temperature=History(((0.0, 300.0), (args.ramp, 296.0))),
                             steps=ContinuationOptions(initial_step=dt, max_step=dt, grow=1.0))
     problem = KineticProblem(model)
     print(f"bilayer 20 x 1, quad9 {args.cells} x 4: {model.dofs.n_free} displacement and "
           f"{problem.n_free - problem.n_free_u} mu unknowns ({problem.gel.cells.size} gel "
-          f"cells, mu on their corners); {args.steps} steps of dt = {dt:g}, ramp 300 -> 290 K "
+          f"cells, mu on their corners); {args.steps} steps of dt = {dt:g}, ramp 300 -> 296 K "
           f"over t = {args.ramp:g}; linear solver {problem.solver.name} (symmetric indefinite)")
 
     MixedGel.gradient_and_hessian = timed("gel assembly", MixedGel.gradient_and_hessian)
