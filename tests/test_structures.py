@@ -15,6 +15,7 @@ from hydrofold.errors import ConfigError
 from hydrofold.fem.kinematics import cell_geometry
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
+from hydrofold.solvers import TimeSchedule
 from hydrofold.structures import (
     BUILDERS,
     box,
@@ -191,7 +192,12 @@ def test_presets_are_registered_with_schedules():
         assert name in BUILDERS
     for name, fn in BUILDERS.items():  # every builder has a smoke size and a schedule
         built = fn(smoke=True)
-        assert built.schedule.start == 300.0 and built.schedule.stop < 300.0
+        sched = built.schedule
+        if isinstance(sched, TimeSchedule):  # a kinetic builder: cooling in time
+            assert sched.start == 0.0 and sched.temperature.initial == 300.0
+            assert sched.temperature(sched.stop) < 300.0
+        else:
+            assert sched.start == 300.0 and sched.stop < 300.0
         assert built.name and set(built.labels) == set(built.materials)
         assert built.kinds and set(built.kinds.values()) <= {"gel", "polymer", "user"}
 
