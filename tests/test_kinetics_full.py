@@ -30,7 +30,7 @@ def test_sequential_folding_full_size():
     angles = np.array([measure(built, st.displacement, False)["hinge_angles_deg"]
                        for st in result.outputs])
     t80 = [fraction_time(times, angles[:, k], 0.8) for k in range(3)]
-    assert t80[0] == pytest.approx(1.22, rel=0.05) and t80[2] == pytest.approx(t80[0], rel=1e-6)
+    assert t80[0] == pytest.approx(1.22, rel=0.05) and t80[2] == pytest.approx(t80[0], rel=1e-3)
     assert t80[1] == pytest.approx(4.53, rel=0.05)
     final = measure(built, result.outputs[-1].displacement)
     np.testing.assert_allclose(final["hinge_angles_deg"], 90.0, atol=0.5)

@@ -3,12 +3,13 @@ to resume.
 
 ``summary.json`` (:data:`SUMMARY`), ``checkpoint.npz`` (:data:`CHECKPOINT`), ``hydrofold.log``
 (:data:`LOG_FILE`), the XDMF series ``result.xdmf`` with its ``result_h5/`` steps
-(:data:`SERIES`), ``frames/frame_###_T=xxx.png``, ``folding.gif``, ``animation.npz``
-(:data:`PATH_FILE`: the converged steps between outputs that the GIF interpolates, when
-``[output] interpolate`` is on) and ``final.vtu``; the
-runner's docstring gives the order in which a step writes them. :class:`RunFolder` writes
-them while a run is followed, :func:`read_resume` reads back what a run left (its summary and
-the :class:`~hydrofold.solvers.ContinuationState` of the last converged step, which is all the
+(:data:`SERIES`), ``frames/frame_###_T=xxx.png`` (``t=xxx`` for a time schedule),
+``folding.gif``, ``animation.npz`` (:data:`PATH_FILE`: the converged steps between outputs
+that the GIF interpolates, when ``[output] interpolate`` is on), ``final.vtu`` and, for a time
+schedule, ``measures.png`` (:data:`MEASURES_PLOT`); the runner's docstring gives the order in
+which a step writes them. :class:`RunFolder` writes them while a run is followed,
+:func:`read_resume` reads back what a run left (its summary and the
+:class:`~hydrofold.solvers.ContinuationState` of the last converged step, which is all the
 checkpoint holds besides the summary), and :class:`RunSummary` is what a run returns.
 """
 

@@ -12,6 +12,11 @@ step is on disk before the next one begins, in this order (each file written ato
    :func:`hydrofold.assembly.cell_fields`) and a frame ``frames/frame_###_T=xxx.png``;
 3. ``summary.json`` (status ``running``; then ``completed``, ``failed`` or ``interrupted``).
 
+A time schedule (swelling kinetics, ``docs/kinetics.md``) runs the same way on the monolithic
+(u, mu) unknowns of a :class:`~hydrofold.solvers.KineticProblem`: its checkpoint holds that
+state, its series adds ``mu`` and ``solvent_concentration``, and the run ends with
+``measures.png`` (after the equilibrium reference path, when ``[kinetics]`` asks for it).
+
 A kill at any moment leaves valid files; ``resume=True`` hands the checkpointed state back to
 the continuation (and rewrites an output step the kill kept out of the series), so a resumed
 run ends where an uninterrupted run ends, step for step. ``DIR/hydrofold.log`` records the run

@@ -46,6 +46,9 @@ class SymmetricIndefiniteSolver:
     factorization (``mtype=-2``, the upper triangle) via pypardiso where it loads, else
     scipy's SuperLU on the full matrix.
 
+    ``name``: ``"auto"`` or ``"pardiso"`` (PARDISO where it loads), ``"superlu"``; the SPD-only
+    ``"amg"`` (CG) cannot solve a saddle point and falls back to SuperLU.
+
     ``inertia`` is ``(positive, negative)`` eigenvalue counts of the last factorization
     (PARDISO only; None otherwise). A solve whose residual exceeds 1e-8 of the right-hand side
     is refined by up to three steps against the matrix (PARDISO's only where it perturbed a
@@ -54,6 +57,9 @@ class SymmetricIndefiniteSolver:
     def __init__(self, name: str = "auto"):
         self.name = "pardiso" if name in ("auto", "pardiso") and pardiso_available() else \
             "superlu"
+        if name == "amg":
+            log.warning("the saddle point of swelling kinetics is indefinite: AMG-CG does not "
+                        "apply; using SuperLU")
         self.storage = "upper" if self.name == "pardiso" else "full"
         self.inertia: tuple[int, int] | None = None
         self.stats = SolveStats()
