@@ -240,6 +240,8 @@ def test_long_time_state_after_a_large_temperature_step_is_the_equilibrium():
     result = simulate_kinetics(model, sched, tight, boundary=SolventBoundary(sealed=planes))
     u_eq = simulate(model, Schedule("temperature", 300.0, 290.0), tight).displacement
     final = result.steps[-1]
+    assert result.steps[0].temperature == 300.0  # the start is the state before the jump
+    assert result.steps[1].temperature == 290.0
     assert final.gel_volume_ratio == pytest.approx(1.78, abs=0.01)
     assert result.steps[5].gel_volume_ratio < 1.1  # it took time to get there
     assert np.max(np.abs(final.displacement - u_eq)) <= 1e-6 * np.max(np.abs(u_eq))

@@ -20,6 +20,7 @@ from hydrofold.run import schedule
 from hydrofold.run.timeplan import solvent_boundary
 from hydrofold.solvers import ContinuationState, TimeSchedule, simulate_kinetics
 from hydrofold.structures import BUILDERS
+from hydrofold.viz import Scene
 
 RUN = """\
 # a short clamped bilayer cooled by a ramp, in time
@@ -145,6 +146,11 @@ def test_kinetic_run_writes_time_mu_and_concentration(reference):
     assert [m["temperature"] for m in data["measures"]] == [300.0, 299.0, 298.0, 298.0]
     frames = sorted(p.name for p in (out / "frames").glob("*.png"))
     assert frames[1] == "frame_001_t=0.25.png" and len(frames) == 4
+    structure = build_structure(config_from_dict({"structure": {"builder": "layered_beam"}}))
+    scene = Scene.from_json(structure.mesh, np.zeros(structure.mesh.n_cells, np.int64),
+                            data["picture"]["scene"])
+    assert scene.title(0.25) == "layered_beam  t = 0.25, T = 299 K"  # frame titles
+    assert scene.title(0.0) == "layered_beam  t = 0, T = 300 K"
     assert (out / "measures.png").stat().st_size > 10_000 and data["files"]["measures"]
     # the equilibrium path at the output temperatures: the kinetics lags it while cooling
     eq = {m["temperature"]: m for m in data["equilibrium_measures"]}

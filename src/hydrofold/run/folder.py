@@ -333,7 +333,9 @@ class RunFolder:
         out_cfg = cfg.output
         self.scene = Scene(self.mesh, self.material_ids, tuple(self.labels), tuple(self.kinds),
                            structure.name, schedule.parameter, self._floor(),
-                           self._clamped_nodes(), tuple(out_cfg.view), _length_unit(cfg))
+                           self._clamped_nodes(), tuple(out_cfg.view), _length_unit(cfg),
+                           tuple(schedule.temperature.points)
+                           if isinstance(schedule, TimeSchedule) else ())
         self.style = FrameStyle(field=out_cfg.field, cmap=out_cfg.colormap)
         self._fields: dict[int, dict] = {}  # cell fields of the output steps being written
         self._shown: list = []  # displacements and field values of the frames drawn so far

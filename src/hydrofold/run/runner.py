@@ -152,7 +152,7 @@ class _Run:
         self.summary["steps"].append(entry)
         self.folder.checkpoint(st.continuation)
         self.last = st
-        self.folder.record_step(self.potential.geometry, st)
+        self.folder.record_step(self.geometry, st)
         if rec.output:
             self.folder.write_series_step(self.geometry, st)
             self.folder.record_output(st)

@@ -164,7 +164,7 @@ class KineticProblem:
         """The step from the converged ``x_n`` at ``t_n`` to ``t``."""
         gel = self.gel
         dt = float(t - t_n)
-        u_n, _ = gel.split(x_n, gel.bath(schedule.bath(t_n)))
+        u_n, _ = gel.split(x_n, gel.bath(schedule.bath_at(t_n)))
         start = gel.start(u_n)
         load = schedule.load(t)
         H = gel.diffusion_matrix(start, load.temperature, dt)
@@ -173,7 +173,7 @@ class KineticProblem:
         factor = None
         if self.merit == "energy" and free.size:
             factor = spla.splu(sp.csc_matrix(H_ff))
-        return KineticStep(float(t), dt, load, start, gel.bath(schedule.bath(t)), factor,
+        return KineticStep(float(t), dt, load, start, gel.bath(schedule.bath_at(t)), factor,
                            sp.csr_matrix(H[free][:, gel.immersed]))
 
     def _full(self, x: np.ndarray, step: KineticStep) -> tuple[np.ndarray, np.ndarray]:
@@ -261,7 +261,7 @@ class KineticProblem:
                    schedule: TimeSchedule) -> KineticStepState:
         """The converged step ``record`` with the state ``cstate`` after it, for writers."""
         gel, t = self.gel, record.value
-        u, mu = gel.split(cstate.x, gel.bath(schedule.bath(t)))
+        u, mu = gel.split(cstate.x, gel.bath(schedule.bath_at(t)))
         load = schedule.load(t)
         v_ref, v_now, solvent = gel.totals(u)
         cell_mu = np.full(self.mesh.n_cells, np.nan)

@@ -143,10 +143,17 @@ class TimeSchedule:
 
     def load(self, t: float) -> LoadState:
         """The (temperature, load factor 1) at time ``t``."""
-        return LoadState(float(self.temperature(t)), 1.0)
+        return LoadState(self.temperature_at(t), 1.0)
 
     def temperature_at(self, t: float) -> float:
-        return float(self.temperature(t))
+        """T(t) in K; at (or before) ``start`` the history's initial value: the state there
+        is the equilibrium the run starts from, before a jump at the start."""
+        return float(self.temperature.initial if t <= self.start else self.temperature(t))
+
+    def bath_at(self, t: float) -> float:
+        """The bath's mu shift at ``t`` (kT); the initial value at ``start`` (as
+        :meth:`temperature_at`)."""
+        return float(self.bath.initial if t <= self.start else self.bath(t))
 
     def where(self, t: float) -> str:
         """A time in words: ``t = 0.25 (T = 296 K)``."""

@@ -26,6 +26,7 @@ import numpy as np
 from ..assembly import FIELD_UNITS, SCALAR_FIELDS
 from ..errors import ConfigError
 from ..mesh.mesh import Mesh
+from ..solvers import History
 from .animate import make_gif
 from .plot2d import axes_box, plot_deformed_2d, save_figure
 from .plot3d import plot_deformed_3d
@@ -64,11 +65,14 @@ class Scene:
 
     mesh : the reference mesh; material_ids : ``(n_cells,)`` index into ``material_names``.
     material_names, material_kinds : legend label and kind (``"gel"`` is green) per id.
-    name : the structure's name (frame titles); parameter : ``"temperature"`` or ``"load"``.
+    name : the structure's name (frame titles); parameter : ``"temperature"``, ``"load"`` or
+        ``"time"`` (swelling kinetics).
     floor : a rigid plane ``(point, normal)`` or None; clamped_nodes : node indices drawn as
         supports (2D) or None.
     view : ``(elevation, azimuth)`` of 3D frames (degrees).
     length_unit : the unit of the model's lengths, for the axis labels (None: no labels).
+    temperature_history : of a time schedule, the (time, K) pairs of its temperature (frame
+        titles give T(t)); empty otherwise.
     """
 
     mesh: Mesh
@@ -81,11 +85,20 @@ class Scene:
     clamped_nodes: tuple[int, ...] | None = None
     view: tuple[float, float] = (25.0, -60.0)
     length_unit: str | None = "h"
+    temperature_history: tuple[tuple[float, float], ...] = ()
 
     def title(self, value: float) -> str:
-        """``"heart  T = 288 K"`` for a frame at parameter ``value``."""
-        where = (f"T = {value:.4g} K" if self.parameter == "temperature"
-                 else f"load = {value:.4g}")
+        """``"heart  T = 288 K"`` for a frame at parameter ``value`` (a time schedule's:
+        ``"heart  t = 2.5, T = 292 K"``)."""
+        if self.parameter == "time":
+            where = f"t = {value:.4g}"
+            if self.temperature_history:
+                history = History(self.temperature_history)
+                T = history.initial if value <= history.points[0][0] else history(value)
+                where += f", T = {T:.4g} K"
+        else:
+            where = (f"T = {value:.4g} K" if self.parameter == "temperature"
+                     else f"load = {value:.4g}")
         return f"{self.name}  {where}" if self.name else where
 
     def to_json(self) -> dict[str, Any]:
@@ -96,7 +109,8 @@ class Scene:
                 "material_kinds": list(self.material_kinds), "floor": floor,
                 "clamped_nodes": None if self.clamped_nodes is None
                 else [int(i) for i in self.clamped_nodes],
-                "view": [float(v) for v in self.view], "length_unit": self.length_unit}
+                "view": [float(v) for v in self.view], "length_unit": self.length_unit,
+                "temperature_history": [list(p) for p in self.temperature_history]}
 
     @classmethod
     def from_json(cls, mesh: Mesh, material_ids: np.ndarray,
@@ -108,7 +122,8 @@ class Scene:
                    str(data.get("name", "")), str(data.get("parameter", "temperature")),
                    None if floor is None else (tuple(floor[0]), tuple(floor[1])),
                    None if nodes is None else tuple(int(i) for i in nodes),
-                   tuple(data.get("view", (25.0, -60.0))), data.get("length_unit", "h"))
+                   tuple(data.get("view", (25.0, -60.0))), data.get("length_unit", "h"),
+                   tuple(tuple(p) for p in data.get("temperature_history", ())))
 
 
 @dataclass(frozen=True)
