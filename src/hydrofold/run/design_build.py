@@ -23,7 +23,7 @@ from ..analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDi
 from ..errors import ConfigError
 from ..materials import NeoHookean
 from ..materials.gel import PNIPAMGel
-from ..solvers import simulate
+from ..solvers import TimeSchedule, simulate
 from ..structures import BUILDERS, Structure
 from .build import build_structure, linear_solver, newton_options, schedule
 from .bundled import resolve_run_file
@@ -213,9 +213,14 @@ def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
     base = build(params)
     terms, penalties = _objective(cfg, section, base, smoke)
     constraints = [VolumeFraction(c.variable, c.max) for c in section.constraints]
+    sched = schedule(cfg, base)
+    if isinstance(sched, TimeSchedule):
+        raise cfg.error("schedule.parameter", "a design differentiates equilibrium states; "
+                        "time schedules (swelling kinetics) are not supported; allowed: "
+                        "'temperature', 'load'")
     try:
         return DesignProblem(build, params, variables, terms, penalties, constraints,
-                             schedule(cfg, base), newton_options(cfg), linear_solver(cfg),
+                             sched, newton_options(cfg), linear_solver(cfg),
                              warm_start=section.warm_start)
     except RunFileError:
         raise
