@@ -7,6 +7,7 @@ the slow suite).
 
 import json
 import textwrap
+import tomllib
 
 import meshio
 import numpy as np
@@ -106,7 +107,7 @@ BASE = {"structure": {"builder": "layered_beam", "length": 4.0}}
     ({"parameter": "time", "stop": 1.0, "outputs": [2.0]}, None, "schedule.outputs[0]",
      "outside the schedule"),
     ({"parameter": "time", "stop": 1.0, "temperature_history": [[0, 300], [1, -5]]}, None,
-     "schedule.temperature_history", "outside the allowed range (0, inf)"),
+     "schedule.temperature_history", "is not a temperature of liquid water"),
     ({"stop": 290.0, "ramp_rate": 2.0}, None, "schedule.ramp_rate",
      "only for a time schedule"),
     ({"stop": 290.0}, {"immersed": ["bottom"]}, "kinetics", "only for a time schedule"),
@@ -248,3 +249,39 @@ def test_sequential_folding_smoke_folds_the_thin_hinges_first():
     # regression (smoke): 89.7, 90.7, 89.9 deg, the equilibrium's; the end on the clamp
     np.testing.assert_allclose(final["hinge_angles_deg"], 90.0, atol=1.5)
     assert final["end_gap_relative"] < 0.02 and not final["intersecting"]
+
+
+def test_times_diffusivities_and_rates_in_physical_units(tmp_path):
+    """With ``[units] length`` and ``time`` set, times, the diffusivity and the ramp rate may
+    be quantities: a 1 mm layer, tau = 1 min, D = 1e-9 m^2/s is D tau / L^2 = 0.06 in the
+    model; 2 K/min is 2 K per tau; "30 s" is 0.5 tau. The same run written in bare model
+    numbers validates to the same values."""
+    text = RUN.replace('diffusivity = 2.0', 'diffusivity = "1e-9 m^2/s"').replace(
+        "stop = 1.0\noutputs = [0.25, 0.5]\nramp_rate = 4.0",
+        'stop = "1 min"\noutputs = ["15 s", "30 s"]\nramp_rate = "2 K/min"').replace(
+        "initial_step = 0.01", 'initial_step = "0.6 s"') + \
+        '\n[units]\nlength = "1 mm"\ntime = "1 min"\n'
+    cfg = config_from_dict(tomllib.loads(text), source="u.toml")
+    assert cfg.materials["gel"].diffusivity == pytest.approx(1e-9 * 60.0 / 1e-6)
+    sched = cfg.schedule
+    assert (sched.stop, sched.outputs, sched.ramp_rate) == (pytest.approx(1.0),
+                                                            [0.25, 0.5], pytest.approx(2.0))
+    assert sched.initial_step == pytest.approx(0.01)
+    history = config_from_dict(tomllib.loads(
+        text.replace('ramp_rate = "2 K/min"\nramp_temperatures = [300.0, 298.0]',
+                     'temperature_history = [["0 s", "27 degC"], ["1 min", 296.0]]')),
+        source="u.toml").schedule.temperature_history
+    assert history == [[0.0, pytest.approx(300.15)], [pytest.approx(1.0), 296.0]]
+    # a time with a unit needs the model's time unit; a bare temperature in a history is
+    # checked like any other
+    with pytest.raises(RunFileError) as info:
+        config_from_dict(tomllib.loads(text.replace('time = "1 min"\n', "")),
+                         source="u.toml")
+    assert "[units]" in str(info.value) and "time" in str(info.value)
+    with pytest.raises(RunFileError) as info:
+        config_from_dict(tomllib.loads(
+            text.replace('ramp_rate = "2 K/min"\nramp_temperatures = [300.0, 298.0]',
+                         "temperature_history = [[0.0, 27.0], [1.0, 296.0]]")),
+            source="u.toml")
+    assert 'did you mean "27 degC"' in str(info.value)
+    assert info.value.field == "schedule.temperature_history"

@@ -16,7 +16,7 @@ from hydrofold.units import (BOLTZMANN_J_K, LIQUID_WATER_K, UnitSystem, kelvin,
                              parse_quantity)
 
 KT_V = BOLTZMANN_J_K * 300.0 / 1e-28  # Pa: the model's stress unit at the defaults
-MM = UnitSystem(length_m=1e-3, length_text="1 mm")
+MM = UnitSystem(length_m=1e-3, length_text="1 mm", time_s=1.0, time_text="1 s")
 MESSAGE_25 = '25 is not a temperature of liquid water in K; did you mean "25 degC" (298.15 K)?'
 
 BASE = {
@@ -53,6 +53,8 @@ def test_the_model_stress_unit():
     ("9.81 m/s^2", "acceleration", 9.81 / (KT_V / (1000.0 * 1e-3)), "m/s^2"),
     ("1e-9 m^2/s", "diffusivity", 1e-9 / 1e-6, "mm^2/s"),
     ("10 min", "time", 600.0, "min"),
+    ("2 K/min", "temperature_rate", 2.0 / 60.0, "K/min"),
+    ("3 delta_degC/h", "temperature_rate", 3.0 / 3600.0, "K/s"),
     ("1 eV", "energy", 1.602176634e-19 / (BOLTZMANN_J_K * 300.0), "J"),
 ], ids=lambda v: str(v) if isinstance(v, str) else None)
 def test_round_trip_si_to_model_and_back(text, kind, model, back_unit):
@@ -296,3 +298,19 @@ def test_summary_states_its_units_and_reports_in_the_users(tmp_path):
     assert report["final_measures"]["height"] == pytest.approx(
         data["final_measures"]["height"], rel=1e-12)  # L is 1 mm: mm equals the model unit
     assert math.isclose(data["schedule"]["stop"], 299.0, abs_tol=1e-9)
+
+
+def test_a_time_or_diffusivity_with_a_unit_needs_the_time_unit():
+    """Kinetic time is in l^2/D unless [units] time sets the model's time unit: a time, a
+    diffusivity or a rate of temperature change with a unit is then an error naming
+    [units]."""
+    no_time = UnitSystem(length_m=1e-3)
+    for text, kind in (("10 min", "time"), ("1e-9 m^2/s", "diffusivity"),
+                       ("2 K/min", "temperature_rate")):
+        with pytest.raises(ConfigError) as info:
+            no_time.value(text, kind, "schedule.stop")
+        assert "[units]" in info.value.message and info.value.field == "schedule.stop"
+    # tau = L^2 / D makes the gel's diffusivity 1: a 1 mm layer with D = 1e-9 m^2/s
+    tau = UnitSystem(length_m=1e-3, time_s=1e-6 / 1e-9)
+    assert tau.value("1e-9 m^2/s", "diffusivity") == pytest.approx(1.0)
+    assert tau.value("1000 s", "time") == pytest.approx(1.0)

@@ -59,6 +59,8 @@ KINDS: dict[str, tuple[str, str, str]] = {
     "acceleration": ("[length]/[time]**2", "an acceleration", '"9.81 m/s^2"'),
     "diffusivity": ("[length]**2/[time]", "a diffusivity", '"1e-9 m^2/s"'),
     "time": ("[time]", "a time", '"10 min"'),
+    "temperature_rate": ("[temperature]/[time]", "a rate of temperature change",
+                         '"2 K/min"'),
     "volume": ("[length]**3", "a volume", '"1e-28 m^3"'),
     "energy": ("[mass]*[length]**2/[time]**2", "an energy per molecule", '"-1.4e-22 J"'),
     "dimensionless": ("", "a pure number", "0.3"),
@@ -127,7 +129,7 @@ def parse_quantity(text: str, kind: str | None, field: str = "value") -> pint.Qu
                             f"(in the model's unit) or a string like {example}")
     magnitude, unit_text = float(m.group(1)), m.group(2)
     ureg = registry()
-    delta = kind in ("temperature_difference", "inverse_temperature")
+    delta = kind in ("temperature_difference", "inverse_temperature", "temperature_rate")
     try:
         unit = ureg.parse_units(unit_text or "dimensionless", as_delta=delta)
     except (pint.errors.PintError, AttributeError, TypeError, ValueError,
@@ -191,6 +193,11 @@ class UnitSystem:
     length_text : L as written (``"1 mm"``), for reports.
     molecular_volume_m3 : v in m^3 (default 1e-28, a water molecule).
     kT_temperature_K : the T of the stress unit kT/v in K (default 300).
+    time_s : seconds per model time unit tau (None: not set; then a time, a diffusivity or a
+        rate of temperature change with a unit is an error). Swelling kinetics measures time
+        in l^2/D, so tau = L^2 / D makes the gel's diffusivity 1: ``[units] time`` fixes tau,
+        and a diffusivity given in m^2/s is then D tau / L^2 in the model.
+    time_text : tau as written (``"1 s"``), for reports.
     report : kind -> unit in which summaries report (``{"temperature": "degC"}``).
     """
 
@@ -198,6 +205,8 @@ class UnitSystem:
     length_text: str | None = None
     molecular_volume_m3: float = 1e-28
     kT_temperature_K: float = 300.0
+    time_s: float | None = None
+    time_text: str | None = None
     report: Mapping[str, str] = field(default_factory=dict)
 
     @property
@@ -216,10 +225,22 @@ class UnitSystem:
                                 '[units] (e.g. length = "1 mm"); bare numbers are in it')
         return self.length_m
 
+    def _time(self, field: str, text: str) -> float:
+        if self.time_s is None:
+            raise QuantityError(field, f"{text!r} needs the model's time unit: set it in "
+                                '[units] (e.g. time = "1 s"); bare times are in it (in l^2/D '
+                                "when it is not set)")
+        return self.time_s
+
     def si_factor(self, kind: str, field: str = "value", text: str = "") -> float:
-        """SI value of one model unit of ``kind`` (K, Pa, m, kg/m^3, m/s^2, m^2/s, s, J)."""
-        if kind in ("temperature", "temperature_difference", "dimensionless", "time"):
+        """SI value of one model unit of ``kind`` (K, Pa, m, kg/m^3, m/s^2, m^2/s, s, K/s,
+        J)."""
+        if kind in ("temperature", "temperature_difference", "dimensionless"):
             return 1.0
+        if kind == "time":
+            return self._time(field, text)
+        if kind == "temperature_rate":
+            return 1.0 / self._time(field, text)
         if kind == "inverse_temperature":
             return 1.0
         if kind == "stress":
@@ -234,12 +255,13 @@ class UnitSystem:
         if kind == "acceleration":
             return self.stress_pa / (DENSITY_UNIT_KG_M3 * length)
         if kind == "diffusivity":
-            return length ** 2
+            return length ** 2 / self._time(field, text)
         raise KeyError(kind)
 
     _SI = {"temperature": "K", "temperature_difference": "K", "inverse_temperature": "1/K",
            "stress": "Pa", "length": "m", "density": "kg/m^3", "acceleration": "m/s^2",
-           "diffusivity": "m^2/s", "time": "s", "energy": "J", "volume": "m^3",
+           "diffusivity": "m^2/s", "time": "s", "temperature_rate": "K/s", "energy": "J",
+           "volume": "m^3",
            "dimensionless": ""}
 
     def to_model(self, quantity: pint.Quantity, kind: str, field: str = "value",
@@ -305,11 +327,16 @@ class UnitSystem:
             return f"kT ({self.energy_joule:.4g} J)"
         if kind == "density":
             return f"{DENSITY_UNIT_KG_M3:g} kg/m^3"
+        if kind in ("time", "temperature_rate"):
+            base = {"time": "tau", "temperature_rate": "K/tau"}[kind]
+            if self.time_s is None:
+                return f"{base} (tau: the model's time unit, l^2/D of the gel; not set)"
+            return f"{base} ({self.si_factor(kind):.4g} {self._SI[kind]})"
         if kind in ("length", "acceleration", "diffusivity"):
             base = {"length": "L", "acceleration": "(kT/v)/(L rho_unit)",
-                    "diffusivity": "L^2/s"}[kind]
-            if self.length_m is None:
-                return f"{base} (L: the geometry's length unit, not set)"
+                    "diffusivity": "L^2/tau"}[kind]
+            if self.length_m is None or (kind == "diffusivity" and self.time_s is None):
+                return f"{base} (L: the geometry's length unit, tau: the time unit; not set)"
             return f"{base} ({self.si_factor(kind):.4g} {self._SI[kind]})"
         return self._SI[kind] or "1"
 

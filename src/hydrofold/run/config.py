@@ -58,9 +58,9 @@ from ..units import QuantityError, UnitSystem, is_quantity_text
 from ..viz import check_field
 from ..viz import colormap as _colormap
 from .overrides import apply_overrides, override_of
-from .schema import (Checked, Conversion, In, Integer, NonNegative, Number, Numbers, Positive,
-                     Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean, listing,
-                     unit_system)
+from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Number, Numbers,
+                     Positive, Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean,
+                     listing, unit_system)
 
 __all__ = ["STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
            "did_you_mean", "listing", "load_config"]
@@ -125,7 +125,7 @@ class GelSection(_Section):
     reference_temperature: Annotated[Positive, In("temperature")] | None = None
     entropic_factor: bool | None = None
     density: Density | None = None
-    diffusivity: Positive | None = None  # length^2 per unit time (time: units of l^2/D)
+    diffusivity: Annotated[Positive, In("diffusivity")] | None = None  # L^2 per time unit
 
 
 class UserSection(_Section):
@@ -204,10 +204,11 @@ class ScheduleSection(_Section):
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
     predictor: Literal["extrapolate", "previous"] | None = None
-    temperature_history: list[Numbers(length=2)] | None = None
-    ramp_rate: Positive | None = None
+    temperature_history: Annotated[list[Numbers(length=2)],
+                                   InPairs("time", "temperature")] | None = None
+    ramp_rate: Annotated[Positive, In("temperature_rate")] | None = None
     ramp_temperatures: Annotated[Numbers(0.0, length=2), In("temperature")] | None = None
-    bath_mu_history: list[Numbers(length=2)] | None = None
+    bath_mu_history: Annotated[list[Numbers(length=2)], InPairs("time", "energy")] | None = None
 
 
 class KineticsSection(_Section):

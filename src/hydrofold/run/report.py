@@ -51,8 +51,10 @@ def units_entry(cfg: RunConfig, schedule: Schedule | TimeSchedule, dim: int,
     """The ``units`` entry of ``summary.json``: the model's units, the reference they rest
     on, the unit of every reported field, and the units of the ``report`` entry."""
     system = cfg.unit_system
-    value_unit = {"temperature": "K", "time": "l^2/D (time; l the length unit, D = 1)"}.get(
-        schedule.parameter, "1 (load factor)")
+    time_unit = (system.model_unit("time") if system.time_s is not None
+                 else "l^2/D (time; l the length unit, D = 1)")
+    value_unit = {"temperature": "K", "time": time_unit}.get(schedule.parameter,
+                                                             "1 (load factor)")
     stress, length = system.model_unit("stress"), system.model_unit("length")
     per = "" if dim == 3 else " per unit thickness"
     fields = {
@@ -75,7 +77,9 @@ def units_entry(cfg: RunConfig, schedule: Schedule | TimeSchedule, dim: int,
     if schedule.parameter == "time":  # swelling kinetics (docs/kinetics.md)
         fields.update({"steps.time": value_unit, "steps.gel_volume_ratio": "1",
                        "steps.solvent_volume": f"L^{dim}{per} (solvent volume)",
-                       "materials.parameters.diffusivity": "L^2 per unit time",
+                       "materials.parameters.diffusivity": (
+                           system.model_unit("diffusivity") if system.time_s is not None
+                           else "L^2 per unit time"),
                        "mu (result.xdmf)": system.model_unit("energy"),
                        "solvent_concentration (result.xdmf)": "1 (solvent volume per "
                        "reference volume)"})

@@ -168,13 +168,15 @@ class Conversion:
 
 def _schedule_kind(kind: str, info: ValidationInfo) -> str:
     """start, stop, outputs are temperatures, the step sizes temperature differences, unless
-    the schedule is a load schedule (then they are load factors) or a time schedule (plain
-    numbers, time in units of l^2/D)."""
+    the schedule is a load schedule (then they are load factors) or a time schedule (times:
+    in the model's time unit, l^2/D unless ``[units] time`` sets it)."""
     if kind.startswith("schedule_"):
-        load = (info.data or {}).get("parameter") in ("load", "time")
+        parameter = (info.data or {}).get("parameter")
+        if parameter == "time":
+            return "time"
         if kind == "schedule_value":
-            return "dimensionless" if load else "temperature"
-        return "dimensionless" if load else "temperature_difference"
+            return "dimensionless" if parameter == "load" else "temperature"
+        return "dimensionless" if parameter == "load" else "temperature_difference"
     return kind
 
 
@@ -187,6 +189,28 @@ def In(kind: str):  # noqa: N802 (a type annotation)
             return conversion.value(value, _schedule_kind(kind, info))
         except QuantityError as exc:
             raise PydanticCustomError("quantity", "{msg}", {"msg": exc.message}) from None
+    return BeforeValidator(convert)
+
+
+def InPairs(first: str, second: str):  # noqa: N802 (a type annotation)
+    """A list of ``[a, b]`` pairs (a history: ``[time, temperature]``) whose entries are of
+    ``first`` and ``second`` kind and may be quantity strings."""
+    def convert(value, info: ValidationInfo):
+        if not isinstance(value, list):
+            return value
+        conversion = (info.context or {}).get("units") or Conversion(UnitSystem())
+        out = []
+        for i, pair in enumerate(value):
+            if not (isinstance(pair, list) and len(pair) == 2):
+                out.append(pair)  # the schema's own check reports it
+                continue
+            try:
+                out.append([conversion.value(pair[0], first),
+                            conversion.value(pair[1], second)])
+            except QuantityError as exc:
+                raise PydanticCustomError("quantity", "entry {i}: {msg}",
+                                          {"i": i, "msg": exc.message}) from None
+        return out
     return BeforeValidator(convert)
 
 
@@ -227,6 +251,7 @@ class UnitsSection(_Section):
     length: str | None = None
     molecular_volume: str | None = None
     kT_temperature: str | None = None
+    time: str | None = None
     report: UnitsReportSection | None = None
 
 
@@ -253,6 +278,11 @@ def unit_system(section: UnitsSection | None) -> UnitSystem:
     if section.molecular_volume is not None:
         out["molecular_volume_m3"] = positive("molecular_volume", section.molecular_volume,
                                               "volume", "m^3")
+    if section.time is not None:
+        text = section.time.strip()
+        text = text if is_quantity_text(text) else f"1 {text}"
+        out["time_s"] = positive("time", text, "time", "s")
+        out["time_text"] = text
     if section.kT_temperature is not None:
         out["kT_temperature_K"] = positive("kT_temperature", section.kT_temperature,
                                            "temperature", "K")
