@@ -287,3 +287,21 @@ def test_the_axis_unit_follows_the_units_table(tmp_path, units, output, label):
     path = tmp_path / "u.toml"
     path.write_text(units + RUN.replace("[output]\n", "[output]\n" + output))
     assert _length_unit(load_config(path)) == label
+
+
+def test_plot_writes_the_format_its_name_asks_for(run_dir, tmp_path, capsys):
+    """A .pdf is a PDF and an .svg an SVG (not a PNG under another name); --dpi scales a
+    PNG; a dpi out of range is a one-line error naming --dpi."""
+    out, _ = run_dir
+    pdf, svg, png = tmp_path / "a.pdf", tmp_path / "a.svg", tmp_path / "a.png"
+    assert main(["plot", str(out), "--out", str(pdf)]) == 0
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    assert main(["plot", str(out), "--out", str(svg)]) == 0
+    assert b"<svg" in svg.read_bytes()[:1000]
+    assert main(["plot", str(out), "--out", str(png), "--dpi", "200"]) == 0
+    with Image.open(png) as im, Image.open(sorted((out / "frames").glob("*.png"))[-1]) as frame:
+        # twice the pixels each way (to the pixel: the inches are rounded per resolution)
+        assert all(abs(a - 2 * b) <= 1 for a, b in zip(im.size, frame.size))
+    capsys.readouterr()
+    assert main(["plot", str(out), "--out", str(png), "--dpi", "5"]) == 2
+    assert "--dpi" in capsys.readouterr().err

@@ -24,7 +24,7 @@ from .run import RunFileError
 FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy",
          "overrides": "--set", "scheduler": "--scheduler", "workers": "--workers",
          "folder": "DIR", "field": "--field", "step": "--step", "colormap": "--colormap",
-         "check_gradient": "--check-gradient"}
+         "check_gradient": "--check-gradient", "dpi": "--dpi"}
 
 
 class _Parser(argparse.ArgumentParser):

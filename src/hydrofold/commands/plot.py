@@ -32,13 +32,15 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "default DIR/plot_FIELD_step_K.png")
     p.add_argument("--colormap", default=None, metavar="NAME",
                    help="a matplotlib colour map (default: the run's)")
+    p.add_argument("--dpi", type=float, default=None, metavar="N",
+                   help="pixels per inch of a PNG (default: the run's frames', 100)")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
     frames = read_run_folder(args.folder)
-    style = frames.style_for(args.field, args.colormap)
+    style = frames.style_for(args.field, args.colormap, args.dpi)
     if args.out is not None and Path(args.out).suffix.lower() == ".gif":
         if not Path(args.out).parent.is_dir():
             plot_path(args.out, "--out")  # the one-line error for a missing folder
@@ -49,6 +51,6 @@ def run(args) -> int:
         k = frames.step_index(args.step)
         path = plot_path(args.out, "--out") if args.out is not None else \
             Path(args.folder) / f"plot_{style.field}_step_{k}.png"
-        plot_result(frames, style.field, k, path, cmap=style.cmap)
+        plot_result(frames, style.field, k, path, cmap=style.cmap, dpi=args.dpi)
     print(path)
     return 0

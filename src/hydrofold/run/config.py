@@ -247,6 +247,7 @@ class OutputSection(_Section):
     fps: Number(0.0, 50.0, high_incl=True) = 10.0
     interpolate: bool = False
     length_unit: str | None = None  # None: [units] length, else "h" (the layer thickness)
+    dpi: Number(20.0, 600.0, low_incl=True, high_incl=True) = 100.0  # pixels per inch
     measures: list[str] | None = None  # plotted against time in measures.png (time schedules)
 
 

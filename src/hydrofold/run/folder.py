@@ -336,7 +336,7 @@ class RunFolder:
                            self._clamped_nodes(), tuple(out_cfg.view), _length_unit(cfg),
                            tuple(schedule.temperature.points)
                            if isinstance(schedule, TimeSchedule) else ())
-        self.style = FrameStyle(field=out_cfg.field, cmap=out_cfg.colormap)
+        self.style = FrameStyle(field=out_cfg.field, cmap=out_cfg.colormap, dpi=out_cfg.dpi)
         self._fields: dict[int, dict] = {}  # cell fields of the output steps being written
         self._shown: list = []  # displacements and field values of the frames drawn so far
         self.path = _Path()  # the converged steps the GIF interpolates between

@@ -99,7 +99,9 @@ class Scene:
         else:
             where = (f"T = {value:.4g} K" if self.parameter == "temperature"
                      else f"load = {value:.4g}")
-        return f"{self.name}  {where}" if self.name else where
+        # builder names (hinged_square) read as words in a title
+        name = self.name.replace("_", " ")
+        return f"{name}  {where}" if name else where
 
     def to_json(self) -> dict[str, Any]:
         """The scene without its mesh and material ids (a run's series has those)."""

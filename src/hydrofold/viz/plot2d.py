@@ -128,9 +128,11 @@ def new_figure(figsize: tuple[float, float], dpi: float):
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: float | None = None) -> Path:
-    """Render ``fig`` to PNG and write it atomically (exact figure size, no tight crop)."""
+    """Render ``fig`` in the format its file name says (``.png``, ``.pdf``, ``.svg``, ...;
+    PNG without a suffix) and write it atomically (exact figure size, no tight crop)."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi or fig.dpi, facecolor=fig.get_facecolor())
+    fig.savefig(buffer, format=fmt, dpi=dpi or fig.dpi, facecolor=fig.get_facecolor())
     return write_bytes_atomic(path, buffer.getvalue())
 
 
@@ -150,10 +152,14 @@ def _draw_floor(ax, floor, xlim, ylim) -> None:
     ax.plot([a[0], b[0]], [a[1], b[1]], color=(0.25, 0.25, 0.25), linewidth=1.2, zorder=1)
 
 
+#: How clamped boundary nodes are drawn (and shown in the legend).
+_SUPPORT_STYLE = dict(marker="^", color=(0.25, 0.25, 0.25), markersize=3.5, alpha=0.8)
+
+
 def _draw_support(ax, points: np.ndarray, width: float) -> None:
-    """Hatched marks at clamped nodes (as the paper's Fig. 3 marks the clamped portion)."""
-    ax.scatter(points[:, 0], points[:, 1], s=10, marker="x", color=(0.15, 0.15, 0.15),
-               alpha=0.7, zorder=4, linewidths=0.8)
+    """Small marks at the clamped nodes of the boundary (as the paper's Fig. 3 marks the
+    clamped portion; interior nodes of a clamped block would only blacken it)."""
+    ax.plot(points[:, 0], points[:, 1], linestyle="none", zorder=4, **_SUPPORT_STYLE)
 
 
 def _check_inputs(mesh: Mesh, displacement, material_ids, material_names, dim: int):
@@ -271,6 +277,11 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
     if show_undeformed:
         handles.append(Line2D([], [], color=_REFERENCE_COLOR, linestyle="--",
                               label="reference"))
+    supports = None
+    if clamped_nodes is not None and len(clamped_nodes):
+        supports = np.intersect1d(np.asarray(clamped_nodes),
+                                  np.unique(mesh.facet_nodes(boundary)))
+        handles.append(Line2D([], [], linestyle="none", label="clamped", **_SUPPORT_STYLE))
     own_figure = ax is None
     cax = None
     if own_figure:
@@ -328,8 +339,8 @@ def plot_deformed_2d(mesh: Mesh, displacement: np.ndarray, material_ids: np.ndar
                                      capstyle="round", joinstyle="round"))
     if floor is not None:
         _draw_floor(ax, floor, (x0, x1), (y0, y1))
-    if clamped_nodes is not None and len(clamped_nodes):
-        _draw_support(ax, x[np.asarray(clamped_nodes)], (x1 - x0))
+    if supports is not None and supports.size:
+        _draw_support(ax, x[supports], (x1 - x0))
     ax.tick_params(labelsize=8)
     if length_unit is not None:
         ax.set_xlabel(axis_label("x", length_unit), fontsize=9, labelpad=2)

@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..assembly import cell_fields
-from ..errors import ConfigError
+from ..errors import ConfigError, check_range
 from ..io.xdmf import read_series_info, read_xdmf_series
 from ..mesh.mesh import Mesh
 from ..solvers import SimulationResult
@@ -71,11 +71,15 @@ class ResultFrames:
                               f"{missing[0]}; it has: {', '.join(sorted(self.fields[0]))}")
         return [np.asarray(f[name], dtype=float) for f in self.fields]
 
-    def style_for(self, field: str | None = None, cmap: str | None = None) -> FrameStyle:
+    def style_for(self, field: str | None = None, cmap: str | None = None,
+                  dpi: float | None = None) -> FrameStyle:
         """The style of a picture of ``field`` (default: the run's) on the view box and colour
-        scale of the whole result."""
+        scale of the whole result (``dpi``: pixels per inch, default the run's)."""
         name = check_field(self.style.field if field is None else field)
-        style = replace(self.style, field=name, cmap=cmap or self.style.cmap)
+        if dpi is not None:
+            dpi = check_range("dpi", dpi, 20.0, 600.0, low_inclusive=True, high_inclusive=True)
+        style = replace(self.style, field=name, cmap=cmap or self.style.cmap,
+                        dpi=self.style.dpi if dpi is None else dpi)
         limits = style.limits if style.limits is not None else \
             extent(self.scene, self.displacements)
         same = name == self.style.field and self.style.value_range is not None
@@ -192,7 +196,7 @@ def _frames(source) -> ResultFrames:
 def plot_result(source: str | os.PathLike | SimulationResult | ResultFrames,
                 field: str | None = None, step: int = -1,
                 path: str | os.PathLike | None = None, *, cmap: str | None = None,
-                title: str | None = None):
+                title: str | None = None, dpi: float | None = None):
     """Draw written step ``step`` (negative: from the end) of a result coloured by ``field``.
 
     source : a run folder (``hydrofold run ... --out DIR``), a
@@ -200,15 +204,17 @@ def plot_result(source: str | os.PathLike | SimulationResult | ResultFrames,
     field : ``"material"`` or a scalar field of :func:`hydrofold.assembly.cell_fields`
         (``von_mises``, ``swelling_ratio``, ``polymer_fraction``, ``volume_ratio``); None:
         the field the run's frames were coloured by.
-    path : PNG (or any matplotlib format) to write atomically; None: only draw.
+    path : PNG (or any matplotlib format, by its suffix: ``.pdf``, ``.svg``) to write
+        atomically; None: only draw.
     cmap : a matplotlib colour map (default: the run's).
+    dpi : pixels per inch of a raster picture (default: the run's frames', 100).
 
     The view box and the colour scale are those of the whole result, so pictures of
     different steps compare directly. Returns the matplotlib Figure. Raises ConfigError
     (fields ``folder``, ``field``, ``step``, ``colormap``) for bad input.
     """
     frames = _frames(source)
-    style = frames.style_for(field, cmap)
+    style = frames.style_for(field, cmap, dpi)
     k = frames.step_index(step)
     values = frames.field_values(style.field)
     return draw_frame(frames.scene, frames.displacements[k], path,
