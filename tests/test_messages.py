@@ -84,3 +84,49 @@ def test_timoshenko_table_names_its_columns_and_units(capsys):
     assert lines[header - 1].startswith("columns: ")
     row = lines[header + 2].split()
     assert float(row[0]) == pytest.approx(0.2) and float(row[1]) == pytest.approx(299.5)
+
+
+def test_override_errors_name_the_override_that_caused_them(capsys, tmp_path):
+    """Of two overrides in one table, the error names the one whose value is wrong; a word
+    where a temperature belongs says that units are welcome; an output of the file pushed
+    out of the schedule by an override says so; an index beyond an array is said once."""
+    out = str(tmp_path / "o")
+
+    def error(*sets):
+        argv = ["run", "heart", "--out", out, "--quiet"]
+        for s in sets:
+            argv += ["--set", s]
+        assert main(argv) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1
+        return lines[0]
+
+    line = error("materials.gel.type=gel", "materials.gel.lambda0=0.9")
+    assert "(from --set materials.gel.lambda0)" in line
+    line = error("schedule.stop=abc")
+    assert "expected a temperature" in line and '"25 degC"' in line
+    line = error("schedule.stop=350")
+    assert "schedule.outputs[0]" in line and "came from an override" in line
+    line = error("schedule.outputs[5]=290")
+    assert line.count("override") <= 1 and "(from --set schedule.outputs[5])" in line
+
+
+def test_timoshenko_takes_temperatures_with_units(capsys):
+    assert main(["timoshenko", "--gel", "-T", "12degC", "--passive-modulus", "0.05"]) == 0
+    assert "285.15" in capsys.readouterr().out
+    assert main(["timoshenko", "--gel", "-T", "12"]) == 2
+    assert 'did you mean "12 degC"' in capsys.readouterr().err
+
+
+def test_a_closed_pipe_ends_the_command_quietly():
+    """``hydrofold examples --paths | head -1``: no BrokenPipeError traceback."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from hydrofold.cli import main; sys.exit(main(['examples', "
+            "'--paths']))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first line
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0 and "Traceback" not in err, err

@@ -11,6 +11,7 @@ argument each one is, so that an error names what the user typed.
 from __future__ import annotations
 
 import argparse
+import os
 import importlib
 import logging
 import pkgutil
@@ -112,6 +113,12 @@ def _dispatch(args) -> int:
     except KeyboardInterrupt:
         print(f"hydrofold {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of the output went away (``hydrofold examples | head``): stop quietly;
+        # point stdout at devnull so that the interpreter's final flush does not fail too
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,19 +19,11 @@ import numpy as np
 from ..errors import ConfigError, check_range
 from ..materials import swelling
 from ..materials.flory_huggins import CAI_SUO_2011, GelCoefficients
-from ..units import UnitSystem, is_value_word
-from ._common import plot_path
+from ..units import UnitSystem
+from ._common import plot_path, value_word
 
 DEFAULT_RANGE = (270.0, 320.0)
 N_TABLE_POINTS = 11  # temperatures tabulated over --range when no --temperature is given
-
-
-def _value_word(text: str) -> str:
-    """argparse type of a value word: a number, a quantity (``25degC``) or a unit."""
-    if not is_value_word(text):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number, a quantity (25degC) or "
-                                         "a unit")
-    return text
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -41,7 +33,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         description="Free-swelling equilibria of the PNIPAM gel (Cai & Suo 2011) at fixed "
                     "chemical potential: every equilibrium stretch, its stability, the "
                     "bistable range and the Maxwell temperature.")
-    p.add_argument("--temperature", "-T", nargs="+", metavar="T", type=_value_word,
+    p.add_argument("--temperature", "-T", nargs="+", metavar="T", type=value_word,
                    help="temperatures: K without a unit (liquid water: 253.15-373.15), or "
                         "with one: 25degC, '25 degC', 25 degC 30 degC (required unless "
                         "--plot or --range is given)")
@@ -54,14 +46,14 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--lambda0", type=float, default=swelling.LAMBDA0_DEFAULT,
                    help="swelling stretch of the reference from dry "
                         f"(default {swelling.LAMBDA0_DEFAULT:g})")
-    p.add_argument("--reference-temperature", nargs="+", type=_value_word,
+    p.add_argument("--reference-temperature", nargs="+", type=value_word,
                    default=[str(swelling.T_REF_DEFAULT)],
                    metavar="TR", help=f"T_ref in K or with a unit "
                                       f"(default {swelling.T_REF_DEFAULT:g} K)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", default=None,
                    help="draw lambda(T) over --range with every branch")
-    p.add_argument("--range", nargs="+", metavar="T", default=None, type=_value_word,
+    p.add_argument("--range", nargs="+", metavar="T", default=None, type=value_word,
                    help="temperature range of the plot, TMIN TMAX in K or with units "
                         "(default %g %g)" % DEFAULT_RANGE)
     p.set_defaults(func=run)

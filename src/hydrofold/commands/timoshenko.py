@@ -23,7 +23,8 @@ import numpy as np
 
 from ..analysis.timoshenko import gel_bilayer_chart, timoshenko_curvature
 from ..errors import ConfigError, check_range
-from ._common import plot_path
+from ..units import UnitSystem
+from ._common import plot_path, value_word
 
 DEFAULT_PASSIVE_MODULI = (0.02, 0.05, 0.2, 1.0, 3.0)
 DEFAULT_TEMPERATURES = (299.5, 299.0, 298.0, 297.0, 296.0, 295.0, 294.0, 293.0, 292.0, 291.0,
@@ -49,10 +50,10 @@ def register(subparsers) -> argparse.ArgumentParser:
                    default=list(DEFAULT_PASSIVE_MODULI),
                    help="Young's moduli of the passive layer in kT/v (default "
                         f"{' '.join(f'{v:g}' for v in DEFAULT_PASSIVE_MODULI)})")
-    g.add_argument("--temperature", "-T", type=float, nargs="+", metavar="T",
-                   default=list(DEFAULT_TEMPERATURES),
-                   help="temperatures in K below the reference 300 K (default 299.5, "
-                        "299, ..., 290)")
+    g.add_argument("--temperature", "-T", type=value_word, nargs="+", metavar="T",
+                   default=[str(t) for t in DEFAULT_TEMPERATURES],
+                   help="temperatures below the reference 300 K: K without a unit, or with "
+                        "one (25degC, '25 degC'; default 299.5, 299, ..., 290)")
     g.add_argument("--length", type=float, default=10.0, help="strip length (default 10)")
     g.add_argument("--gel-thickness", type=float, default=0.5, help="default 0.5")
     g.add_argument("--passive-thickness", type=float, default=0.5, help="default 0.5")
@@ -170,7 +171,7 @@ def plot_chart(path: Path, chart) -> None:
 def _run_gel(args) -> int:
     plot = plot_path(args.plot)
     moduli = [_finite("--passive-modulus", E, 0.0) for E in args.passive_modulus]
-    temps = [_finite("--temperature", T, 0.0) for T in args.temperature]
+    temps = UnitSystem().values(args.temperature, "temperature", "--temperature")
     length = _finite("--length", args.length, 0.0)
     a_gel = _finite("--gel-thickness", args.gel_thickness, 0.0)
     a_passive = _finite("--passive-thickness", args.passive_thickness, 0.0)

@@ -184,7 +184,11 @@ def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule | T
     for i, v in enumerate(merged.get("outputs") or ()):
         inside = 0.0 < (v - start) / span <= 1.0
         if not inside and "outputs" in given:
-            raise cfg.error(f"schedule.outputs[{i}]", f"{v:g} is outside the schedule; "
+            moved = [k.split(".")[1] for k in ("schedule.start", "schedule.stop")
+                     if k in cfg.overrides and "schedule.outputs" not in cfg.overrides]
+            hint = (f" (the file's output; the schedule's {' and '.join(moved)} came from an "
+                    "override)") if moved else ""
+            raise cfg.error(f"schedule.outputs[{i}]", f"{v:g} is outside the schedule{hint}; "
                             f"allowed: between start {start:g} (excluded) and stop {stop:g}")
         if inside:
             outputs.append(float(v))

@@ -63,12 +63,12 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any],
             here = ".".join(str(p) for p in path[:i]) or "(top level)"
             if isinstance(step, int):
                 if not isinstance(node, list):
-                    raise ConfigError(key, f"{here} is not an array (from the override)")
+                    raise ConfigError(key, f"{here} is not an array")
                 if not 0 <= step < len(node):
                     raise ConfigError(key, f"index {step} is outside {here}, which has "
-                                      f"{len(node)} entries (from the override)")
+                                      f"{len(node)} entries")
             elif not isinstance(node, dict):
-                raise ConfigError(key, f"{here} is not a table (from the override)")
+                raise ConfigError(key, f"{here} is not a table")
             if last:
                 node[step] = copy.deepcopy(value)
             else:
@@ -85,10 +85,12 @@ def override_of(field: str, keys) -> str | None:
     ``materials.centre.E`` made the table)."""
     f = str(field)
     parent = f.rpartition(".")[0]
-    for key in keys:
-        k = str(key)
+    keys = [str(k) for k in keys]
+    # the key itself, or one above or below it, before a sibling in the same table
+    for k in sorted(keys, key=len, reverse=True):
         if f == k or f.startswith((k + ".", k + "[")) or k.startswith((f + ".", f + "[")):
             return k
+    for k in keys:
         if parent.count(".") >= 1 and k.startswith(parent + "."):
             return k
     return None

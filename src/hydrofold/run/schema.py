@@ -16,7 +16,7 @@ from pydantic import model_validator
 from pydantic_core import PydanticCustomError
 
 from ..errors import ConfigError
-from ..units import (QuantityError, UnitSystem, check_unit, is_quantity_text, parse_quantity,
+from ..units import (KINDS, QuantityError, UnitSystem, check_unit, is_quantity_text, parse_quantity,
                      unit_text)
 
 __all__ = ["Conversion", "In", "Integer", "NonNegative", "Number", "Numbers", "Positive",
@@ -185,8 +185,15 @@ def In(kind: str):  # noqa: N802 (a type annotation)
     converted to the model's unit before the field's own check runs."""
     def convert(value, info: ValidationInfo):
         conversion = (info.context or {}).get("units") or Conversion(UnitSystem())
+        actual = _schedule_kind(kind, info)
+        if isinstance(value, str) and not is_quantity_text(value) and actual != "dimensionless":
+            # a word where a value was expected: say that a unit is welcome, not only numbers
+            name, example = KINDS[actual][1], KINDS[actual][2]
+            raise PydanticCustomError("quantity", "expected {name}: a number (in the model's "
+                                      "unit) or a string like {example}, got {got}",
+                                      {"name": name, "example": example, "got": repr(value)})
         try:
-            return conversion.value(value, _schedule_kind(kind, info))
+            return conversion.value(value, actual)
         except QuantityError as exc:
             raise PydanticCustomError("quantity", "{msg}", {"msg": exc.message}) from None
     return BeforeValidator(convert)
