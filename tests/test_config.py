@@ -207,7 +207,7 @@ def test_unknown_material_key(capsys, tmp_path):
 
 def test_wrong_type(capsys, tmp_path):
     bad(capsys, tmp_path, BASE.replace("E = 0.05", 'E = "stiff"'), "materials.passive.E",
-        "expected a number", "'stiff'")
+        "expected a pressure", "a number", '"200 kPa"', "'stiff'")
 
 
 def test_boolean_is_not_a_number(capsys, tmp_path):
