@@ -151,7 +151,7 @@ def test_kinetic_run_writes_time_mu_and_concentration(reference):
     scene = Scene.from_json(structure.mesh, np.zeros(structure.mesh.n_cells, np.int64),
                             data["picture"]["scene"])
     assert scene.title(0.25) == "layered beam  t = 0.25, T = 299 K"  # frame titles
-    assert scene.title(0.0) == "layered_beam  t = 0, T = 300 K"
+    assert scene.title(0.0) == "layered beam  t = 0, T = 300 K"
     assert (out / "measures.png").stat().st_size > 10_000 and data["files"]["measures"]
     # the equilibrium path at the output temperatures: the kinetics lags it while cooling
     eq = {m["temperature"]: m for m in data["equilibrium_measures"]}
