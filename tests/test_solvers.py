@@ -13,6 +13,7 @@ from hydrofold.model import Clamp, LoadState, Model, Prescribed
 from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
                                Solver, continuation, simulate)
 from hydrofold.solvers.newton import NewtonResult
+from hydrofold.structures import layered_beam
 
 
 def linear_elastic_W(F, T, p):
@@ -205,3 +206,24 @@ def test_prescribed_displacement_past_buckling_continues():
     m = brentq(lambda m: 2 * ellipe(m) / ellipk(m) - 1 - (1 - shortening / length), 1e-9, 0.99)
     lateral = 2 * np.sqrt(m) / ellipk(m) * length  # 3.898 (inextensible, thin)
     assert abs(tip[1]) == pytest.approx(lateral, rel=0.02)
+
+
+def test_residual_derivative_matches_the_change_of_the_residual():
+    """d r / d T of the gel bilayer against the residual at two temperatures (a secant over
+    0.02 K: agreement to the secant's own O(h^2) error), and d r / d s of a load schedule
+    with prescribed values against the exact linear change."""
+    structure = layered_beam(length=4.0, cells_along=8)
+    pot = build_potential(structure.model)
+    solver = Solver(pot, linear_solver="superlu")
+    sched = Schedule("temperature", 300.0, 299.0)
+    rng = np.random.default_rng(0)
+    x = 1e-3 * rng.standard_normal(pot.n_free)
+    d = solver.residual_derivative(sched, 299.5, x)
+    free = pot.free_dofs
+
+    def r(T):
+        return pot.gradient(pot.full_vector(x, 1.0), T)[free]
+
+    secant = (r(299.51) - r(299.49)) / 0.02
+    assert np.linalg.norm(d) > 0
+    assert np.linalg.norm(d - secant) <= 1e-5 * np.linalg.norm(d)

@@ -145,6 +145,26 @@ class Solver:
         return newton(x_guess, energy, gradient, grad_tangent, self.linear.solve, self.options,
                       max_step, residual_reference, count)
 
+    def residual_derivative(self, schedule: Schedule, value: float, x: np.ndarray,
+                            h: float | None = None) -> np.ndarray:
+        """d r / d lambda: the derivative of the free residual ``r(x, lambda)`` with respect
+        to the schedule's parameter at fixed free values ``x`` (temperature: through chi and
+        the gel's stress-free state; load factor: through gravity and the prescribed values).
+
+        A central difference of the assembled gradient with step ``h`` (default 1e-4 of
+        ``max(1, |value|)``): the residual is smooth in the parameter and its truncation error
+        (h^2 ~ 1e-8 relative) is far below what a predictor or the parameter column of a
+        bordered Newton system needs; the gradient costs a fraction of a tangent."""
+        pot = self.potential
+        free = pot.free_dofs
+        h = 1e-4 * max(1.0, abs(value)) if h is None else float(h)
+
+        def r(v):
+            load = schedule.load(v)
+            return pot.gradient(pot.full_vector(x, load.load_factor), load)[free]
+
+        return (r(value + h) - r(value - h)) / (2.0 * h)
+
     def dirichlet_predictor(self, load: LoadState, s_old: float,
                             x_old: np.ndarray) -> tuple[np.ndarray, int]:
         """Free dofs after the linearized response to the change of the prescribed values
