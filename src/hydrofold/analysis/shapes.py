@@ -23,7 +23,8 @@ from scipy.spatial import cKDTree
 from ..fem.elements import facet_linear_pieces
 from ..mesh.mesh import Mesh, boundary_facets
 from ..structures.structure import (BeamGeometry, BoxNetGeometry, HingedBeamGeometry,
-                                    ParallelBeamsGeometry, StarGeometry, Structure)
+                                    ParallelBeamsGeometry, RollGeometry, StarGeometry,
+                                    Structure)
 
 __all__ = [
     "MEASURE_UNITS",
@@ -32,6 +33,7 @@ __all__ = [
     "min_surface_distance",
     "mirror_symmetry_error",
     "plane_frame",
+    "roll_measures",
     "section_rotations",
 ]
 
@@ -133,6 +135,75 @@ def _beam_measures(geometry: BeamGeometry, mesh: Mesh, u: np.ndarray) -> dict[st
         0.5 * (x[bot[0]] + x[top[0]]) - 0.5 * (x[bot[-1]] + x[top[-1]])) / L)
     out["height"] = float(np.ptp(x[:, 1]))
     out["width"] = float(np.ptp(x[:, 0]))
+    return out
+
+
+def roll_measures(mid: np.ndarray, theta: np.ndarray, thickness: np.ndarray
+                  ) -> dict[str, Any]:
+    """Measures of a strip rolled into a tube, from its deformed mid-line.
+
+    mid : ``(n_stations, 2)`` deformed mid points of the sections, in order along the strip;
+    theta : ``(n_stations,)`` unwrapped section rotations (rad; the tangent's rotation);
+    thickness : ``(n_stations,)`` deformed section lengths.
+
+    - ``turns``: ``|theta_end - theta_start| / 2 pi``;
+    - ``inner_radius``: the radius of the tube's hollow, ``s_1 / (2 pi) - h / 2`` with ``s_1``
+      the arc length of the innermost full turn (the first 2 pi of rotation from the end
+      whose first turn is shorter; the whole strip, scaled to a turn, below one turn) and
+      ``h`` its mean thickness: exact for a circle, and for the involute of a circle (the
+      shape of a strip of constant thickness wound with a constant gap) it is the mean
+      radius of curvature of that turn less half the thickness;
+    - ``layer_gaps``: at every station with a station one turn further out (theta + 2 pi,
+      interpolated along the strip), the distance between the two mid points less half of
+      each thickness: the clear gap between successive turns (the involute's pitch
+      ``2 pi a`` less ``h``, exactly); ``layer_gap`` is their mean and ``layer_gap_min``
+      their minimum (both absent below one turn).
+    """
+    mid = np.asarray(mid, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    h = np.asarray(thickness, dtype=float)
+    if theta[-1] < theta[0]:  # roll counter-clockwise from station 0
+        theta = -theta
+    total = float(theta[-1] - theta[0])
+    turn = 2.0 * np.pi
+    seg = np.linalg.norm(np.diff(mid, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    out: dict[str, Any] = {"turns": total / turn}
+    if total < turn:
+        out["inner_radius"] = float(s[-1] / total - 0.5 * np.mean(h)) if total > 0 else \
+            float("inf")
+        return out
+
+    def first_turn(order):
+        """(arc length, mean thickness) of the first turn from one end."""
+        th, ss = theta[order] - theta[order][0], s[order] - s[order][0]
+        th, ss = np.abs(th), np.abs(ss)
+        return float(np.interp(turn, th, ss)), float(np.mean(h[order][th <= turn]))
+
+    ends = [first_turn(np.arange(len(theta))), first_turn(np.arange(len(theta))[::-1])]
+    s_1, h_1 = min(ends)
+    out["inner_radius"] = s_1 / turn - 0.5 * h_1
+    # the station one turn further along the rotation, wherever it exists
+    reach = theta <= theta[-1] - turn
+    target = theta[reach] + turn
+    far = np.column_stack([np.interp(target, theta, mid[:, k]) for k in range(2)])
+    h_far = np.interp(target, theta, h)
+    gaps = np.linalg.norm(far - mid[reach], axis=1) - 0.5 * (h[reach] + h_far)
+    out["layer_gap"] = float(np.mean(gaps))
+    out["layer_gap_min"] = float(np.min(gaps))
+    return out
+
+
+@shape_measures.register
+def _roll_shape_measures(geometry: RollGeometry, mesh: Mesh, u: np.ndarray
+                         ) -> dict[str, Any]:
+    out = _beam_measures(geometry, mesh, u)
+    x_st, bot, top = _stations(mesh.points, np.arange(mesh.n_nodes), 0.0,
+                               float(geometry.thickness))
+    x = mesh.points + u
+    theta = section_rotations(mesh.points, u, bot, top)
+    out.update(roll_measures(0.5 * (x[bot] + x[top]), theta,
+                             np.linalg.norm(x[top] - x[bot], axis=1)))
     return out
 
 
@@ -313,6 +384,8 @@ def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]
 MEASURE_UNITS: dict[str, str] = {
     "structure": "", "intersecting": "", "opposite_senses": "",
     "min_surface_distance": "length", "height": "length", "width": "length",
+    "inner_radius": "length", "layer_gap": "length", "layer_gap_min": "length",
+    "turns": "1",
     "side": "length", "end_gap": "length", "tip_heights": "length",
     "tip_height_mean": "length",
     "end_rotations_deg": "deg", "end_rotation_deg": "deg", "segment_turn_deg": "deg",

@@ -40,6 +40,13 @@ log = logging.getLogger(__name__)
 #: ipctk's default scale of the minimum adaptive stiffness (IPC: 1e11).
 MIN_STIFFNESS_SCALE = 1e11
 
+#: Threads of ipctk's collision build and CCD. With more than one its parallel reductions sum
+#: in a varying order: the same solve gave different iterates from run to run (a path through
+#: a contact event could converge in one run and stall in the next), so contact paths are
+#: reproducible only with one thread. The term costs a few percent of an iteration
+#: (docs/contact.md), so nothing measurable is lost.
+IPC_THREADS = 1
+
 
 class ContactTerm:
     """IPC barrier self-contact (and optional floor) as an energy term of the total potential.
@@ -76,6 +83,8 @@ class ContactTerm:
                  stiffness: float | None = None, floor: FloorPlane | None = None,
                  stiffness_scale: float = 1.0, free_dofs: np.ndarray | None = None,
                  ccd_method: str = "tight_inclusion"):
+        if ipctk.get_num_threads() != IPC_THREADS:
+            ipctk.set_num_threads(IPC_THREADS)
         self.points = np.ascontiguousarray(points, dtype=float)
         self.surface = surface
         self.dim = surface.dim

@@ -18,10 +18,11 @@ from ._common import label_of, make_material
 from .beams import hinged_beam, layered_beam, parallel_beams, piece_mesh
 from .plates import block_mesh_2d, box_net, extrude, starfish
 from .presets import bilayer, box, figure_eight, heart, heart_gravity, hinge, hinged_square
+from .roll import swiss_roll
 from .sequential import sequential_folding
 from .structure import (BeamGeometry, BoxNetGeometry, Geometry, HingedBeamGeometry,
-                        MeshGeometry, ParallelBeamsGeometry, StarGeometry, Structure,
-                        default_schedule)
+                        MeshGeometry, ParallelBeamsGeometry, RollGeometry, StarGeometry,
+                        Structure, default_schedule)
 
 #: Builder name -> function ``(**params, smoke=False) -> Structure``.
 BUILDERS: dict[str, Callable[..., Structure]] = {
@@ -29,12 +30,13 @@ BUILDERS: dict[str, Callable[..., Structure]] = {
     "starfish": starfish, "box_net": box_net, "bilayer": bilayer,
     "heart": heart, "heart_gravity": heart_gravity, "figure_eight": figure_eight,
     "hinged_square": hinged_square, "box": box, "hinge": hinge,
-    "sequential_folding": sequential_folding,
+    "sequential_folding": sequential_folding, "swiss_roll": swiss_roll,
 }
 
 __all__ = ["BUILDERS", "BeamGeometry", "BoxNetGeometry", "Geometry", "HingedBeamGeometry",
-           "MeshGeometry", "ParallelBeamsGeometry", "StarGeometry", "Structure", "bilayer",
+           "MeshGeometry", "ParallelBeamsGeometry", "RollGeometry", "StarGeometry",
+           "Structure", "bilayer",
            "block_mesh_2d", "box", "box_net", "default_schedule", "extrude", "figure_eight",
            "heart", "heart_gravity", "hinge", "hinged_beam", "hinged_square", "label_of",
            "layered_beam", "make_material", "parallel_beams", "piece_mesh", "sequential_folding",
-           "starfish"]
+           "starfish", "swiss_roll"]

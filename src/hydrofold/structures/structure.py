@@ -34,6 +34,13 @@ class BeamGeometry:
 
 
 @dataclass(frozen=True)
+class RollGeometry(BeamGeometry):
+    """A layered beam meant to roll into a tube of several turns (``swiss_roll``): the beam's
+    fields, and its own measures (turns, inner radius, gap between successive turns) on top
+    of the beam's (:func:`hydrofold.analysis.shapes.roll_measures`)."""
+
+
+@dataclass(frozen=True)
 class ParallelBeamsGeometry:
     """Two beams along x joined by a block ``x in [0, joint_length]`` (the figure eight).
 
@@ -96,8 +103,8 @@ class MeshGeometry:
     file: str = ""
 
 
-Geometry = Union[BeamGeometry, ParallelBeamsGeometry, HingedBeamGeometry, StarGeometry,
-                 BoxNetGeometry, MeshGeometry]
+Geometry = Union[BeamGeometry, RollGeometry, ParallelBeamsGeometry, HingedBeamGeometry,
+                 StarGeometry, BoxNetGeometry, MeshGeometry]
 
 
 def default_schedule(stop: float = 284.0, outputs=(296.0, 292.0, 288.0),
