@@ -249,25 +249,33 @@ def test_intersecting_start_is_refused_before_newton():
 
 
 # ---------------------------------------------------------------- adaptive stiffness
-def test_adaptive_stiffness_balances_elastic_forces_on_the_first_solve():
+def test_adaptive_stiffness_is_the_elastic_stiffness_halfway_into_the_barrier():
+    """kappa g''(dhat / 2) equals the elastic stiffness scale (g(d) = b(d^2, dhat^2), its
+    second derivative from ipctk's barrier derivatives), whatever forces the solves start
+    with: a fresh term at a state in contact has the kappa of one that followed a path there
+    (a resumed run goes on with the same barrier)."""
     mesh = two_blocks(0.05, "quad9")
     model = block_model(mesh, dhat=0.02)
     term = make_contact_term(model)
-    kappa_min = term.stiffness
-    assert term.max_stiffness == pytest.approx(100 * kappa_min)
+    dhat, d = 0.02, 0.01
+    x, D = d * d, dhat * dhat
+    d2g = (2 * ipctk.barrier_first_derivative(x, D)
+           + 4 * x * ipctk.barrier_second_derivative(x, D))
+    assert d2g > 0 and term.stiffness_scale > 0
+    assert term.stiffness * d2g == pytest.approx(term.stiffness_scale, rel=1e-12)
+    kappa0 = term.stiffness
+    assert term.max_stiffness == pytest.approx(100 * kappa0)
     u = active_state(mesh, -0.04)
+    assert term.n_active(u) > 0
     g_unit = term.gradient(u) / term.stiffness
-    target = 7.0 * kappa_min  # elastic forces that kappa = target balances exactly
-    term.begin_solve(u, None, lambda: -target * g_unit)
-    assert term.stiffness == pytest.approx(target, rel=1e-12)
-    term.begin_solve(u, None, lambda: -1e6 * target * g_unit)  # later solves only update
-    assert term.stiffness == pytest.approx(target, rel=1e-12)
-    flat = make_contact_term(model)  # first solve without contact: kappa_min, and it stays
-    flat.begin_solve(np.zeros(flat.n_dofs), None, lambda: np.ones(flat.n_dofs))
-    flat.begin_solve(u, None, lambda: -target * g_unit)
-    assert flat.stiffness == kappa_min
+    term.begin_solve(np.zeros(term.n_dofs), None, lambda: np.ones(term.n_dofs))
+    term.begin_solve(u, None, lambda: -7.0 * kappa0 * g_unit)
+    assert term.stiffness == kappa0
+    resumed = make_contact_term(model)
+    resumed.begin_solve(u, None, lambda: -1e6 * g_unit)
+    assert resumed.stiffness == kappa0
     fixed = make_contact_term(block_model(mesh, dhat=0.02, stiffness=3.0))
-    fixed.begin_solve(u, None, lambda: -target * g_unit)
+    fixed.begin_solve(u, None, lambda: -g_unit)
     assert fixed.stiffness == 3.0
 
 

@@ -7,11 +7,20 @@ runs that used to stall at a contact event (docs/contact.md, "Contact events").
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import ipctk
 import numpy as np
 import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
-from hydrofold.analysis.shapes import (_stations, roll_measures, section_rotations,
+from hydrofold.analysis.shapes import (_stations, measure, roll_measures, section_rotations,
                                       shape_measures)
+from hydrofold.errors import ConvergenceError
+from hydrofold.solvers import (ContinuationOptions, NewtonOptions, Schedule, build_potential,
+                               newton, simulate)
+from hydrofold.solvers.potential import TotalPotential
 from hydrofold.structures import BUILDERS
 from hydrofold.structures.structure import RollGeometry
 
@@ -94,3 +103,117 @@ def test_roll_geometry_is_a_beam_geometry():
     assert isinstance(st.geometry, RollGeometry)
     m = shape_measures(st.geometry, st.model.mesh, np.zeros_like(st.model.mesh.points))
     assert m["turns"] == 0.0 and "end_rotation_deg" in m
+
+
+# ------------------------------------------------------------------ through contact events
+class IntersectionWatch:
+    """An energy term that adds nothing and records, at every state Newton evaluates the
+    energy at (every line-search trial, so every accepted iterate), whether the contact
+    surface intersects itself there."""
+
+    name = "watch"
+
+    def __init__(self, contact):
+        self.contact = contact
+        self.states = 0
+        self.intersecting = 0
+
+    def value(self, u, load):
+        self.states += 1
+        self.intersecting += bool(self.contact.has_intersections(u))
+        return 0.0
+
+    def gradient(self, u, load):
+        return np.zeros(self.contact.n_dofs)
+
+    def hessian(self, u, load, projected=False, storage="upper"):
+        return None
+
+    def max_step(self, u, du):
+        return 1.0
+
+    def begin_solve(self, u, load, force):
+        pass
+
+
+def watched(model):
+    """(total potential with an :class:`IntersectionWatch`, the watch)."""
+    pot = build_potential(model)
+    watch = IntersectionWatch(pot.term("contact"))
+    return TotalPotential(pot.elastic, [*pot.terms[1:], watch]), watch
+
+
+def follow(structure, schedule):
+    """Follow ``structure`` along ``schedule`` with every evaluated state watched; returns
+    (result, watch, measures of the last step)."""
+    pot, watch = watched(structure.model)
+    result = simulate(pot, schedule, linear_solver="superlu")
+    return result, watch, measure(structure, result.displacement)
+
+
+# ------------------------------------------------------------------ the snap allowance
+def _travel_problem(stiffness):
+    """E(x) = sqrt(1 + x^2) from x = 100 with the tangent ``stiffness * I``: each Newton step
+    moves x by about 1/stiffness towards 0 while the energy falls steadily by as much (a
+    solve that must travel far, as after a contact slips off a corner)."""
+    def energy(x):
+        return float(np.sqrt(1.0 + x @ x))
+
+    def gradient(x):
+        return x / np.sqrt(1.0 + x @ x)
+
+    def gradient_and_tangent(x, projected):
+        return gradient(x), sp.identity(x.size, format="csr") * stiffness
+
+    return np.array([100.0]), energy, gradient, gradient_and_tangent
+
+
+def _solve(K, b):
+    return spla.spsolve(sp.csc_matrix(K), b).reshape(b.shape)
+
+
+def test_a_solve_that_keeps_falling_goes_on_past_max_iterations():
+    x0, energy, gradient, grad_tangent = _travel_problem(1.0)
+    opts = NewtonOptions(max_iterations=30, tangent="exact")
+    res = newton(x0, energy, gradient, grad_tangent, _solve, opts)
+    assert res.converged and 100 < res.iterations <= 30 + opts.snap_iterations
+    assert abs(res.x[0]) < 1e-8
+    with pytest.raises(ConvergenceError, match="no convergence in 30 iterations"):
+        newton(x0, energy, gradient, grad_tangent, _solve, replace(opts, snap_iterations=0))
+
+
+def test_a_solve_that_stagnates_stops_at_max_iterations():
+    """Steps of 1e-6: the energy falls by 1e-5 per 10 iterations, under snap_decrease (1e-6)
+    of its size (100): no allowance."""
+    x0, energy, gradient, grad_tangent = _travel_problem(1e6)
+    with pytest.raises(ConvergenceError, match="no convergence in 30 iterations"):
+        newton(x0, energy, gradient, grad_tangent, _solve,
+               NewtonOptions(max_iterations=30, tangent="exact"))
+
+
+# ------------------------------------------------------------------ the two stalled runs
+def test_the_barrier_runs_on_one_thread_and_repeats_a_contact_solve_exactly():
+    """ipctk's parallel reductions sum in a varying order; on one thread the same contact
+    path is the same to the last bit."""
+    st = BUILDERS["layered_beam"](length=8.0, cells_along=8, clamp="left", contact=True)
+    pot = build_potential(st.model)
+    assert ipctk.get_num_threads() == 1
+    sched = Schedule("temperature", 300.0, 299.0, steps=ContinuationOptions(initial_step=1.0))
+    a = simulate(pot, sched, linear_solver="superlu").displacement
+    b = simulate(build_potential(st.model), sched, linear_solver="superlu").displacement
+    assert np.array_equal(a, b) and np.abs(a).max() > 0.1
+
+
+def test_free_strip_ends_meet_corner_to_corner_and_slide_past():
+    """A free strip of length 30 (coarse: 30 cells along) curls both ends up until they meet
+    near 294.7 K, corner on corner (the inner corner of one end on the outer corner of the
+    other); that branch ends there and the ends snap past each other (docs/contact.md,
+    "Contact events"). The path used to stall at 294.70 K."""
+    st = BUILDERS["layered_beam"](length=30.0, cells_along=30, contact=True)
+    result, watch, m = follow(st, Schedule("temperature", 300.0, 294.0,
+                                           steps=ContinuationOptions(initial_step=1.0)))
+    assert result.steps[-1].temperature == 294.0
+    assert watch.states > 100 and watch.intersecting == 0
+    # the ends have slid past each other: 7 apart instead of one thickness
+    assert m["tip_distance_relative"] > 0.1 and not m["intersecting"]
+    assert 0.0 < m["min_surface_distance"]

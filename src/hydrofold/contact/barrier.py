@@ -31,14 +31,11 @@ import scipy.sparse as sp
 
 from ..errors import ConvergenceError
 from ..model import LoadState
-from .floor import (FloorPlane, floor_gradient, floor_hessian_blocks, floor_max_step,
-                    floor_min_distance, floor_value)
+from .floor import (FloorPlane, _barrier_derivatives, floor_gradient, floor_hessian_blocks,
+                    floor_max_step, floor_min_distance, floor_value)
 from .surface import ContactSurface
 
 log = logging.getLogger(__name__)
-
-#: ipctk's default scale of the minimum adaptive stiffness (IPC: 1e11).
-MIN_STIFFNESS_SCALE = 1e11
 
 #: Threads of ipctk's collision build and CCD. With more than one its parallel reductions sum
 #: in a varying order: the same solve gave different iterates from run to run (a path through
@@ -63,17 +60,17 @@ class ContactTerm:
     stiffness : fixed barrier stiffness kappa, or None for the adaptive choice (see
         :meth:`begin_solve`).
     floor : optional rigid plane.
-    stiffness_scale : the "average mass" of ipctk's adaptive stiffness: for a static problem,
-        an estimate of the mean diagonal entry of the elastic stiffness matrix (energy /
-        length^2); only used when ``stiffness`` is None.
-    free_dofs : ``(n_free,)`` unconstrained dofs (for the adaptive stiffness: reactions at
-        constrained dofs are not forces to balance).
+    stiffness_scale : the elastic stiffness of the surface nodes the adaptive kappa is
+        matched to (:meth:`_minimum_stiffness`): an estimate of the mean diagonal entry of
+        the elastic stiffness matrix (kT/v length^(dim-2)); only used when ``stiffness`` is
+        None.
+    free_dofs : ``(n_free,)`` unconstrained dofs.
 
     Attributes
     ----------
     name : ``"contact"`` (its name among the energy terms).
     stiffness : the kappa in use.
-    max_stiffness : upper bound of the adaptive kappa (ipctk: 100 times its minimum).
+    max_stiffness : upper bound of the adaptive kappa (100 times its starting value).
     """
 
     name = "contact"
@@ -109,7 +106,6 @@ class ContactTerm:
         self.bbox_diagonal = float(ipctk.world_bbox_diagonal_length(self.rest_vertices))
         self.stiffness = float(stiffness) if stiffness is not None else self._minimum_stiffness()
         self.max_stiffness = 100.0 * self.stiffness if stiffness is None else self.stiffness
-        self._initialized = False  # begin_solve has chosen the initial adaptive kappa
         self._previous_min_distance: float | None = None
         self._cache_u: np.ndarray | None = None
         self._cache: tuple | None = None
@@ -246,34 +242,38 @@ class ContactTerm:
 
     # ------------------------------------------------------- adaptive stiffness
     def _minimum_stiffness(self) -> float:
-        """ipctk's minimum adaptive kappa for this dhat, bounding box and stiffness scale."""
-        grad = np.zeros(self.n_dofs)
-        # with no active contact ipctk returns clamp(1, kappa_min, 100 kappa_min)
-        _, max_kappa = ipctk.initial_barrier_stiffness(
-            self.bbox_diagonal, self.potential.barrier, self.dhat, self.stiffness_scale,
-            grad, grad, MIN_STIFFNESS_SCALE)
-        return max_kappa / 100.0
+        """The starting adaptive kappa: the barrier's stiffness halfway into its zone equals
+        the elastic stiffness of the surface nodes,
+        ``kappa g''(dhat / 2) = stiffness_scale`` with ``g(d) = b(d^2, dhat^2)``.
+
+        Why (docs/contact.md, "Contact events"): a contact then settles well inside the
+        barrier zone, where the barrier's curvature is smooth on the scale of a Newton step.
+        ipctk's rule (the minimum stiffness of IPC, built for dynamics with
+        ``min_barrier_stiffness_scale = 1e11``) was 58 times stiffer on the free strip of
+        length 30: its contact sat at 0.987 dhat, a wall at dhat whose curvature vanishes
+        there, and the snap past the ends' corners took 126 Newton iterations (74 with this
+        rule)."""
+        _, _, d2g = _barrier_derivatives(np.array([0.5 * self.dhat]), self.dhat)
+        return self.stiffness_scale / float(d2g[0])
 
     def begin_solve(self, u: np.ndarray, load: LoadState | None, force) -> None:
         """Called once before every Newton solve, at its starting state ``u`` ``(n_dofs,)``;
-        ``force()`` returns the gradient ``(n_dofs,)`` of the rest of the potential there
-        (internal force minus external load), evaluated only when it is needed.
+        ``force()`` (the gradient of the rest of the potential there) is not needed: the
+        stiffness does not balance forces.
 
         1. Refuses a start whose surfaces intersect (a predictor that overshot through a
-           contact): raises :class:`~hydrofold.errors.ConvergenceError`, so the continuation
+           contact): ConvergenceError, so that the continuation
            tries its next guess or cuts the step.
-        2. With an adaptive stiffness, on the first call: ``ipctk.initial_barrier_stiffness``,
-           i.e. kappa balances the elastic forces, ``kappa = -g_B . g_E / |g_B|^2`` over the
-           free dofs, clamped to ``[kappa_min, 100 kappa_min]``, or ``kappa_min`` when no
-           contact is active yet (the usual case: the structure starts flat).
-           On later calls: ``ipctk.update_barrier_stiffness``, which doubles kappa (up to
-           ``100 kappa_min``) when the minimum distance was and still is below ``1e-9`` of the
-           bounding-box diagonal and keeps shrinking.
+        2. With an adaptive stiffness: kappa starts at :meth:`_minimum_stiffness` and
+           ``ipctk.update_barrier_stiffness`` doubles it (up to 100 times that) when the
+           minimum distance was and still is below ``1e-9`` of the bounding-box diagonal
+           and keeps shrinking.
 
-        Balancing again at the first contact of a folding structure was tried and rejected:
-        a contact that has just become active sits at ``d ~ dhat`` where ``g_B`` vanishes,
-        so the balance clamps kappa at its maximum, and Newton then needed 50% more
-        iterations on the rolling bilayer (the barrier's curvature vanishes at ``dhat`` too).
+        ipctk's balance of the elastic and barrier forces on the first solve
+        (``initial_barrier_stiffness``) is not used: it made kappa depend on where a path
+        was started, so a run resumed in contact went on with another kappa than the
+        uninterrupted one; and at a contact that has just appeared (``d ~ dhat``, where the
+        barrier gradient vanishes) it clamps kappa at its maximum.
         """
         if self.has_intersections(u):
             raise ConvergenceError("the starting state of the solve has surfaces passing "
@@ -283,18 +283,7 @@ class ContactTerm:
         d_min = self.min_distance(u)
         d2 = d_min * d_min if np.isfinite(d_min) else np.inf
         old = self.stiffness
-        if not self._initialized:
-            g_barrier = self._gradient(u, 1.0)[self.free_dofs]
-            g_elastic = np.asarray(force(), dtype=float)[self.free_dofs]
-            kappa, kappa_max = ipctk.initial_barrier_stiffness(
-                self.bbox_diagonal, self.potential.barrier, self.dhat, self.stiffness_scale,
-                g_elastic, g_barrier, MIN_STIFFNESS_SCALE)
-            # with no active contact ipctk returns clamp(1, kappa_min, kappa_max)
-            self.stiffness = (float(kappa) if float(g_barrier @ g_barrier) > 0.0
-                              else float(kappa_max) / 100.0)
-            self.max_stiffness = float(kappa_max)
-            self._initialized = True
-        elif self._previous_min_distance is not None and np.isfinite(d2):
+        if self._previous_min_distance is not None and np.isfinite(d2):
             self.stiffness = float(ipctk.update_barrier_stiffness(
                 self._previous_min_distance, d2, self.max_stiffness, self.stiffness,
                 self.bbox_diagonal))

@@ -76,8 +76,8 @@ def elastic_stiffness_scale(model: Model) -> float:
     length^(dim-2)): ``sum_cells n_nodes_per_cell * c * V_cell^(1 - 2/dim) / n_nodes`` with
     ``c`` the largest in-plane diagonal entry of the material tangent ``d2W/dF2`` at
     ``F = I`` (at :data:`SCALE_TEMPERATURE`; per region, at mean parameters) and ``V_cell`` the
-    cell measure. It stands in for the "average mass" of ipctk's adaptive barrier stiffness in
-    this static setting."""
+    cell measure. The adaptive barrier stiffness is matched to it
+    (:meth:`ContactTerm._minimum_stiffness`)."""
     mesh = model.mesh
     dim = mesh.dim
     volume = cell_geometry(mesh.points, mesh.cells, mesh.element).dV.sum(axis=1)
@@ -99,8 +99,8 @@ def make_contact_term(model: Model) -> ContactTerm:
 
     - surface: the mesh boundary split into linear pieces (:func:`contact_surface`);
     - ``dhat``: ``options.dhat`` or ``dhat_relative`` times the mean surface edge length;
-    - stiffness: ``options.stiffness`` or adaptive (:meth:`ContactTerm.begin_solve`), with
-      :func:`elastic_stiffness_scale` as ipctk's average mass;
+    - stiffness: ``options.stiffness`` or adaptive (:meth:`ContactTerm.begin_solve`), from
+      :func:`elastic_stiffness_scale` and ``dhat``;
     - CCD: ``ipctk.TightInclusionCCD(ccd_tolerance, ccd_max_iterations)``, or
       ``ipctk.AdditiveCCD()`` where the options carry ``ccd="additive"``.
 

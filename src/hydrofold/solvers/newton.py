@@ -28,6 +28,9 @@ from .linear import NotPositiveDefinite
 
 log = logging.getLogger(__name__)
 
+#: Iterations over which a solve past ``max_iterations`` must keep lowering the energy.
+SNAP_WINDOW = 10
+
 
 @dataclass(frozen=True)
 class NewtonOptions:
@@ -41,6 +44,11 @@ class NewtonOptions:
     exact_tangent_below : relative residual where "auto" switches to the exact tangent.
     armijo : sufficient-decrease constant c in E(x + a d) <= E(x) + c a g.d.
     max_backtracks : halvings of the step before the line search fails.
+    snap_iterations : iterations a solve may take beyond ``max_iterations`` while it is
+        still travelling downhill: while every ``SNAP_WINDOW`` iterations lower the energy by
+        more than ``snap_decrease`` of its size (a snap to another equilibrium, e.g. where a
+        contact slips off a corner, docs/contact.md "Contact events"). 0: off.
+    snap_decrease : see ``snap_iterations``.
     """
 
     rtol: float = 1e-8
@@ -51,6 +59,8 @@ class NewtonOptions:
     exact_tangent_below: float = 1e-2
     armijo: float = 1e-4
     max_backtracks: int = 30
+    snap_iterations: int = 200
+    snap_decrease: float = 1e-6
 
 
 @dataclass
@@ -99,7 +109,9 @@ def newton(x0: np.ndarray,
     ref = residual_reference
     mode = options.tangent
     last_update = np.inf
-    for it in range(options.max_iterations + 1):
+    limit = options.max_iterations
+    energies = [E]  # after every accepted iterate (the snap test)
+    for it in range(options.max_iterations + options.snap_iterations + 1):
         projected = mode == "projected"
         if mode == "auto":
             rel = history[-1] / ref if history and ref else np.inf
@@ -122,8 +134,18 @@ def newton(x0: np.ndarray,
         # three orders of the tolerance (the residual cannot fall further in float64)
         if gnorm <= tol or (small_step and gnorm <= 1e3 * tol):
             return NewtonResult(x, True, it, gnorm, E, history)
-        if it == options.max_iterations:
-            break
+        if it == limit:
+            # a solve that is still falling steadily has left a branch that ended (a
+            # snap); cutting the step cannot help there: let it arrive
+            if (limit < options.max_iterations + options.snap_iterations
+                    and len(energies) > SNAP_WINDOW
+                    and energies[-SNAP_WINDOW - 1] - energies[-1]
+                    > options.snap_decrease * energy_scale):
+                limit = min(limit + SNAP_WINDOW, options.max_iterations +
+                            options.snap_iterations)
+                log.debug("iteration %d: energy still falling, solve goes on", it)
+            else:
+                break
         d = _direction(g, K, projected, x, gradient_and_tangent, linear_solve)
         slope = float(g @ d)
         alpha = 1.0
@@ -151,11 +173,37 @@ def newton(x0: np.ndarray,
         if not accepted:
             raise ConvergenceError(f"line search failed after {options.max_backtracks} "
                                    f"halvings (residual {gnorm:.3e})")
+        if alpha < 1.0 and max_step is not None:
+            alpha, x_try, E_try = _past_the_cap(energy, x, d, alpha, x_try, E_try,
+                                                options.max_backtracks)
         last_update = float(np.max(np.abs(alpha * d)))
         x, E = x_try, E_try
+        energies.append(E)
         energy_scale = max(energy_scale, abs(E))
-    raise ConvergenceError(f"no convergence in {options.max_iterations} iterations "
+    raise ConvergenceError(f"no convergence in {it} iterations "
                            f"(residual {history[-1]:.3e}, tolerance {tol:.3e})")
+
+
+def _past_the_cap(energy, x, d, alpha, x_try, E_try, max_halvings):
+    """A step cut short (by the collision-free bound or by backtracking) need not stop at the
+    first point that passes Armijo: halve it on while the energy keeps falling.
+
+    Why (docs/contact.md, "Contact events"): a Newton step computed while a contact pair is
+    just beyond the barrier distance does not see the barrier and heads through the other
+    surface; the CCD bound stops it at 80% of the time of impact, deep inside the barrier,
+    where the barrier force is orders above the elastic one. Armijo accepts that point (the
+    elastic energy fell a lot), and the next iterations spend themselves pushing the surfaces
+    apart again, out of the barrier zone, and the cycle repeats (measured: the residual
+    stalled at 1e-4 to 7e-3 for 40 iterations). The minimum of the energy along the ray lies
+    where the barrier balances the approach, well before the bound."""
+    for _ in range(max_halvings):
+        a = 0.5 * alpha
+        x_half = x + a * d
+        E_half = energy(x_half)
+        if not (np.isfinite(E_half) and E_half < E_try):
+            break
+        alpha, x_try, E_try = a, x_half, E_half
+    return alpha, x_try, E_try
 
 
 def _direction(g, K, projected, x, gradient_and_tangent, linear_solve):
