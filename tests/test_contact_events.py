@@ -217,3 +217,30 @@ def test_free_strip_ends_meet_corner_to_corner_and_slide_past():
     # the ends have slid past each other: 7 apart instead of one thickness
     assert m["tip_distance_relative"] > 0.1 and not m["intersecting"]
     assert 0.0 < m["min_surface_distance"]
+
+
+@pytest.mark.slow
+def test_free_strip_of_length_30_rolls_to_284_K():
+    """The run of the issue: 60 cells along, 300 -> 284 K (used to stall at 294.69 K where
+    the two ends meet)."""
+    st = BUILDERS["layered_beam"](length=30.0, cells_along=60, contact=True)
+    result, watch, m = follow(st, Schedule("temperature", 300.0, 284.0))
+    assert result.steps[-1].temperature == 284.0
+    assert watch.states > 100 and watch.intersecting == 0
+    assert not m["intersecting"] and m["min_surface_distance"] > 0.0
+    assert m["end_rotation_deg"] > 360.0
+
+
+@pytest.mark.slow
+def test_runfiles_strip_cooled_on_to_284_K():
+    """The clamped strip of docs/runfiles.md (20 long, 40 cells along) cooled on to 284 K: its
+    tip reaches the clamped root corner on corner near 289.1 K and slides past it (it used to
+    stall at 289.08 K)."""
+    st = BUILDERS["layered_beam"](length=20.0, cells_along=40, clamp="left", contact=True)
+    sched = Schedule("temperature", 300.0, 284.0, (296.0, 293.0),
+                     steps=ContinuationOptions(initial_step=0.5))
+    result, watch, m = follow(st, sched)
+    assert result.steps[-1].temperature == 284.0
+    assert watch.states > 100 and watch.intersecting == 0
+    assert not m["intersecting"] and m["min_surface_distance"] > 0.0
+    assert m["end_rotation_deg"] > 450.0

@@ -14,7 +14,8 @@ from hydrofold.run import build_structure, examples, load_config, schedule
 from hydrofold.solvers import simulate
 from hydrofold.structures import BUILDERS
 
-NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box"]
+NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box",
+         "swiss-roll"]
 SWEEPS = ["sweep-hinge"]  # design sweeps (hydrofold sweep; tests/test_sweep.py runs them)
 DESIGNS = ["design-heart", "design-hinges", "design-field"]  # tests/test_design.py
 KINETIC = ["heart-kinetics", "sequential-folding"]  # tests/test_kinetics_run.py
