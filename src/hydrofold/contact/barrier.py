@@ -251,8 +251,9 @@ class ContactTerm:
         ipctk's rule (the minimum stiffness of IPC, built for dynamics with
         ``min_barrier_stiffness_scale = 1e11``) was 58 times stiffer on the free strip of
         length 30: its contact sat at 0.987 dhat, a wall at dhat whose curvature vanishes
-        there, and the snap past the ends' corners took 126 Newton iterations (74 with this
-        rule)."""
+        there, and the snap past the ends' corners took 126 Newton iterations (62 with this
+        rule); the clamped strip of docs/runfiles.md (kappa 4640 instead of 46.4) stalled
+        where its tip reaches the root."""
         _, _, d2g = _barrier_derivatives(np.array([0.5 * self.dhat]), self.dhat)
         return self.stiffness_scale / float(d2g[0])
 

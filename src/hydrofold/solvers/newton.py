@@ -173,37 +173,12 @@ def newton(x0: np.ndarray,
         if not accepted:
             raise ConvergenceError(f"line search failed after {options.max_backtracks} "
                                    f"halvings (residual {gnorm:.3e})")
-        if alpha < 1.0 and max_step is not None:
-            alpha, x_try, E_try = _past_the_cap(energy, x, d, alpha, x_try, E_try,
-                                                options.max_backtracks)
         last_update = float(np.max(np.abs(alpha * d)))
         x, E = x_try, E_try
         energies.append(E)
         energy_scale = max(energy_scale, abs(E))
     raise ConvergenceError(f"no convergence in {it} iterations "
                            f"(residual {history[-1]:.3e}, tolerance {tol:.3e})")
-
-
-def _past_the_cap(energy, x, d, alpha, x_try, E_try, max_halvings):
-    """A step cut short (by the collision-free bound or by backtracking) need not stop at the
-    first point that passes Armijo: halve it on while the energy keeps falling.
-
-    Why (docs/contact.md, "Contact events"): a Newton step computed while a contact pair is
-    just beyond the barrier distance does not see the barrier and heads through the other
-    surface; the CCD bound stops it at 80% of the time of impact, deep inside the barrier,
-    where the barrier force is orders above the elastic one. Armijo accepts that point (the
-    elastic energy fell a lot), and the next iterations spend themselves pushing the surfaces
-    apart again, out of the barrier zone, and the cycle repeats (measured: the residual
-    stalled at 1e-4 to 7e-3 for 40 iterations). The minimum of the energy along the ray lies
-    where the barrier balances the approach, well before the bound."""
-    for _ in range(max_halvings):
-        a = 0.5 * alpha
-        x_half = x + a * d
-        E_half = energy(x_half)
-        if not (np.isfinite(E_half) and E_half < E_try):
-            break
-        alpha, x_try, E_try = a, x_half, E_half
-    return alpha, x_try, E_try
 
 
 def _direction(g, K, projected, x, gradient_and_tangent, linear_solve):
