@@ -183,9 +183,9 @@ def test_a_solve_that_keeps_falling_goes_on_past_max_iterations():
 
 
 def test_a_solve_that_stagnates_stops_at_max_iterations():
-    """Steps of 1e-6: the energy falls by 1e-5 per 10 iterations, under snap_decrease (1e-6)
+    """Steps of 1e-9: the energy falls by 1e-8 per 10 iterations, under snap_decrease (1e-8)
     of its size (100): no allowance."""
-    x0, energy, gradient, grad_tangent = _travel_problem(1e6)
+    x0, energy, gradient, grad_tangent = _travel_problem(1e9)
     with pytest.raises(ConvergenceError, match="no convergence in 30 iterations"):
         newton(x0, energy, gradient, grad_tangent, _solve,
                NewtonOptions(max_iterations=30, tangent="exact"))

@@ -60,7 +60,7 @@ class NewtonOptions:
     armijo: float = 1e-4
     max_backtracks: int = 30
     snap_iterations: int = 200
-    snap_decrease: float = 1e-6
+    snap_decrease: float = 1e-8
 
 
 @dataclass
