@@ -138,6 +138,19 @@ def test_box_smoke():
 
 
 
+def test_swiss_roll_smoke():
+    built, out = run("swiss_roll")
+    final = out[284.0]
+    # regression: 1.50 turns, inner radius 0.887, layer gap 0.21 (min 0.09) at smoke size
+    # (a strip 10 long); the full example (30 long) rolls past two turns
+    assert final["turns"] == pytest.approx(1.50, abs=0.05)
+    assert final["inner_radius"] == pytest.approx(0.887, rel=0.05)
+    assert 0.0 < final["layer_gap_min"] <= final["layer_gap"] < 0.5
+    assert not final["intersecting"] and final["min_surface_distance"] > 0.0
+    turns = [out[T]["turns"] for T in sorted(out, reverse=True)]
+    assert np.all(np.diff(turns) > 0)  # rolls further on every cooling step
+
+
 def test_heart_example_through_the_runner(tmp_path):
     """``hydrofold run heart --smoke``: the runner stores the shape measures of every output."""
     from hydrofold.run import run as run_file
