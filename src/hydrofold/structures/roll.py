@@ -20,7 +20,7 @@ from .structure import RollGeometry, Structure, default_schedule
 ROLL_LAYERS = (("gel", 0.25, "gel"), ("polymer", 0.25, 0.05))
 
 
-def swiss_roll(length: float = 30.0, layers: Sequence = ROLL_LAYERS, cells_along: int = 120,
+def swiss_roll(length: float = 24.0, layers: Sequence = ROLL_LAYERS, cells_along: int = 48,
                cells_per_layer: int = 1, cell_type: str = "quad9", clamp: str = "left",
                contact: bool | ContactOptions | Mapping | None = True,
                schedule: Schedule | None = None, smoke: bool = False) -> Structure:
@@ -28,7 +28,8 @@ def swiss_roll(length: float = 30.0, layers: Sequence = ROLL_LAYERS, cells_along
     ``clamp``, contact on) whose geometry is a :class:`RollGeometry`: its measures add the
     roll's turns, inner radius and the gap between successive turns
     (:func:`hydrofold.analysis.shapes.roll_measures`) to the beam's. Cooled from 300 to
-    284 K by default. ``smoke``: a strip a third as long on a coarse mesh (about one turn)."""
+    284 K by default (2.88 turns at 284 K, docs/structures.md). ``smoke``: a strip 10 long
+    on 20 cells (1.5 turns)."""
     if smoke:
         length, cells_along = min(float(length), 10.0), 20
     built = layered_beam(length, layers, None, cells_along, cells_per_layer, cell_type,
