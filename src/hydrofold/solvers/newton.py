@@ -11,7 +11,9 @@ nothing of finite elements. Safeguards (docs/engine.md, "Newton"):
   keeps the state admissible (energy finite) and, with contact, collision free (CCD cap);
 - converged when the residual norm is below ``atol + rtol * reference``, or when the last
   update is below ``xtol`` relative to the size of the state while the residual is within
-  1e3 of the tolerance (round-off stagnation).
+  1e3 of the tolerance (round-off stagnation);
+- past ``max_iterations`` a solve whose energy is still falling steadily goes on (up to
+  ``snap_iterations`` more): a snap to the next equilibrium where a branch ended.
 """
 
 from __future__ import annotations
