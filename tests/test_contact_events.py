@@ -244,3 +244,21 @@ def test_runfiles_strip_cooled_on_to_284_K():
     assert watch.states > 100 and watch.intersecting == 0
     assert not m["intersecting"] and m["min_surface_distance"] > 0.0
     assert m["end_rotation_deg"] > 450.0
+
+
+def test_a_path_resumed_in_contact_goes_on_as_the_uninterrupted_one():
+    """The barrier stiffness depends on nothing a checkpoint lacks: from the continuation
+    state of a step in contact, a fresh model follows the rest of the path bit for bit."""
+    st = BUILDERS["layered_beam"](length=30.0, cells_along=30, contact=True)
+    sched = Schedule("temperature", 300.0, 294.0, steps=ContinuationOptions(initial_step=1.0))
+    pot = build_potential(st.model)
+    whole = simulate(pot, sched, linear_solver="superlu")
+    term = pot.term("contact")
+    in_contact = [s for s in whole.steps[1:-1]
+                  if term.n_active(pot.full_vector(s.continuation.x, 1.0)) > 0]
+    assert in_contact  # the resumed path starts with the barrier active
+    start = in_contact[0]
+    resumed = simulate(build_potential(st.model), sched, linear_solver="superlu",
+                       state=start.continuation)
+    assert resumed.steps[-1].temperature == whole.steps[-1].temperature == 294.0
+    assert np.array_equal(resumed.displacement, whole.displacement)
