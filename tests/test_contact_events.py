@@ -262,3 +262,16 @@ def test_a_path_resumed_in_contact_goes_on_as_the_uninterrupted_one():
                        state=start.continuation)
     assert resumed.steps[-1].temperature == whole.steps[-1].temperature == 294.0
     assert np.array_equal(resumed.displacement, whole.displacement)
+
+
+@pytest.mark.slow
+def test_swiss_roll_full_size_rolls_past_two_turns():
+    """The bundled example's strip (24 long, 48 cells): 2.88 turns at 284 K, the tip inside,
+    the turns held apart by the barrier, no intersection at any evaluated state."""
+    st = BUILDERS["swiss_roll"]()
+    result, watch, m = follow(st, st.schedule)
+    assert result.steps[-1].temperature == 284.0
+    assert watch.states > 100 and watch.intersecting == 0
+    assert m["turns"] == pytest.approx(2.88, abs=0.05) and m["turns"] > 2.0
+    assert m["inner_radius"] == pytest.approx(0.82, rel=0.05)
+    assert 0.0 < m["layer_gap_min"] < m["layer_gap"] < 0.3 and not m["intersecting"]

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 
 from ..model import ContactOptions
 from ..solvers import Schedule
+from ._common import positive
 from .beams import layered_beam
 from .structure import RollGeometry, Structure, default_schedule
 
@@ -30,8 +31,9 @@ def swiss_roll(length: float = 24.0, layers: Sequence = ROLL_LAYERS, cells_along
     (:func:`hydrofold.analysis.shapes.roll_measures`) to the beam's. Cooled from 300 to
     284 K by default (2.88 turns at 284 K, docs/structures.md). ``smoke``: a strip 10 long
     on 20 cells (1.5 turns)."""
+    length = positive("length", length)
     if smoke:
-        length, cells_along = min(float(length), 10.0), 20
+        length, cells_along = min(length, 10.0), 20
     built = layered_beam(length, layers, None, cells_along, cells_per_layer, cell_type,
                          clamp=clamp, contact=contact, name="swiss_roll",
                          schedule=schedule or default_schedule(),
