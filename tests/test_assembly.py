@@ -177,3 +177,81 @@ def test_colouring_of_a_node_shared_by_hundreds_of_cells():
     for k in range(ptr.size - 1):
         members = cells[order[ptr[k]:ptr[k + 1]]]
         assert np.unique(members).size == members.size
+
+
+def _layered_materials(cell_type, integration="full"):
+    """Four layers, each its own energy (four groups of one element type): a neo-Hookean
+    polymer and the PNIPAM gel (isotropic energies: invariant kernels), a neo-Hookean with a
+    thermal eigenstrain and a user neo-Hookean W(F) (P and A by JAX in F)."""
+    from hydrofold.materials import EigenstrainNeoHookean, PNIPAMGel
+
+    breaks = [0, 0.3, 0.6, 0.9, 1.2]
+    if cell_type in TYPES_2D:
+        mesh = grid([[0, 3.0], breaks], [6, [1, 1, 1, 1]], cell_type)
+    else:
+        mesh = grid([[0, 3.0], [0, 1.0], breaks], [3, 1, [1, 1, 1, 1]], cell_type)
+    layers = [f"{'yz'[mesh.dim - 2]}{k}" for k in range(4)]  # the layers' regions
+    materials = dict(zip(layers, [NeoHookean(E=2.0, nu=0.3), PNIPAMGel.pnipam(),
+                                  EigenstrainNeoHookean(E=0.5, eigenstrain=0.02,
+                                                        expansion=1e-3),
+                                  UserMaterial(neo_hookean_W, {"shear_modulus": 0.3,
+                                                               "lame_lambda": 2.0})]))
+    return Model(distort(mesh, seed=8), materials, [Clamp("left")],
+                 volumetric_integration=integration)
+
+
+@pytest.mark.parametrize(("cell_type", "integration"),
+                         [("quad9", "full"), ("hexahedron27", "full"), ("hexahedron", "reduced")])
+@pytest.mark.parametrize("projected", [False, True])
+def test_stacked_kernel_equals_the_per_group_kernels(cell_type, integration, projected):
+    """One tangent-kernel call over all material groups of an element type (their cells
+    stacked, coloured together) gives the residual and tangent of one call per group, to
+    round-off (only the order of the sums differs); so does the matrix-free action."""
+    from hydrofold.assembly.elastic import ElasticEnergy
+
+    model = _layered_materials(cell_type, integration)
+    stacked, per_group = ElasticEnergy(model), ElasticEnergy(model, stacked=False)
+    assert len(per_group.stacks) == len(stacked.groups) >= 4
+    # one stack per kind (invariant or F kernels) and quadrature rule, each of several groups
+    kinds = {(rule, grp.isotropic) for rule, grp in zip(stacked.group_rules, stacked.groups)}
+    assert len(stacked.stacks) == len(kinds) < len(stacked.groups)
+    assert {st.isotropic for st in stacked.stacks if len(st.groups) > 1} == {True, False}
+    rng = np.random.default_rng(12)
+    u = 0.01 * rng.normal(size=stacked.n_dofs)  # within every energy's admissible range
+    du = rng.normal(size=stacked.n_dofs)
+    for T in (300.0, 296.0):
+        r1, K1 = stacked.gradient_and_tangent(u, T, projected, "full")
+        r2, K2 = per_group.gradient_and_tangent(u, T, projected, "full")
+        assert np.abs(r2).max() > 1e-3 and abs(K2).max() > 1e-3  # non-vacuous
+        assert np.allclose(r1, r2, rtol=0, atol=1e-13 * np.abs(r2).max())
+        assert abs(K1 - K2).max() <= 1e-13 * abs(K2).max()
+        assert np.allclose(stacked.tangent_action(u, T, du), per_group.tangent_action(u, T, du),
+                           rtol=0, atol=1e-12 * abs(K2).max())
+    # the stacked residual is the gradient of the energy (a central difference)
+    h = 1e-6
+    free = model.dofs.free
+    i = free[np.argmax(np.abs(r1[free]))]
+    e = np.zeros_like(u)
+    e[i] = h
+    fd = (stacked.strain_energy(u + e, 296.0) - stacked.strain_energy(u - e, 296.0)) / (2 * h)
+    assert fd == pytest.approx(r1[i], rel=1e-6)
+
+
+def test_projected_after_exact_reuses_the_quadrature_point_data_and_equals_a_fresh_one():
+    """Newton asks for the projected tangent at the state where the exact one failed: it
+    comes from the cached F and JAX derivatives, equal to one assembled from scratch."""
+    from hydrofold.assembly.elastic import ElasticEnergy
+
+    model = _layered_materials("quad9")
+    a, b = ElasticEnergy(model), ElasticEnergy(model)
+    u = 0.01 * np.random.default_rng(13).normal(size=a.n_dofs)
+    a.gradient_and_tangent(u, 296.0, False)
+    cached = a._last_qp_tangents
+    ra, Ka = a.gradient_and_tangent(u, 296.0, True)
+    assert a._last_qp_tangents is cached  # not recomputed
+    rb, Kb = b.gradient_and_tangent(u, 296.0, True)
+    assert np.array_equal(ra, rb) and abs(Ka - Kb).max() == 0.0
+    # another state afterwards is not served from the stale data
+    u2 = u + 0.01
+    assert abs(a.gradient_and_tangent(u2, 296.0, True)[1]
+               - b.gradient_and_tangent(u2, 296.0, True)[1]).max() == 0.0

@@ -24,7 +24,7 @@ from ..materials.base import broadcast_parameters
 from ..materials.invariants import IsotropicCondition, IsotropicEnergy
 from ..model import LoadState, Model
 from . import cpu
-from .qp import make_invariant_kernels, make_kernels
+from .qp import INVARIANT_DERIVATIVES, make_invariant_kernels, make_kernels
 from .sparse import SparsePattern, build_pattern
 
 
@@ -62,7 +62,47 @@ class _Group:
     padded_params: dict | None = None
     F_buffer: np.ndarray | None = None
     I_buffer: np.ndarray | None = None
-    F_tangent: list | None = None  # two F buffers of the tangent kernel, used in turn
+
+
+@dataclass
+class _Stack:
+    """Groups of one kind (isotropic or not) on one quadrature rule, assembled by one call of
+    the tangent kernel: their cells concatenated (group k owns rows ``offsets[k]:offsets[k +
+    1]``), coloured and blocked together. Each group's JAX kernel still runs on its own
+    cells (different energies); only the contraction and scatter, which see nothing but F
+    and the invariant derivatives (or P and A), run once for all of them."""
+
+    groups: list  # the _Group objects, in row order
+    offsets: np.ndarray  # (n_groups + 1,)
+    isotropic: bool
+    conn: np.ndarray
+    dNdX: np.ndarray
+    dV: np.ndarray
+    cell_dofs: np.ndarray
+    color_order: np.ndarray
+    color_ptr: np.ndarray
+    blocks: cpu.CellBlocks
+    cells: np.ndarray  # global cell indices, in row order
+    pos: dict  # storage -> (pos_a, pos_b) of the stacked cells
+    buffers: list | None = None  # two (F, D) pairs of an isotropic stack, used in turn
+
+
+def _stack(groups: list) -> _Stack:
+    """One :class:`_Stack` of ``groups`` (a single group keeps its own arrays)."""
+    sizes = [g.cells.size for g in groups]
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    if len(groups) == 1:
+        g = groups[0]
+        return _Stack(groups, offsets, g.isotropic, g.conn, g.dNdX, g.dV, g.cell_dofs,
+                      g.color_order, g.color_ptr, g.blocks, g.cells, g.pos)
+    conn = np.ascontiguousarray(np.concatenate([g.conn for g in groups]))
+    dNdX = np.ascontiguousarray(np.concatenate([g.dNdX for g in groups]))
+    dV = np.ascontiguousarray(np.concatenate([g.dV for g in groups]))
+    order, ptr = cpu.greedy_coloring(conn, int(conn.max()) + 1)
+    return _Stack(groups, offsets, groups[0].isotropic, conn, dNdX, dV,
+                  np.ascontiguousarray(np.concatenate([g.cell_dofs for g in groups])),
+                  order, ptr, cpu.cell_blocks(dNdX, dV, order, ptr),
+                  np.concatenate([g.cells for g in groups]), {})
 
 
 class ElasticEnergy:
@@ -76,7 +116,7 @@ class ElasticEnergy:
 
     name = "elastic"
 
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, stacked: bool = True):
         self.model = model
         mesh = model.mesh
         self.mesh = mesh
@@ -110,7 +150,9 @@ class ElasticEnergy:
             else:
                 by_kind.setdefault((m.energy_fn(), m.admissible_fn(), names, None), []).append(i)
         self.groups: list[_Group] = []
+        rules = []
         for (energy, admissible, names, rule), mat_ids in by_kind.items():
+            rules.append(rule)
             if rule not in geometries:
                 geometries[rule] = cell_geometry(mesh.points, mesh.cells, mesh.element, reduced)
             g = geometries[rule]
@@ -138,6 +180,15 @@ class ElasticEnergy:
                                       order, ptr, {}, isotropic,
                                       cpu.cell_blocks(g.dNdX[cells], g.dV[cells], order,
                                                       ptr)))
+        # the tangent kernel runs once per stack: groups of one kind on one quadrature rule
+        # (the box example's polymer and gel: two calls of the contraction became one, its
+        # blocks fuller and its colours fewer; benchmarks/README.md, "box")
+        self.group_rules = rules  # the quadrature rule of each group (None: the element's)
+        by_stack: dict[tuple, list[_Group]] = {}
+        for rule, grp in zip(rules, self.groups):
+            key = (rule, grp.isotropic) if stacked else (len(by_stack),)
+            by_stack.setdefault(key, []).append(grp)
+        self.stacks: list[_Stack] = [_stack(grps) for grps in by_stack.values()]
 
     # ---------------------------------------------------------------- helpers
     def pattern(self, storage: str) -> SparsePattern:
@@ -147,6 +198,10 @@ class ElasticEnergy:
             for grp in self.groups:
                 grp.pos[storage] = (np.ascontiguousarray(pat.pos_a[grp.cells]),
                                     np.ascontiguousarray(pat.pos_b[grp.cells]))
+            for st in self.stacks:
+                if len(st.groups) > 1:
+                    st.pos[storage] = (np.ascontiguousarray(pat.pos_a[st.cells]),
+                                       np.ascontiguousarray(pat.pos_b[st.cells]))
         return self._patterns[storage]
 
     def _deformation_gradients(self, grp: _Group, u: np.ndarray) -> np.ndarray:
@@ -230,45 +285,72 @@ class ElasticEnergy:
                               grp.color_ptr)
         return r
 
+    def _new_buffers(self, st: _Stack) -> tuple[np.ndarray, np.ndarray]:
+        return (np.empty(st.dV.shape + (self.dim,) * 2),
+                np.empty(st.dV.shape + (len(INVARIANT_DERIVATIVES),)))
+
+    def _stack_tangents(self, st: _Stack, u: np.ndarray, T: float, buffered: bool = True):
+        """The quadrature-point data of the tangent kernel for the stack's cells at ``u``:
+        (F, invariant derivatives D) of an isotropic stack, written into the one of its two
+        buffer pairs that the cached tangents do not hold (``buffered``; else into new
+        arrays); else (P, packed A)."""
+        if not st.isotropic:
+            parts = [self._stress_and_tangents(grp, u, T, tangent=True) for grp in st.groups]
+            if len(parts) == 1:
+                return parts[0]
+            return (np.concatenate([p for p, _ in parts]),
+                    np.concatenate([a for _, a in parts]))
+        if st.buffers is None:
+            st.buffers = [self._new_buffers(st) for _ in range(2)]
+        if buffered:
+            st.buffers.reverse()
+            F, D = st.buffers[0]
+        else:
+            F, D = self._new_buffers(st)
+        for k, grp in enumerate(st.groups):
+            lo, hi = st.offsets[k], st.offsets[k + 1]
+            # F of the group straight into its rows of the stack (a contiguous view)
+            args = self._call_args(grp, u, T, F[lo:hi])
+            D[lo:hi] = np.asarray(grp.kernels.derivatives(*args))[:hi - lo]
+        return F, D
+
     def gradient_and_tangent(self, u: np.ndarray, T: float, projected: bool = False,
                              storage: str = "upper") -> tuple[np.ndarray, sp.csr_matrix]:
         """(internal force over all dofs, tangent over the free dofs in CSR ``storage``),
-        from one fused kernel pass.
+        from one fused kernel pass per stack of material groups.
 
         ``projected`` makes every quadrature-point tangent positive semi-definite, so the
         assembled matrix is positive semi-definite by construction. The arrays returned are
-        kept for the next request at the same state: treat them as read-only."""
+        kept for the next request at the same state: treat them as read-only. The
+        quadrature-point data (F and the JAX derivatives) of the last state serve a request
+        at the same state with the other ``projected`` or ``storage`` (Newton asks for the
+        projected tangent where the exact one is not positive definite)."""
         key = (float(T), bool(projected), storage)
         last = self._last_tangent
         if last is not None and last[0] == key and np.array_equal(last[1], u):
             return last[2], last[3]
+        cached = self._last_qp_tangents
+        reuse = cached is not None and cached[0] == float(T) and np.array_equal(cached[1], u)
         pat = self.pattern(storage)
         data = np.zeros(pat.nnz)
         r = np.zeros(self.n_dofs)
         tangents = []
-        for grp in self.groups:
-            pos_a, pos_b = grp.pos[storage]
-            if grp.isotropic:  # stress and tangent formed in the kernel from F and D
-                n = grp.cells.size
-                # F into the one of two buffers that the cached tangents do not hold
-                if grp.F_tangent is None:
-                    grp.F_tangent = [np.empty(grp.dV.shape + (self.dim,) * 2) for _ in range(2)]
-                grp.F_tangent.reverse()
-                F = grp.F_tangent[0]
-                D = np.asarray(grp.kernels.derivatives(*self._call_args(grp, u, T, F)))[:n]
-                tangents.append((F, D))
-                cpu.isotropic_tangent_into(grp.blocks, F, D, grp.cell_dofs, pos_a, pos_b, data,
-                                           r, projected)
+        for k, st in enumerate(self.stacks):
+            pos_a, pos_b = st.pos[storage]
+            qp = cached[2][k] if reuse else self._stack_tangents(st, u, T)
+            tangents.append(qp)
+            if st.isotropic:  # stress and tangent formed in the kernel from F and D
+                cpu.isotropic_tangent_into(st.blocks, qp[0], qp[1], st.cell_dofs, pos_a,
+                                           pos_b, data, r, projected)
             else:
-                P, A = self._stress_and_tangents(grp, u, T, tangent=True)
-                tangents.append(A)
-                cpu.tangent_into(grp.blocks, A, P, grp.cell_dofs, pos_a, pos_b, data, r,
+                cpu.tangent_into(st.blocks, qp[1], qp[0], st.cell_dofs, pos_a, pos_b, data, r,
                                  projected)
         K = pat.matrix(data)
         # the last state's tangent serves the next request at the same state (the Dirichlet
         # predictor asks for the tangent Newton has just assembled at the converged state)
         self._last_tangent = (key, u.copy(), r, K)
-        self._last_qp_tangents = (float(T), u.copy(), tangents)
+        if not reuse:
+            self._last_qp_tangents = (float(T), u.copy(), tangents)
         return r, K
 
     def tangent_action(self, u: np.ndarray, T: float, du: np.ndarray) -> np.ndarray:
@@ -277,19 +359,20 @@ class ElasticEnergy:
         dim = self.dim
         cached = self._last_qp_tangents
         reuse = cached is not None and cached[0] == float(T) and np.array_equal(cached[1], u)
-        for k, grp in enumerate(self.groups):
-            A = cached[2][k] if reuse else self._stress_and_tangents(grp, u, T, True)[1]
-            n_cells, n_qp = grp.dV.shape
+        for k, st in enumerate(self.stacks):
+            # not into the buffers: the cached tangents of another state may hold them
+            qp = cached[2][k] if reuse else self._stack_tangents(st, u, T, buffered=False)
+            n_cells, n_qp = st.dV.shape
             dF = np.empty((n_cells, n_qp, dim, dim))
-            cpu.deformation_gradient(du.reshape(-1, dim), grp.conn, grp.dNdX, dF)
+            cpu.deformation_gradient(du.reshape(-1, dim), st.conn, st.dNdX, dF)
             dF -= np.eye(dim)  # the gradient of du alone
             dP = np.empty_like(dF)
-            if grp.isotropic:
-                cpu.isotropic_tangent_stress(A[0], A[1], dF, dP)
+            if st.isotropic:
+                cpu.isotropic_tangent_stress(qp[0], qp[1], dF, dP)
             else:
-                cpu.tangent_stress(dF, A, dP)
-            cpu.residual_into(grp.dNdX, grp.dV, dP, grp.cell_dofs, out, grp.color_order,
-                              grp.color_ptr)
+                cpu.tangent_stress(dF, qp[1], dP)
+            cpu.residual_into(st.dNdX, st.dV, dP, st.cell_dofs, out, st.color_order,
+                              st.color_ptr)
         return out
 
     # ------------------------------------------------------------- the term protocol
