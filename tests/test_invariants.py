@@ -185,3 +185,39 @@ def test_bad_isotropic_energies_are_one_line_errors():
     with pytest.raises(ConfigError, match=r"^materials\.all: IsotropicEnergy is not a material.*"
                                           r"UserMaterial\(energy, params\)"):
         Model(mesh, {"all": IsotropicEnergy(mooney_rivlin)})
+
+
+def test_closed_form_projection_equals_the_eigen_decomposition_of_the_9x9_tangent():
+    """The PSD projection of an isotropic w(I1, J) tangent from the SVD of F (twists, flips,
+    scalings) equals the one from a 9 x 9 eigen-decomposition of the explicit A, for
+    stretches, rotations (repeated singular values) and indefinite tangents; an energy with
+    I2 and an inverted F are left to the general path."""
+    from hydrofold.assembly import psd
+
+    rng = np.random.default_rng(21)
+    M = np.empty((5, 3, 3))
+    dI, V = np.empty((3, 3, 3)), np.empty((3, 3, 3))
+    n_indefinite = 0
+    for trial in range(300):
+        F = np.eye(3) + 0.4 * rng.normal(size=(3, 3))
+        if trial % 5 == 0:  # a rotation, scaled: three equal singular values
+            Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            F = (1.0 + 0.1 * trial / 300) * Q * np.sign(np.linalg.det(Q))
+        if np.linalg.det(F) <= 0:
+            F[:, 0] *= -1
+        D = np.zeros(9)
+        D[[0, 2, 3, 5, 8]] = rng.normal(size=5)  # w_1, w_J, w_11, w_1J, w_JJ
+        A = np.empty((9, 9, 1))
+        cpu._isotropic_tangent(F, D, dI, V, A, 0, 1.0, 3)
+        n_indefinite += np.linalg.eigvalsh(A[:, :, 0])[0] < 0
+        expected = A[:, :, 0].copy()
+        cpu._project_psd(expected)
+        out = np.full((9, 9, 3), 5.0)
+        assert psd.project_isotropic_3d(F, D, out, 1, 0.25, M)
+        assert np.abs(out[:, :, 1] - 0.25 * expected).max() <= 1e-9 * np.abs(A).max()
+        assert np.all(out[:, :, [0, 2]] == 5.0)  # the other lanes untouched
+    assert 50 < n_indefinite < 300  # both kinds were met
+    D[1] = 0.3  # w_2: an energy in I2
+    assert not psd.project_isotropic_3d(F, D, out, 0, 1.0, M)
+    D[1] = 0.0
+    assert not psd.project_isotropic_3d(-F, D, out, 0, 1.0, M)  # det F < 0

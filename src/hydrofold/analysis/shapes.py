@@ -291,7 +291,10 @@ def min_surface_distance(mesh: Mesh, displacement: np.ndarray) -> dict[str, Any]
         faces = np.asfortranarray(prims)
         cmesh = ipctk.CollisionMesh(rest, np.asfortranarray(ipctk.edges(faces)), faces)
     edges = V[prims[:, 1]] - V[prims[:, 0]]
-    dhat = 2.0 * float(np.median(np.linalg.norm(edges, axis=1)))
+    # the search radius starts at 1/8 of an edge and grows 4x until some pair is within it:
+    # the closest pair is then among those found, whatever the start. A start of two edges
+    # took 6.3 s on the folded box (532,355 pairs within it) against 0.06 s (5,300)
+    dhat = 0.125 * float(np.median(np.linalg.norm(edges, axis=1)))
     diag = float(np.linalg.norm(np.ptp(V, axis=0)))
     distance = np.inf
     while not np.isfinite(distance):

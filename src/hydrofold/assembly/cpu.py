@@ -17,6 +17,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+# numba's cache checks the file that defines a kernel only: after an edit of psd.py, touch this
+# file too, or the kernels below keep the old code inlined
+from .psd import project_isotropic_3d
+
 
 @numba.njit(cache=True)
 def _project_psd(M):
@@ -368,15 +372,20 @@ def _gather_packed(blk, q, sources, dV, A, P, dim, project, Pl, Al):
 
 
 @numba.njit(cache=True)
-def _projected_lanes(blk, q, sources, dV, A, F, D, dim, isotropic, Al, Aq, F3, dI, V):
+def _projected_lanes(blk, q, sources, dV, A, F, D, dim, isotropic, Al, Aq, F3, dI, V, M):
     """w times the positive semi-definite projection of each cell's A into Al, cell by cell
-    (A from F and D for an isotropic energy, else unpacked from the packed A)."""
+    (A from F and D for an isotropic energy, else unpacked from the packed A). An isotropic
+    energy without I2 in 3D is projected in closed form (:mod:`.psd`: on the box example
+    80 % of the quadrature points are indefinite, and a 9 x 9 eigen-decomposition each made
+    the projected assembly 2.5x the exact one); ``M`` (5, 3, 3) its scratch."""
     nl = Al.shape[2]
     d2 = dim * dim
     for ln in range(nl):
         c = sources[blk, ln]
         if isotropic:
             _embedded(F, c, q, dim, F3)
+            if dim == 3 and project_isotropic_3d(F3, D[c, q], Al, ln, dV[blk, q, ln], M):
+                continue
             _isotropic_tangent(F3, D[c, q], dI, V, Aq, 0, 1.0, dim)
         else:
             m = 0
@@ -479,6 +488,7 @@ def _tangent_chunk(lo, hi, cells, sources, dN, dV, A, P, F, D, cell_dofs, pair_u
     F3 = np.empty((3, 3))
     dI = np.empty((3, 3, 3))
     V = np.empty((3, 3, 3))
+    M = np.empty((5, 3, 3))
     Fl = np.empty((3, 3, nl))
     Dl = np.empty((9, nl))
     dIl = np.empty((3, 3, 3, nl))
@@ -499,7 +509,8 @@ def _tangent_chunk(lo, hi, cells, sources, dN, dV, A, P, F, D, cell_dofs, pair_u
             else:
                 _gather_packed(blk, q, sources, dV, A, P, dim, project, Pl, Al)
             if project:  # (the eigen-decompositions dominate: dim left a runtime value)
-                _projected_lanes(blk, q, sources, dV, A, F, D, dim, isotropic, Al, Aq, F3, dI, V)
+                _projected_lanes(blk, q, sources, dV, A, F, D, dim, isotropic, Al, Aq, F3, dI, V,
+                                 M)
             if dim == 3:
                 _contract_lanes_3d(blk, q, dN, dV, Pl, Al, G, Ke, Rl)
             else:
