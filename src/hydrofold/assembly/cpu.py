@@ -176,14 +176,16 @@ FAST = {"contract", "reassoc"}
 #: cells of a block at once, the cell index innermost (independent work in flight, loops long
 #: enough for LLVM to vectorise, loop overhead shared). A block holds up to this many cells,
 #: fewer for large elements so that its element matrices stay within about 1 MiB (the L2
-#: cache; :func:`block_size`). Measured against blocks of 8: hex8 (64 cells) 1.4x, hex27
-#: (19 cells) 1.3x, quad9 (64) 1.3x faster; against cell by cell, hex8 2x.
+#: cache; :func:`block_size`), rounded up to a multiple of 8 so that the lane loops have no
+#: remainder for the vector units. Measured against blocks of 8: hex8 (64 cells) 1.4x, hex27
+#: 1.3x, quad9 (64) 1.3x faster; against cell by cell, hex8 2x. hex27 in blocks of 24 instead
+#: of 19: 1.33x on the box example's tangent (benchmarks/README.md, "box").
 MAX_BLOCK = 64
 
 
 def block_size(n_dofs_per_cell: int) -> int:
-    """Cells per block for elements with ``n_dofs_per_cell`` unknowns (4 to 64)."""
-    return int(min(MAX_BLOCK, max(4, 131072 // n_dofs_per_cell**2)))
+    """Cells per block for elements with ``n_dofs_per_cell`` unknowns (8 to 64)."""
+    return int(min(MAX_BLOCK, -(-max(8, 131072 // n_dofs_per_cell**2) // 8) * 8))
 
 
 class CellBlocks(NamedTuple):
