@@ -255,3 +255,24 @@ def test_projected_after_exact_reuses_the_quadrature_point_data_and_equals_a_fre
     u2 = u + 0.01
     assert abs(a.gradient_and_tangent(u2, 296.0, True)[1]
                - b.gradient_and_tangent(u2, 296.0, True)[1]).max() == 0.0
+
+
+def test_tangent_does_not_depend_on_the_block_size():
+    """Blocks of any number of cells (padding lanes in the last block of a colour) give the
+    same residual and tangent to round-off; hex27 blocks are a multiple of 8 cells."""
+    from hydrofold.assembly import cpu
+    from hydrofold.assembly.elastic import ElasticEnergy
+
+    assert cpu.block_size(81) % 8 == 0 and cpu.block_size(81) * 81**2 * 8 < 1.3 * 2**20
+    model = _layered_materials("hexahedron27")
+    energy = ElasticEnergy(model)
+    u = 0.01 * np.random.default_rng(14).normal(size=energy.n_dofs)
+    r0, K0 = energy.gradient_and_tangent(u, 296.0, True, "full")
+    r0, K0 = r0.copy(), K0.copy()
+    for n_lanes in (3, 19):
+        for st in energy.stacks:
+            st.blocks = cpu.cell_blocks(st.dNdX, st.dV, st.color_order, st.color_ptr, n_lanes)
+        energy._last_tangent = energy._last_qp_tangents = None
+        r, K = energy.gradient_and_tangent(u, 296.0, True, "full")
+        assert np.abs(r - r0).max() <= 1e-13 * np.abs(r0).max()
+        assert abs(K - K0).max() <= 1e-13 * abs(K0).max()
