@@ -83,6 +83,11 @@ class ContinuationState:
     cuts : step cuts along the path so far.
     force_scale : the path's residual reference (the first step's initial residual; None
         until a step has converged).
+    path : "plain" (this module's continuation) or "arclength"
+        (:mod:`hydrofold.solvers.arclength`; then ``step`` is the nominal arc step).
+    tangent : the unit tangent ``(n_free + 1,)`` (free values, then the parameter) of an
+        arc-length path at ``x``, or None.
+    arc_weight : the arc-length norm's weight of the state against the parameter, or None.
     """
 
     value: float
@@ -94,6 +99,9 @@ class ContinuationState:
     previous_x: np.ndarray | None = field(default=None, repr=False)
     cuts: int = 0
     force_scale: float | None = None
+    path: str = "plain"
+    tangent: np.ndarray | None = field(default=None, repr=False)
+    arc_weight: float | None = None
 
     @classmethod
     def start(cls, x0: np.ndarray, start: float, stop: float, outputs: Sequence[float] = (),
@@ -116,7 +124,8 @@ class ContinuationState:
     # ------------------------------------------------------------------ serialisation
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The state as named arrays (``numpy.savez``); NaN and empty arrays stand for
-        None."""
+        None. The arc-length keys (``path``, ``tangent``, ``arc_weight``) are optional on
+        reading: a checkpoint written before them is a plain path's."""
         none = np.nan
         return {"value": np.float64(self.value), "x": self.x, "step": np.float64(self.step),
                 "outputs": np.asarray(self.outputs, float), "index": np.int64(self.index),
@@ -125,18 +134,28 @@ class ContinuationState:
                 "previous_x": (np.empty(0) if self.previous_x is None else self.previous_x),
                 "cuts": np.int64(self.cuts),
                 "force_scale": np.float64(none if self.force_scale is None
-                                          else self.force_scale)}
+                                          else self.force_scale),
+                "path": np.array(self.path),
+                "tangent": (np.empty(0) if self.tangent is None else self.tangent),
+                "arc_weight": np.float64(none if self.arc_weight is None
+                                         else self.arc_weight)}
 
     @classmethod
     def from_arrays(cls, arrays) -> ContinuationState:
         """The state :meth:`to_arrays` wrote."""
         prev = float(arrays["previous_value"])
         scale = float(arrays["force_scale"])
+        keys = set(arrays.keys())
+        path = str(arrays["path"]) if "path" in keys else "plain"
+        tangent = np.array(arrays["tangent"], dtype=float) if "tangent" in keys else None
+        weight = float(arrays["arc_weight"]) if "arc_weight" in keys else math.nan
         return cls(float(arrays["value"]), np.array(arrays["x"], dtype=float),
                    float(arrays["step"]), tuple(float(v) for v in arrays["outputs"]),
                    int(arrays["index"]), None if math.isnan(prev) else prev,
                    None if math.isnan(prev) else np.array(arrays["previous_x"], dtype=float),
-                   int(arrays["cuts"]), None if math.isnan(scale) else scale)
+                   int(arrays["cuts"]), None if math.isnan(scale) else scale, path,
+                   None if tangent is None or tangent.size == 0 else tangent,
+                   None if math.isnan(weight) else weight)
 
 
 @dataclass(frozen=True)

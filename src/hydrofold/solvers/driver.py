@@ -4,18 +4,23 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, ConvergenceError
 from ..model import LoadState, Model
+from .arclength import ArcLengthOptions, PathEvent, PathFunctions, arclength
 from .continuation import (ContinuationOptions, ContinuationState, StepRecord,
                            continuation)
 from .linear import NotPositiveDefinite, make_linear_solver
 from .newton import NewtonOptions, NewtonResult, newton
 from .potential import TotalPotential, build_potential
+from .stability import Stability, analyse
+
+#: the ways of following a schedule (``Schedule.path``)
+PATHS = ("auto", "plain", "arclength")
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +34,10 @@ class Schedule:
     outputs : values where results are written (``stop`` always is one).
     temperature : the fixed temperature of a load schedule (K).
     steps : step control.
+    path : "plain" (continuation in the parameter), "arclength" (pseudo-arc-length through
+        limit points, :mod:`hydrofold.solvers.arclength`) or "auto" (plain, switching to arc
+        length where the plain path fails at a limit point).
+    stability : compute the lowest eigenvalues of the exact tangent at every output step.
     """
 
     parameter: str = "temperature"
@@ -37,8 +46,13 @@ class Schedule:
     outputs: Sequence[float] = ()
     temperature: float = 300.0
     steps: ContinuationOptions = ContinuationOptions()
+    path: str = "auto"
+    stability: bool = True
 
     def __post_init__(self):
+        if self.path not in PATHS:
+            raise ConfigError("schedule.path", f"{self.path!r} is not one of "
+                              + ", ".join(repr(p) for p in PATHS))
         if self.parameter not in ("temperature", "load"):
             raise ConfigError("schedule.parameter", f"{self.parameter!r} is not one of "
                               "'temperature', 'load'")
@@ -72,13 +86,17 @@ class Schedule:
 @dataclass
 class StepState:
     """A converged step as handed to writers: the record, (T, load factor), displacement
-    ``(n_nodes, dim)`` and the continuation state after it (what a checkpoint keeps)."""
+    ``(n_nodes, dim)`` and the continuation state after it (what a checkpoint keeps);
+    ``stability`` of the state where it was computed (outputs; every arc-length point) and
+    the limit points and bifurcations found on the step that led to it (``events``)."""
 
     record: StepRecord
     temperature: float
     load_factor: float
     displacement: np.ndarray
     continuation: ContinuationState
+    stability: Stability | None = None
+    events: tuple[PathEvent, ...] = ()
 
 
 @dataclass
@@ -89,6 +107,15 @@ class SimulationResult:
     outputs: list = field(default_factory=list)  # StepState at output values
     wall_time_s: float = 0.0
     linear_solver: str = ""
+    events: list = field(default_factory=list)  # PathEvent: limit points, bifurcations
+
+    @property
+    def limit_points(self) -> list:
+        return [e for e in self.events if e.kind == "limit point"]
+
+    @property
+    def bifurcations(self) -> list:
+        return [e for e in self.events if e.kind == "bifurcation"]
 
     @property
     def displacement(self) -> np.ndarray:
@@ -165,6 +192,53 @@ class Solver:
 
         return (r(value + h) - r(value - h)) / (2.0 * h)
 
+    def path_functions(self, schedule: Schedule) -> PathFunctions:
+        """The potential along ``schedule`` as the arc-length continuation sees it: the free
+        residual, exact tangent, d r / d lambda, energy, CCD cap and the solve hook as
+        functions of the free values and the parameter (prescribed values follow the load
+        factor)."""
+        pot = self.potential
+        free = pot.free_dofs
+
+        def full(x, lam):
+            return pot.full_vector(x, schedule.load(lam).load_factor)
+
+        def residual_and_tangent(x, lam, storage):
+            g, K = pot.gradient_and_tangent(full(x, lam), schedule.load(lam), False, storage)
+            self.total_iterations += 1
+            return g[free], K
+
+        def residual(x, lam):
+            return pot.gradient(full(x, lam), schedule.load(lam))[free]
+
+        def energy(x, lam):
+            return pot.energy(full(x, lam), schedule.load(lam))
+
+        def max_step(x, lam, x1, lam1):
+            u0 = full(x, lam)
+            return pot.max_step(u0, full(x1, lam1) - u0)
+
+        def begin_solve(x, lam):
+            pot.begin_solve(full(x, lam), schedule.load(lam))
+
+        return PathFunctions(residual_and_tangent, residual,
+                             lambda x, lam: self.residual_derivative(schedule, lam, x),
+                             energy, max_step, begin_solve, pot.n_free)
+
+    def stability(self, schedule: Schedule, value: float, x: np.ndarray,
+                  K=None, storage: str = "full", k: int = 4) -> Stability:
+        """The stability of the converged state ``x`` at ``value``: the ``k`` eigenvalues of
+        the exact tangent over the free dofs nearest zero and its inertia
+        (:func:`hydrofold.solvers.stability.analyse`); ``K`` in ``storage`` if already
+        assembled."""
+        pot = self.potential
+        if K is None:
+            load = schedule.load(value)
+            _, K = pot.gradient_and_tangent(pot.full_vector(x, load.load_factor), load,
+                                            False, "full")
+            storage = "full"
+        return analyse(K, storage, k)
+
     def dirichlet_predictor(self, load: LoadState, s_old: float,
                             x_old: np.ndarray) -> tuple[np.ndarray, int]:
         """Free dofs after the linearized response to the change of the prescribed values
@@ -237,11 +311,13 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
     solver.on_iteration = on_iteration
     result = SimulationResult(potential, schedule, linear_solver=solver.linear.name)
 
-    def record(rec: StepRecord, cstate: ContinuationState):
+    def record(rec: StepRecord, cstate: ContinuationState, stability: Stability | None = None,
+               events: tuple[PathEvent, ...] = ()):
         load = schedule.load(rec.value)
         u = potential.full_vector(cstate.x, load.load_factor).reshape(-1, potential.dim)
-        st = StepState(rec, load.temperature, load.load_factor, u, cstate)
+        st = StepState(rec, load.temperature, load.load_factor, u, cstate, stability, events)
         result.steps.append(st)
+        result.events.extend(events)
         if rec.output:
             result.outputs.append(st)
         if on_step is not None:
@@ -257,7 +333,8 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         state = ContinuationState.start(first.x, schedule.start, schedule.stop,
                                         schedule.outputs, schedule.steps)
         record(StepRecord(0, float(schedule.start), first.iterations, first.energy,
-                          first.residual_norm, True), state)
+                          first.residual_norm, True), state,
+               _stability_or_none(solver, schedule, state) if schedule.stability else None)
     elif state.x.shape != (potential.n_free,):
         raise ConfigError("state", f"the continuation state has {state.x.size} unknowns; "
                           f"the model has {potential.n_free}")
@@ -276,11 +353,85 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         res.iterations += extra
         return res
 
-    for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
-                             on_attempt):
-        record(done.record, done.state)
+    length = abs(schedule.stop - schedule.start)
+    sizes = schedule.steps.sizes(length)
+    if state.path != "arclength" and schedule.path != "arclength":
+        last = state
+        stable_before = None
+        try:
+            for done in continuation(step, state, schedule.start, schedule.stop,
+                                     schedule.steps, on_attempt):
+                last = done.state
+                stab = None
+                if done.record.output and schedule.stability:
+                    stab = _stability_or_none(solver, schedule, done.state)
+                events = ()
+                if stab is not None and stable_before is True and not stab.stable:
+                    # plain continuation cannot pass a limit point: a loss of stability on
+                    # its path is a bifurcation (a branch crossing this one)
+                    events = (PathEvent("bifurcation", done.record.value, done.state.x,
+                                        done.record.index),)
+                if stab is not None:
+                    stable_before = stab.stable
+                record(done.record, done.state, stab, events)
+            state = None
+        except ConvergenceError as exc:
+            if schedule.path == "plain" or not _at_limit_point(solver, schedule, last,
+                                                               sizes[1]):
+                raise
+            log.info("plain continuation failed at %s (%s): a limit point; switching to arc "
+                     "length", schedule.where(last.value), exc.reason)
+            state = last
+    if state is not None:
+        orient = None
+        if state.previous_x is not None and state.tangent is None:
+            orient = np.append(state.x - state.previous_x, state.value - state.previous_value)
+        path = arclength(solver.path_functions(schedule), state, schedule.start,
+                         schedule.stop, (*schedule.outputs, schedule.stop), newton_options,
+                         ArcLengthOptions(), sizes, orient, solver.linear.name, on_attempt,
+                         (lambda x, lam, K: solver.stability(schedule, lam, x))
+                         if schedule.stability else None)
+        for point in path:
+            record(point.record, point.state, point.stability, point.events)
     result.wall_time_s = time.perf_counter() - t0
     return result
+
+
+def _stability_or_none(solver: Solver, schedule: Schedule,
+                       state: ContinuationState) -> Stability | None:
+    try:
+        return solver.stability(schedule, state.value, state.x)
+    except (ConvergenceError, RuntimeError, ValueError) as exc:  # eigsh: ARPACK errors
+        log.warning("stability at %s not computed: %s", schedule.where(state.value), exc)
+        return None
+
+
+def _at_limit_point(solver: Solver, schedule: Schedule, state: ContinuationState,
+                    min_step: float) -> bool:
+    """Whether the plain path that failed after ``state`` stands at a limit point: the
+    exact tangent there has a negative eigenvalue, or its lowest eigenvalue falls from the
+    state before and, extrapolated linearly in the parameter, reaches zero within
+    ``max(20 |last step|, 50 min_step)`` (near a fold it vanishes like the square root of
+    the distance, so the linear extrapolation overestimates that distance by a factor of 2-20
+    at the step sizes where plain continuation gives up)."""
+    now = _stability_or_none(solver, schedule, state)
+    if now is None or not now.eigenvalues:
+        return False
+    if not now.stable:
+        return True
+    if state.previous_x is None:
+        return False
+    before = _stability_or_none(solver, schedule, replace(state, value=state.previous_value,
+                                                          x=state.previous_x))
+    if before is None or not before.eigenvalues:
+        return False
+    e1, e0 = min(now.eigenvalues), min(before.eigenvalues)
+    dv = abs(state.value - state.previous_value)
+    if not e1 < e0:
+        return False
+    reach = e1 * dv / (e0 - e1)
+    log.info("lowest tangent eigenvalue %.3g -> %.3g: zero in about %.3g", e0, e1, reach)
+    return reach <= max(20.0 * dv, 50.0 * min_step)
 
 
 def solve_static(model: Model | TotalPotential, temperature: float = 300.0,
