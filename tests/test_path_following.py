@@ -3,12 +3,19 @@ von Mises truss through its snap-through, and a free gel cube at mu = 0 through 
 phase transition (the turning points of ``hydrofold swell``'s bistable range)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from hydrofold.solvers import ContinuationState, NewtonOptions
+from hydrofold.errors import ConfigError, ConvergenceError
+from hydrofold.materials import PNIPAMGel
+from hydrofold.materials.swelling import bistable_range, free_swelling_stretches
+from hydrofold.mesh import box
+from hydrofold.model import Clamp, Model
+from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
+                               simulate)
 from hydrofold.solvers.arclength import ArcLengthOptions, PathFunctions, arclength
 
 # ---------------------------------------------------------------------------------------------
@@ -91,3 +98,105 @@ def test_von_mises_truss_snaps_through_along_its_closed_form():
     for s, h in zip(steps, heights):
         if abs(abs(h) - H_C) > 1e-3:
             assert s.stability.stable == (abs(h) > H_C), h
+
+
+# ---------------------------------------------------------------------------------------------
+# A free gel cube in pure water (mu = 0) heated 300 -> 310 K: one hex8 with three symmetry
+# planes is exactly homogeneous, so its path is the scalar free-swelling S-curve, whose
+# turning points ``hydrofold swell`` reports as the bistable range.
+
+
+def _gel_cube():
+    gel = PNIPAMGel.pnipam(mu=0.0)
+    mesh = box(1.0, 1.0, 1.0, 1, 1, 1, "hexahedron")
+    return Model(mesh, {"all": gel}, [Clamp("left", (0,)), Clamp("front", (1,)),
+                                      Clamp("bottom", (2,))])
+
+
+def _cube_path(path="arclength", stop=310.0, state=None, on_step=None):
+    sched = Schedule("temperature", 300.0, stop, outputs=(305.0,), path=path,
+                     steps=ContinuationOptions(initial_step=0.5, max_step=0.5))
+    return simulate(_gel_cube(), sched, NewtonOptions(rtol=1e-10, atol=1e-12),
+                    state=state, on_step=on_step)
+
+
+def test_gel_cube_follows_the_volume_phase_transition():
+    res = _cube_path()
+    mesh = res.potential.mesh
+    corner = mesh.nodes_of("right")[0]
+    lo, hi = bistable_range(0.0)
+    limits = res.limit_points
+    assert len(limits) == 2
+    assert limits[0].value == pytest.approx(hi, rel=1e-4)
+    assert limits[1].value == pytest.approx(lo, rel=1e-4)
+    assert res.steps[-1].record.value == 310.0
+    # 305 K lies in the bistable range: landed on three times, once on each branch, with the
+    # three scalar equilibria (swollen, middle, collapsed), the middle one unstable
+    at305 = [st for st in res.outputs if st.record.value == 305.0]
+    expected = sorted(free_swelling_stretches(305.0, 0.0).stretch_from_reference(1.5),
+                      reverse=True)
+    assert len(at305) == 3
+    for st, lam, stable in zip(at305, expected, (True, False, True)):
+        assert 1.0 + st.displacement[corner, 0] == pytest.approx(lam, abs=1e-7)
+        assert np.allclose(st.displacement, (lam - 1.0) * mesh.points, atol=1e-7)
+        assert st.stability.stable is stable
+        assert st.stability.eigenvalues  # computed at outputs
+    # every point between the turning points (in path order) is unstable, every other stable
+    first, second = (next(i for i, st in enumerate(res.steps) if lp in st.events)
+                     for lp in limits)
+    for i, st in enumerate(res.steps[1:], start=1):
+        if i < first or i >= second:
+            assert st.stability.stable, st.record.value
+        elif first < i < second - 1:
+            assert not st.stability.stable, st.record.value
+
+
+def test_auto_switches_to_arc_length_where_plain_continuation_fails():
+    # Newton held to a few iterations cannot jump from the fold to the collapsed branch (the
+    # snap a minimizer may take with a long step): the plain path fails at the limit point,
+    # and "auto" goes on from there by arc length
+    steps = ContinuationOptions(initial_step=0.5, max_step=0.5, min_step=0.01)
+    newton = NewtonOptions(rtol=1e-10, atol=1e-12, max_iterations=5)
+    sched = Schedule("temperature", 300.0, 306.5, path="auto", steps=steps)
+    res = simulate(_gel_cube(), sched, newton)
+    assert res.steps[-1].record.value == 306.5
+    assert res.steps[1].continuation.path == "plain"
+    assert res.steps[-1].continuation.path == "arclength"
+    lo, hi = bistable_range(0.0)
+    assert [lp.value for lp in res.limit_points] == pytest.approx([hi, lo], rel=1e-4)
+    with pytest.raises(ConvergenceError, match="fell below the minimum"):
+        simulate(_gel_cube(), replace(sched, path="plain"), newton)
+
+
+def test_arc_length_state_round_trips_and_resumes_the_same_path():
+    full = _cube_path(stop=306.0)
+    kept = []
+    with pytest.raises(_Stop):
+        _cube_path(stop=306.0, on_step=lambda st: _stop_after(kept, st, 12))
+    state = ContinuationState.from_arrays(kept[-1].continuation.to_arrays())
+    assert state.path == "arclength" and state.tangent is not None
+    assert np.array_equal(state.tangent, kept[-1].continuation.tangent)
+    rest = _cube_path(stop=306.0, state=state)
+    a = [st.record.value for st in full.steps[13:]]
+    b = [st.record.value for st in rest.steps]
+    assert b == pytest.approx(a, rel=1e-12)
+    # a checkpoint without the arc-length keys (written before them) reads as a plain path
+    old = {k: v for k, v in full.steps[3].continuation.to_arrays().items()
+           if k not in ("path", "tangent", "arc_weight")}
+    plain = ContinuationState.from_arrays(old)
+    assert plain.path == "plain" and plain.tangent is None and plain.arc_weight is None
+
+
+class _Stop(Exception):
+    pass
+
+
+def _stop_after(kept, st, n):
+    kept.append(st)
+    if st.record.index >= n:
+        raise _Stop
+
+
+def test_schedule_path_is_validated():
+    with pytest.raises(ConfigError, match="schedule.path"):
+        Schedule(path="newton")

@@ -161,20 +161,23 @@ class _Corrector:
         self.fns, self.fac, self.newton, self.max_iterations = fns, fac, newton, max_iterations
 
     def solve(self, x: np.ndarray, lam: float, a: np.ndarray | None, b: float,
-              c: Callable[[np.ndarray, float], float], reference: float, length: float):
-        """Returns (x, lam, iterations, residual norm, residual, tangent at the solution);
-        raises ConvergenceError."""
+              c: Callable[[np.ndarray, float], float], reference: float | None, length: float):
+        """Returns (x, lam, iterations, residual norm, residual, tangent at the solution,
+        reference); raises ConvergenceError. ``reference`` is the residual scale of the
+        tolerance (None: this solve's initial residual, handed back for the path)."""
         fns, fac = self.fns, self.fac
-        tol = self.newton.atol + self.newton.rtol * reference
         last_update = math.inf
         for it in range(self.max_iterations + 1):
             r, K = fns.residual_and_tangent(x, lam, fac.storage)
             rn = float(np.linalg.norm(r))
+            if reference is None:
+                reference = max(rn, 1e-300)
+            tol = self.newton.atol + self.newton.rtol * reference
             cval = c(x, lam)
             small = last_update <= self.newton.xtol * max(1.0, float(np.max(np.abs(x))))
             if abs(cval) <= 1e-9 * max(length, 1e-300) and (
                     rn <= tol or (small and rn <= 1e3 * tol)):
-                return x, lam, it, rn, r, K
+                return x, lam, it, rn, r, K, reference
             if not np.all(np.isfinite(r)):
                 raise ConvergenceError("the residual is not finite")
             if it == self.max_iterations:
@@ -208,6 +211,9 @@ class _Corrector:
                         break
                 alpha *= 0.5
             else:
+                if rn <= 1e3 * tol and abs(cval) <= 1e-9 * max(length, 1e-300):
+                    # round-off stagnation: the residual cannot fall further in float64
+                    return x, lam, it, rn, r, K, reference
                 raise ConvergenceError(f"the residual-norm line search failed (residual "
                                        f"{rn:.3e})")
             last_update = float(np.max(np.abs(alpha * dx))) if dx.size else 0.0
@@ -286,7 +292,7 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
     r, K = fns.residual_and_tangent(x, lam, fac.storage)
     fac.factor(K)
     negative = fac.negative
-    reference = state.force_scale or max(float(np.linalg.norm(r)), 1e-300)
+    reference = state.force_scale  # None: the first corrector's initial residual
     t = state.tangent
     w = state.arc_weight
     if t is None or w is None:
@@ -331,8 +337,8 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
         error = ""
         try:
             fns.begin_solve(x_pred, lam_pred)
-            x1, lam1, its, rn, r1, K1 = corrector.solve(x_pred, lam_pred, a, float(t0[-1]),
-                                                        c_arc, reference, ds)
+            x1, lam1, its, rn, r1, K1, reference = corrector.solve(
+                x_pred, lam_pred, a, float(t0[-1]), c_arc, reference, ds)
             fac.factor(K1)
             t1, _ = _tangent(fns, fac, x1, lam1, w, t0, None)
             cosine = _wdot(w, t1, t0)
@@ -350,7 +356,7 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
                     th = (v - lam0) / (lam1 - lam0)
                     guess = x0 + th * (x1 - x0)
                     fns.begin_solve(guess, v)
-                    xv, _, its_v, rn, r1, Kv = corrector.solve(
+                    xv, _, its_v, rn, r1, Kv, reference = corrector.solve(
                         guess, v, None, 1.0, lambda xx, ll, v=v: ll - v, reference, ds)
                     dist = math.sqrt(_wdot(w, np.append(xv - guess, 0.0),
                                           np.append(xv - guess, 0.0)))
@@ -397,7 +403,8 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
                             is_output, cuts)
         state = replace(state, value=float(lam1), x=x1, step=ds, index=state.index + 1,
                         previous_value=lam0, previous_x=x0, cuts=state.cuts + cuts,
-                        tangent=t1, outputs=tuple(v for v in state.outputs if v != lam1))
+                        tangent=t1, outputs=tuple(v for v in state.outputs if v != lam1),
+                        force_scale=reference)
         cuts = 0
         yield PathStep(record, state, stability, tuple(events))
         if is_output and lam1 == stop:

@@ -388,7 +388,8 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
             orient = np.append(state.x - state.previous_x, state.value - state.previous_value)
         path = arclength(solver.path_functions(schedule), state, schedule.start,
                          schedule.stop, (*schedule.outputs, schedule.stop), newton_options,
-                         ArcLengthOptions(), sizes, orient, solver.linear.name, on_attempt,
+                         ArcLengthOptions(), sizes, orient,
+                         "superlu" if solver.linear.name == "superlu" else "auto", on_attempt,
                          (lambda x, lam, K: solver.stability(schedule, lam, x))
                          if schedule.stability else None)
         for point in path:

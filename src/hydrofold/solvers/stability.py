@@ -129,7 +129,11 @@ class IndefiniteFactorization:
         if self.name == "pardiso":
             ps = self._ps
             ps.set_phase(33)
-            return ps._call_pardiso(self._K, np.ascontiguousarray(b))
+            if b.ndim == 1:
+                return ps._call_pardiso(self._K, np.ascontiguousarray(b))
+            # one column at a time: the wrapper's multi-column layout is not documented
+            return np.column_stack([ps._call_pardiso(self._K, np.ascontiguousarray(col))
+                                    for col in b.T])
         return self._lu.solve(b)
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
