@@ -2,6 +2,7 @@
 von Mises truss through its snap-through, and a free gel cube at mu = 0 through its volume
 phase transition (the turning points of ``hydrofold swell``'s bistable range)."""
 
+import json
 import math
 from dataclasses import replace
 
@@ -14,6 +15,7 @@ from hydrofold.materials import PNIPAMGel
 from hydrofold.materials.swelling import bistable_range, free_swelling_stretches
 from hydrofold.mesh import box
 from hydrofold.model import Clamp, Model
+from hydrofold.run import RunFileError, config_from_dict, load_config, run
 from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
                                simulate)
 from hydrofold.solvers.arclength import ArcLengthOptions, PathFunctions, arclength
@@ -200,3 +202,62 @@ def _stop_after(kept, st, n):
 def test_schedule_path_is_validated():
     with pytest.raises(ConfigError, match="schedule.path"):
         Schedule(path="newton")
+
+
+# ---------------------------------------------------------------------------------------------
+# The run layer: ``[schedule] path`` and ``stability``, and what the summary says
+
+BILAYER_RUN = """\
+[structure]
+builder = "bilayer"
+n_length = 20
+cell_type = "quad"
+
+[schedule]
+start = 300.0
+stop = 299.0
+outputs = [299.5]
+initial_step = 0.25
+path = "arclength"
+
+[solver]
+linear_solver = "superlu"
+rtol = 1e-10
+atol = 1e-13
+
+[output]
+frames = false
+gif = false
+"""
+
+
+def test_run_file_switch_forces_arc_length_and_the_summary_reports_stability(tmp_path):
+    path = tmp_path / "run.toml"
+    path.write_text(BILAYER_RUN)
+    result = run(path, tmp_path / "out")
+    assert result.status == "completed", result.message
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    steps = summary["steps"]
+    assert [s["value"] for s in steps if s["output"]] == [300.0, 299.5, 299.0]
+    assert all(s.get("path") == "arclength" for s in steps[1:])
+    for s in steps:
+        assert s["stable"] is True  # a cooled bilayer curls stably
+        if s["output"]:
+            assert len(s["eigenvalues"]) == 4 and min(s["eigenvalues"]) > 0
+            assert s["negative_eigenvalues"] == 0
+    assert summary["limit_points"] == [] and summary["bifurcations"] == []
+    # the same path as plain continuation, at the outputs
+    plain = run(load_config(path, {"schedule.path": "plain"}), tmp_path / "plain")
+    plain_summary = json.loads((tmp_path / "plain" / "summary.json").read_text())
+    e_arc = [s["energy"] for s in steps if s["output"]]
+    e_plain = [s["energy"] for s in plain_summary["steps"] if s["output"]]
+    assert plain.status == "completed"
+    assert e_arc == pytest.approx(e_plain, rel=1e-9)
+
+
+def test_run_file_path_is_validated_in_one_line():
+    with pytest.raises(RunFileError) as info:
+        config_from_dict({"structure": {"builder": "bilayer"},
+                          "schedule": {"path": "newton"}}, source="x.toml")
+    assert info.value.field == "schedule.path"
+    assert "\n" not in str(info.value) and "arclength" in str(info.value)

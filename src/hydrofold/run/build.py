@@ -197,7 +197,8 @@ def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule | T
         return Schedule(parameter="temperature" if temp else "load", start=start, stop=stop,
                         outputs=tuple(outputs), temperature=float(merged.get("temperature",
                                                                              300.0)),
-                        steps=steps)
+                        steps=steps, path=merged.get("path", "auto"),
+                        stability=bool(merged.get("stability", True)))
     except ConfigError as exc:
         raise cfg.error(exc.field, exc.message) from None
 

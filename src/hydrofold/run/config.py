@@ -62,7 +62,7 @@ from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Num
                      Positive, Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean,
                      listing, unit_system)
 
-__all__ = ["STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
+__all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
            "did_you_mean", "listing", "load_config"]
 
 
@@ -204,6 +204,8 @@ class ScheduleSection(_Section):
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
     predictor: Literal["extrapolate", "previous"] | None = None
+    path: Literal["auto", "plain", "arclength"] | None = None
+    stability: bool | None = None
     temperature_history: Annotated[list[Numbers(length=2)],
                                    InPairs("time", "temperature")] | None = None
     ramp_rate: Annotated[Positive, In("temperature_rate")] | None = None
@@ -541,6 +543,10 @@ def _first_line(exc: BaseException) -> str:
 #: them, e.g. to get past a failed step.
 STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
               "predictor")
+#: How ``[schedule]`` follows its path (``Schedule.path``, ``Schedule.stability``): like the
+#: step control, ``--resume`` may change them (e.g. ``path = "arclength"`` to get past a limit
+#: point that stopped a plain run).
+PATH_KEYS = ("path", "stability")
 
 
 def config_hash(cfg: RunConfig) -> str:
@@ -556,6 +562,6 @@ def config_hash(cfg: RunConfig) -> str:
     data["solver"] = {k: v for k, v in data.get("solver", {}).items()
                       if k == "volumetric_integration"}
     data["schedule"] = {k: v for k, v in data.get("schedule", {}).items()
-                        if k not in STEP_KEYS}
+                        if k not in STEP_KEYS + PATH_KEYS}
     text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

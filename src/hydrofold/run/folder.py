@@ -42,7 +42,7 @@ from ..structures import Structure
 from ..viz import (RESULT_FILES, FrameStyle, Scene, draw_frame, extent, frame_geometry,
                    make_gif, plot_measures, plottable_measures, value_range,
                    write_animation)
-from .config import STEP_KEYS, RunConfig, config_hash
+from .config import PATH_KEYS, STEP_KEYS, RunConfig, config_hash
 from .overrides import changed_keys
 from .report import summary_report, units_entry
 
@@ -174,7 +174,7 @@ def _may_change(key: str) -> bool:
     top, _, rest = key.partition(".")
     name = rest.split(".")[0].split("[")[0]
     return (top == "output" or (top == "solver" and name != "volumetric_integration")
-            or (top == "schedule" and name in STEP_KEYS)
+            or (top == "schedule" and name in STEP_KEYS + PATH_KEYS)
             or (top == "units" and name == "report"))
 
 
@@ -369,7 +369,8 @@ class RunFolder:
                 "n_free_dofs": dofs.n_free, "materials": materials, "regions": regions,
                 "linear_solver": _resolved_solver(solver_name),
                 "steps": [], "outputs": [], "frames": [], "measures": [],
-                "final_measures": None, "files": {}, "warnings": [], "resumed": 0}
+                "limit_points": [], "bifurcations": [], "final_measures": None, "files": {},
+                "warnings": [], "resumed": 0}
 
     def write_summary(self) -> None:
         self.summary["wall_time_s"] = self.wall_before + time.perf_counter() - self.t0
@@ -451,6 +452,26 @@ class RunFolder:
                 self.warn(f"surfaces pass through each other at {self.schedule.where(value)}"
                           + ("" if contact else
                              "; turn contact on ([contact] enabled = true)"))
+
+    def record_event(self, kind: str, value: float, step: int,
+                     displacement: np.ndarray) -> None:
+        """A limit point or bifurcation the path found (``summary.json`` ``limit_points`` /
+        ``bifurcations``): the parameter there, the step after it, and the structure's
+        measures at the interpolated displacement ``(n_nodes, dim)`` (its first number as
+        ``measure``)."""
+        entry: dict[str, Any] = {"value": float(value), "step": int(step),
+                                 "where": self.schedule.where(float(value))}
+        measures = _measures(self.structure, displacement)
+        if measures:
+            numbers = {k: v for k, v in measures.items() if isinstance(v, (int, float))
+                       and not isinstance(v, bool)}
+            if numbers:
+                name = next(iter(numbers))
+                entry["measure"] = {"name": name, "value": float(numbers[name])}
+            entry["measures"] = measures
+        key = "limit_points" if kind == "limit point" else "bifurcations"
+        self.summary.setdefault(key, []).append(entry)
+        log.info("%s at %s", kind, entry["where"])
 
     def record_step(self, geometry, st: StepState) -> None:
         """Keep a converged step for the GIF's frames between outputs (``[output]

@@ -149,7 +149,15 @@ class _Run:
         if isinstance(st, KineticStepState):
             entry.update(time=st.time, gel_volume_ratio=st.gel_volume_ratio,
                          solvent_volume=st.solvent_volume)
+        if st.stability is not None:
+            entry.update(st.stability.as_dict())
+        if st.continuation.path != "plain":
+            entry["path"] = st.continuation.path
         self.summary["steps"].append(entry)
+        for event in st.events:
+            s = self.schedule.load(event.value).load_factor
+            u = self.potential.full_vector(event.x, s).reshape(-1, self.mesh.dim)
+            self.folder.record_event(event.kind, event.value, event.step, u)
         self.folder.checkpoint(st.continuation)
         self.last = st
         self.folder.record_step(self.geometry, st)
