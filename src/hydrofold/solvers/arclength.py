@@ -342,7 +342,9 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
             fac.factor(K1)
             t1, _ = _tangent(fns, fac, x1, lam1, w, t0, None)
             cosine = _wdot(w, t1, t0)
-            if cosine < options.min_cosine and ds > ds_min:
+            # a sharp turn is cut while the step may shrink; at the smallest step it is taken
+            # (a corner of the path, e.g. where a contact closes)
+            if cosine < options.min_cosine and ds * options.cut >= ds_min:
                 turn = math.degrees(math.acos(max(-1.0, min(1.0, cosine))))
                 raise ConvergenceError(f"the tangent turned by {turn:.0f} deg in one step")
             neg1 = fac.negative
