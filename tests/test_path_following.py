@@ -15,7 +15,9 @@ from hydrofold.materials import PNIPAMGel
 from hydrofold.materials.swelling import bistable_range, free_swelling_stretches
 from hydrofold.mesh import box
 from hydrofold.model import Clamp, Model
-from hydrofold.run import RunFileError, config_from_dict, load_config, run
+from hydrofold.analysis.shapes import measure
+from hydrofold.run import (RunFileError, build_structure, config_from_dict, load_config,
+                           newton_options, resolve_run_file, run, schedule)
 from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
                                simulate)
 from hydrofold.solvers.arclength import ArcLengthOptions, PathFunctions, arclength
@@ -261,3 +263,75 @@ def test_run_file_path_is_validated_in_one_line():
                           "schedule": {"path": "newton"}}, source="x.toml")
     assert info.value.field == "schedule.path"
     assert "\n" not in str(info.value) and "arclength" in str(info.value)
+
+
+# ---------------------------------------------------------------------------------------------
+# heart-gravity with four times the example's gravity: the lobes, held down, snap over at a
+# limit point (281.0 K at smoke size, 281.2 K full) that plain continuation in temperature
+# cannot pass; the path turns back up to a second fold near 294.8 K and comes down again on
+# the snapped-over branch. The stop (280.5 K) lies just below the first fold. Slow: 30-60 s
+# at either size on a loaded 2-core machine.
+
+HEART_OUTPUTS = [296.0, 292.0, 288.0, 285.0]
+
+
+def _heart(smoke, stop, path="auto"):
+    overrides = {"structure.gravity": 4 * 5e-5, "schedule.stop": stop, "schedule.path": path,
+                 "schedule.outputs": HEART_OUTPUTS}
+    cfg = load_config(resolve_run_file("heart-gravity"), overrides)
+    structure = build_structure(cfg, smoke=smoke)
+    return structure, schedule(cfg, structure), newton_options(cfg)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("smoke", [True, False], ids=["smoke", "full"])
+def test_heart_gravity_snaps_over_its_limit_point(smoke):
+    stop = 280.5
+    structure, sched, newton = _heart(smoke, stop)
+    res = simulate(structure.model, sched, newton)
+    assert res.steps[-1].record.value == stop
+    assert res.steps[-1].continuation.path == "arclength"
+    rotation = [measure(structure, st.displacement, False)["end_rotation_deg"]
+                for st in res.steps]
+    limits = res.limit_points
+    assert len(limits) >= 2
+    first, second = limits[0], limits[1]
+    assert stop < first.value < 282.0 and second.value > first.value + 10.0
+    k1 = next(i for i, st in enumerate(res.steps) if first in st.events)
+    assert not res.steps[k1].stability.stable
+    # plain continuation fails right there
+    with pytest.raises(ConvergenceError, match="fell below the minimum") as info:
+        simulate(structure.model, replace(sched, path="plain"), newton)
+    assert info.value.value == pytest.approx(first.value, abs=0.5)
+    # 288 K is landed on three times: before the snap, on the unstable branch, after it;
+    # the lobes turn further each time, the first and last states stable
+    at288 = [i for i, st in enumerate(res.steps) if st.record.output and st.record.value == 288.0]
+    assert len(at288) == 3
+    turns = [rotation[i] for i in at288]
+    assert turns[0] < turns[1] < turns[2] and turns[2] > turns[0] + 90.0
+    assert res.steps[at288[0]].stability.stable and res.steps[at288[2]].stability.stable
+    assert not res.steps[at288[1]].stability.stable
+    final = res.steps[-1]
+    assert rotation[-1] > rotation[k1] + 90.0
+    # (full size: below 281.7 K the symmetric snapped-over branch has lost stability to a
+    # pair of modes of the two lobes: reported as a bifurcation)
+    assert final.stability.stable or res.bifurcations
+    for i in at288 + [len(res.steps) - 1]:
+        shape = measure(structure, res.steps[i].displacement)
+        assert not shape["intersecting"] and shape["min_surface_distance"] > 0
+    # the snapped-over branch is a stable branch: plain continuation cooling from its point
+    # at 288 K lands on the same shape at 285 K as the arc-length path wrote there
+    after = [st for st in res.steps[at288[2]:] if st.record.output and st.record.value == 285.0]
+    assert len(after) == 1 and after[0].stability.stable
+    back = Schedule("temperature", 288.0, 285.0, steps=sched.steps, path="plain",
+                    stability=False)
+    x288 = res.steps[at288[2]].continuation.x
+    state = ContinuationState.start(x288, 288.0, 285.0, (), back.steps)
+    cooled = simulate(structure.model, back, newton, state=state)
+    # (to 1e-4, not the Newton tolerance: the contact barrier's stiffness adapts between
+    # solves (``begin_solve``), so the potential itself depends a little on the path taken;
+    # measured 2.3e-5 at smoke size, nearly a rigid shift on the floor)
+    u_arc = after[0].displacement
+    assert np.abs(cooled.steps[-1].displacement - u_arc).max() <= 1e-4 * np.abs(u_arc).max()
+    assert measure(structure, cooled.steps[-1].displacement, False)["end_rotation_deg"] == \
+        pytest.approx(measure(structure, u_arc, False)["end_rotation_deg"], abs=0.01)

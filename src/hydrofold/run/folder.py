@@ -398,7 +398,17 @@ class RunFolder:
         self.writer = XdmfSeriesWriter.resume(self.out, self.mesh, SERIES)
 
     def time(self, value: float) -> float:
-        """The series time of a parameter value: its distance from the start (increasing)."""
+        """The series time of a parameter value: its distance from the start (increasing).
+        On a path that has turned back (arc length through a limit point) the distance
+        travelled along the parameter instead, summed over the converged steps up to the
+        latest (``value`` is the latest step's), so that the series and the GIF's steps stay
+        in path order."""
+        steps = self.summary.get("steps") or ()
+        values = [s["value"] for s in steps]
+        if len(values) >= 3 and values[-1] == value:
+            diffs = np.diff(values)
+            if np.any(diffs > 0) and np.any(diffs < 0):
+                return float(np.sum(np.abs(diffs)) + abs(values[0] - self.schedule.start))
         return abs(value - self.schedule.start)
 
     # ------------------------------------------------------------- per step

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
@@ -323,6 +324,7 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         if on_step is not None:
             on_step(st)
 
+    first_stability = None
     if state is None:
         x0 = np.zeros(potential.n_free)
         try:
@@ -332,9 +334,10 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
                                    value=schedule.start) from None
         state = ContinuationState.start(first.x, schedule.start, schedule.stop,
                                         schedule.outputs, schedule.steps)
+        first_stability = (_stability_or_none(solver, schedule, state) if schedule.stability
+                           else None)
         record(StepRecord(0, float(schedule.start), first.iterations, first.energy,
-                          first.residual_norm, True), state,
-               _stability_or_none(solver, schedule, state) if schedule.stability else None)
+                          first.residual_norm, True), state, first_stability)
     elif state.x.shape != (potential.n_free,):
         raise ConfigError("state", f"the continuation state has {state.x.size} unknowns; "
                           f"the model has {potential.n_free}")
@@ -358,6 +361,10 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
     if state.path != "arclength" and schedule.path != "arclength":
         last = state
         stable_before = None
+        # the lowest tangent eigenvalue where the path began: the scale against which a
+        # limit point's vanishing eigenvalue is judged
+        lowest = (min(first_stability.eigenvalues) if first_stability is not None
+                  and first_stability.eigenvalues else None)
         try:
             for done in continuation(step, state, schedule.start, schedule.stop,
                                      schedule.steps, on_attempt):
@@ -373,11 +380,13 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
                                         done.record.index),)
                 if stab is not None:
                     stable_before = stab.stable
+                    if lowest is None and stab.eigenvalues:
+                        lowest = min(stab.eigenvalues)
                 record(done.record, done.state, stab, events)
             state = None
         except ConvergenceError as exc:
             if schedule.path == "plain" or not _at_limit_point(solver, schedule, last,
-                                                               sizes[1]):
+                                                               sizes[1], lowest):
                 raise
             log.info("plain continuation failed at %s (%s): a limit point; switching to arc "
                      "length", schedule.where(last.value), exc.reason)
@@ -408,17 +417,23 @@ def _stability_or_none(solver: Solver, schedule: Schedule,
 
 
 def _at_limit_point(solver: Solver, schedule: Schedule, state: ContinuationState,
-                    min_step: float) -> bool:
+                    min_step: float, lowest: float | None = None) -> bool:
     """Whether the plain path that failed after ``state`` stands at a limit point: the
-    exact tangent there has a negative eigenvalue, or its lowest eigenvalue falls from the
-    state before and, extrapolated linearly in the parameter, reaches zero within
+    exact tangent there has a negative eigenvalue, or its lowest eigenvalue has fallen below
+    1/20 of ``lowest`` (the lowest where the path began; measured on heart-gravity with 4x
+    gravity: 2.7e-7 at the failure against 3.3e-6 eight kelvin before, the pair of the two
+    lobes' modes, while the next ones stayed at 2e-5-1e-4), or it falls from the state before
+    and, extrapolated linearly in the parameter, reaches zero within
     ``max(20 |last step|, 50 min_step)`` (near a fold it vanishes like the square root of
     the distance, so the linear extrapolation overestimates that distance by a factor of 2-20
     at the step sizes where plain continuation gives up)."""
     now = _stability_or_none(solver, schedule, state)
     if now is None or not now.eigenvalues:
         return False
-    if not now.stable:
+    e1 = min(now.eigenvalues)
+    log.info("lowest tangent eigenvalue %.3g at the failure (%.3g where the path began)", e1,
+             math.nan if lowest is None else lowest)
+    if not now.stable or (lowest is not None and lowest > 0 and e1 <= 0.05 * lowest):
         return True
     if state.previous_x is None:
         return False
@@ -426,7 +441,7 @@ def _at_limit_point(solver: Solver, schedule: Schedule, state: ContinuationState
                                                           x=state.previous_x))
     if before is None or not before.eigenvalues:
         return False
-    e1, e0 = min(now.eigenvalues), min(before.eigenvalues)
+    e0 = min(before.eigenvalues)
     dv = abs(state.value - state.previous_value)
     if not e1 < e0:
         return False
