@@ -96,8 +96,9 @@ class StepState:
     load_factor: float
     displacement: np.ndarray
     continuation: ContinuationState
-    stability: Stability | None = None
-    events: tuple[PathEvent, ...] = ()
+    # keyword-only: subclasses (the kinetic step state) add positional fields after these
+    stability: Stability | None = field(default=None, kw_only=True)
+    events: tuple[PathEvent, ...] = field(default=(), kw_only=True)
 
 
 @dataclass
@@ -316,7 +317,8 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
                events: tuple[PathEvent, ...] = ()):
         load = schedule.load(rec.value)
         u = potential.full_vector(cstate.x, load.load_factor).reshape(-1, potential.dim)
-        st = StepState(rec, load.temperature, load.load_factor, u, cstate, stability, events)
+        st = StepState(rec, load.temperature, load.load_factor, u, cstate,
+                       stability=stability, events=events)
         result.steps.append(st)
         result.events.extend(events)
         if rec.output:
