@@ -320,7 +320,8 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
         steps += 1
         if steps > options.max_steps:
             raise ConvergenceError(f"the path did not reach {stop:g} in {options.max_steps} "
-                                   "arc-length steps", step=state.index + 1, value=lam)
+                                   "arc-length steps", step=state.index + 1,
+                                   value=state.value)
         x0, lam0, t0 = state.x, state.value, state.tangent
         p0 = np.append(x0, lam0)
         x_pred, lam_pred = x0 + ds * t0[:-1], lam0 + ds * t0[-1]
