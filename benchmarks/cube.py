@@ -135,6 +135,7 @@ class Pardiso:
             ps.free_memory(everything=True)
         times["factorization"].append(t1 - t0)
         times["back_substitution"].append(t2 - t1)
+        times["back_substitutions"] += 1
         return np.ravel(x)
 
 
@@ -148,6 +149,7 @@ class ScipySpsolve:
         x = spla.spsolve(sp.csc_matrix(K_csr), b)
         times["factorization"].append(time.perf_counter() - t0)
         times["back_substitution"].append(0.0)
+        times["back_substitutions"] += 1
         return np.ravel(x)
 
 
@@ -159,7 +161,8 @@ class HydrofoldCube:
 
     code = "hydrofold"
 
-    def __init__(self, n: int, mesh_out: str | None = None, solver: str = "hydrofold"):
+    def __init__(self, n: int, mesh_out: str | None = None, solver: str = "hydrofold",
+                 method: str = "auto"):
         from hydrofold.materials import NeoHookean
         from hydrofold.mesh import box
         from hydrofold.model import Clamp, Model, Prescribed
@@ -172,7 +175,8 @@ class HydrofoldCube:
         model = Model(self.mesh, {"all": NeoHookean(E, nu)},
                       [Clamp("xmin"), Prescribed("xmax", 0, U_END)])
         self.system = build_potential(model)
-        self.solver = Solver(self.system, NewtonOptions(tangent="exact", rtol=RTOL), "pardiso")
+        self.solver = Solver(self.system, NewtonOptions(tangent="exact", rtol=RTOL,
+                                                        linear_method=method), "pardiso")
         self.free = self.system.free_dofs
         self.n_free = self.system.n_free
         self.s = 0.0
@@ -180,7 +184,8 @@ class HydrofoldCube:
         self.extra_times: dict = {"predictor": []}
         self.material_path = ("NeoHookean (JAX AD in the invariants, chain rule and "
                               "contraction in numba)")
-        self.linear_solver = "hydrofold PardisoSolver (pypardiso mtype=2, upper CSR)"
+        self.linear_solver = (f"hydrofold {self.solver.linear.name} (pypardiso mtype=2, "
+                              f"upper CSR; linear_method {method})")
         self.pardiso = None
         if solver == "pardiso-spd":
             self.pardiso = Pardiso(2, reuse=True)
@@ -193,9 +198,12 @@ class HydrofoldCube:
         g, K = self.system.gradient_and_tangent(u, _load(TEMPERATURE, 0.0), False, "upper")
         self.system.tangent_action(u, TEMPERATURE, u)
         self.system.energy(u, TEMPERATURE)
-        self.solve(K, -g[self.free], {"factorization": [], "back_substitution": []})
-        self.solver.linear.stats.factorization_s.clear()
-        self.solver.linear.stats.solve_s.clear()
+        self.solve(K, -g[self.free], {"factorization": [], "back_substitution": [],
+                                      "back_substitutions": 0, "krylov": []})
+        linear = self.solver.linear
+        # the warm-up's factorization (of another state) must not precondition the run
+        getattr(linear, "inner", linear).last = None
+        linear.stats.__init__()
 
     def assemble(self):
         """(r_f, K_ff upper CSR, r over all dofs) at the current state."""
@@ -220,14 +228,20 @@ class HydrofoldCube:
             self.s = s_new
         self.u[self.free] += dx
 
-    def solve(self, K, b, times: dict) -> np.ndarray:
+    def solve(self, K, b, times: dict, rtol: float | None = None) -> np.ndarray:
         if self.pardiso is not None:
             return self.pardiso.solve(K, b, times)
         stats = self.solver.linear.stats
-        k = len(stats.factorization_s)
-        x = self.solver.linear.solve(K, b)
-        times["factorization"].append(stats.factorization_s[k])
-        times["back_substitution"].append(stats.solve_s[k] - stats.factorization_s[k])
+        k, n_back = len(stats.factorization_s), stats.back_substitutions
+        t0 = time.perf_counter()
+        x = self.solver.linear.solve(K, b, rtol)
+        elapsed = time.perf_counter() - t0
+        times["back_substitutions"] += stats.back_substitutions - n_back
+        if len(stats.factorization_s) > k:  # a factorization (and its back substitution)
+            times["factorization"].append(stats.factorization_s[k])
+            times["back_substitution"].append(elapsed - stats.factorization_s[k])
+        else:  # preconditioned CG with the last factorization
+            times["krylov"].append(elapsed)
         return x
 
     def reaction(self) -> float:
@@ -284,7 +298,8 @@ class FelupeCube:
 
     def warm_up(self):
         r1, K = self.assemble()
-        self.solve(K, -r1, {"factorization": [], "back_substitution": []})
+        self.solve(K, -r1, {"factorization": [], "back_substitution": [],
+                            "back_substitutions": 0})
         self.extra_times["partition"].clear()
 
     def assemble(self):
@@ -310,8 +325,8 @@ class FelupeCube:
             self.s = s_new
         values[self.dof1] += dx
 
-    def solve(self, K, b, times: dict) -> np.ndarray:
-        return self.pardiso.solve(sp.csr_matrix(K), b, times)
+    def solve(self, K, b, times: dict, rtol: float | None = None) -> np.ndarray:
+        return self.pardiso.solve(sp.csr_matrix(K), b, times)  # direct: exact
 
     def reaction(self) -> float:
         return float(self._r[self.pull_x].sum())
@@ -352,7 +367,11 @@ def make_felupe_material(name: str):
 # --------------------------------------------------------------------------- one run
 def incremental_newton(cube) -> dict:
     """The 5 load steps with the same Newton for either code; returns the result record."""
-    times: dict = {"assembly": [], "solve": [], "factorization": [], "back_substitution": []}
+    # the forcing term of hydrofold's Newton (pure Python, no JAX; FElupe ignores it)
+    from hydrofold.solvers.newton import FORCING_MAX, forcing_term
+
+    times: dict = {"assembly": [], "solve": [], "factorization": [], "back_substitution": [],
+                   "krylov": [], "back_substitutions": 0}
 
     def timed_assemble():
         t0 = time.perf_counter()
@@ -360,9 +379,9 @@ def incremental_newton(cube) -> dict:
         times["assembly"].append(time.perf_counter() - t0)
         return out
 
-    def timed_solve(K, b):
+    def timed_solve(K, b, rtol=None):
         t0 = time.perf_counter()
-        x = cube.solve(K, b, times)
+        x = cube.solve(K, b, times, rtol)
         times["solve"].append(time.perf_counter() - t0)
         return x
 
@@ -374,14 +393,19 @@ def incremental_newton(cube) -> dict:
         # the predictor reuses the residual and tangent of the last equilibrium
         cube.apply(timed_solve(K, cube.predictor_rhs(s_new)), s_new)
         iterations += 1
-        reference = None
+        reference = norm_before = None
+        eta = FORCING_MAX
         for _ in range(MAX_ITERATIONS + 1):
             r_f, K = timed_assemble()
             norm = float(np.linalg.norm(r_f))
             reference = norm if reference is None else reference
             if norm <= RTOL * reference:
                 break
-            cube.apply(timed_solve(K, -r_f))
+            # hydrofold's newton asks an iterative solve for this relative residual (a
+            # direct solve is exact: FElupe's and hydrofold's "direct" ignore it)
+            eta = forcing_term(norm, norm_before, eta, RTOL * reference)
+            norm_before = norm
+            cube.apply(timed_solve(K, -r_f, eta))
             iterations += 1
         else:
             raise RuntimeError(f"{cube.code}: load step {k} did not converge in "
@@ -392,8 +416,11 @@ def incremental_newton(cube) -> dict:
             "solve_s_per_iter": float(np.median(times["solve"])),
             "factorization_s": float(np.median(times["factorization"])),
             "back_substitution_s": float(np.median(times["back_substitution"])),
-            "solver_overhead_s": float(np.median(np.subtract(np.subtract(
-                times["solve"], times["factorization"]), times["back_substitution"]))),
+            "krylov_s": float(np.median(times["krylov"])) if times["krylov"] else 0.0,
+            "krylov_solves": len(times["krylov"]),
+            "factorizations": len(times["factorization"]),
+            "back_substitutions": times["back_substitutions"],
+            "total_s": wall,
             "peak_memory_mb": peak_rss_mb(), "reaction_x": cube.reaction(),
             "n_free_dofs": cube.n_free, "wall_s": wall,
             "extra_s_per_iter": {k: float(np.median(v)) for k, v in cube.extra_times.items()
@@ -443,7 +470,7 @@ def compare_felupe(n: int, repeats: int = 5):
         cube = FelupeCube(n, None, DEFAULT_FELUPE_MATERIAL, solver)
         cube.field[0].values[:] = _stretched(cube.points)
         r1, K = cube.assemble()
-        times: dict = {"factorization": [], "back_substitution": []}
+        times: dict = {"factorization": [], "back_substitution": [], "back_substitutions": 0}
         total = _median_time(lambda: cube.solve(K, -r1, times), repeats)
         print(f"  {solver:<24} {np.median(times['factorization']):8.4f} "
               f"{np.median(times['back_substitution']):8.4f} {total:8.4f} s")
@@ -571,7 +598,8 @@ def cross_check(n: int):
 def run_worker(args) -> dict:
     """One (code, n) run in this process: build, warm up, solve, report."""
     if args.worker == "hydrofold":
-        cube = HydrofoldCube(args.n[0], args.mesh, args.hydrofold_solver)
+        cube = HydrofoldCube(args.n[0], args.mesh, args.hydrofold_solver,
+                             args.hydrofold_method)
     else:
         cube = FelupeCube(args.n[0], args.mesh, args.felupe_material, args.felupe_solver[0],
                           args.felupe_threads)
@@ -586,7 +614,8 @@ def run_worker(args) -> dict:
 def run_in_subprocess(code: str, n: int, mesh_file: str, args, felupe_solver: str) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", code, "--n", str(n),
            "--mesh", mesh_file, "--felupe-material", args.felupe_material,
-           "--felupe-solver", felupe_solver, "--hydrofold-solver", args.hydrofold_solver]
+           "--felupe-solver", felupe_solver, "--hydrofold-solver", args.hydrofold_solver,
+           "--hydrofold-method", args.hydrofold_method]
     if args.felupe_threads:
         cmd.append("--felupe-threads")
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -622,22 +651,25 @@ def check_agreement(results: list[dict]) -> list[str]:
 
 
 def print_table(results: list[dict]):
-    fmt = "{:<28}{:>4}{:>10}{:>7}{:>14}{:>12}{:>10}{:>10}{:>14}{:>9}"
-    print(fmt.format("code (solver)", "n", "free dofs", "iters", "assembly/it s", "solve/it s",
-                     "factor s", "peak MiB", "reaction_x", "wall s"))
+    fmt = "{:<28}{:>4}{:>10}{:>7}{:>8}{:>14}{:>12}{:>10}{:>10}{:>14}{:>10}"
+    print(fmt.format("code (solver)", "n", "free dofs", "iters", "factor", "assembly/it s",
+                     "solve/it s", "factor s", "peak MiB", "reaction_x", "total s"))
     for r in results:
         label = r["code"] if r["code"] == "hydrofold" else f"felupe ({r['linear_solver']})"
         print(fmt.format(label, r["n"], r["n_free_dofs"], r["newton_iterations"],
+                         r["factorizations"],
                          f"{r['assembly_s_per_iter']:.4f}", f"{r['solve_s_per_iter']:.4f}",
                          f"{r['factorization_s']:.4f}", f"{r['peak_memory_mb']:.0f}",
-                         f"{r['reaction_x']:.8f}", f"{r['wall_s']:.1f}"))
+                         f"{r['reaction_x']:.8f}", f"{r['total_s']:.2f}"))
     print()
     for r in results:
         extra = ", ".join(f"{k} {v:.4f} s" for k, v in r["extra_s_per_iter"].items())
         print(f"{r['code']:<10} n = {r['n']}: {r['material_path']}; {r['linear_solver']}; "
-              f"back substitution {r['back_substitution_s']:.4f} s, other solver overhead "
-              f"{r['solver_overhead_s']:.4f} s, {extra}")
-    print("\nratios of the medians per iteration (total = assembly + solve):")
+              f"back substitution {r['back_substitution_s']:.4f} s, "
+              f"{r['factorizations']} factorizations, {r['back_substitutions']} back "
+              f"substitutions, {r['krylov_solves']} Krylov solves of {r['krylov_s']:.4f} s, "
+              f"{extra}")
+    print("\nratios of the medians per iteration (assembly + solve) and of the totals:")
     by_n: dict = {}
     for r in results:
         by_n.setdefault(r["n"], []).append(r)
@@ -647,9 +679,10 @@ def print_table(results: list[dict]):
         print(f"  n = {n}: hydrofold assembly / hydrofold solve = {a_h / s_h:.3f}")
         for f in (r for r in runs if r["code"] == "felupe"):
             a_f, s_f = f["assembly_s_per_iter"], f["solve_s_per_iter"]
-            print(f"          felupe ({f['linear_solver']}) total / hydrofold total = "
+            print(f"          felupe ({f['linear_solver']}) per iteration / hydrofold = "
                   f"{(a_f + s_f) / (a_h + s_h):.3f} (assembly {a_f / a_h:.2f}, "
-                  f"solve {s_f / s_h:.2f})")
+                  f"solve {s_f / s_h:.2f}); total_s / hydrofold total_s = "
+                  f"{f['total_s'] / h['total_s']:.2f}")
 
 
 def main(argv=None) -> int:
@@ -664,6 +697,9 @@ def main(argv=None) -> int:
     parser.add_argument("--hydrofold-solver", default="hydrofold",
                         choices=["hydrofold", "pardiso-spd"],
                         help="hydrofold's PardisoSolver, or FElupe's pardiso-spd (a what-if)")
+    parser.add_argument("--hydrofold-method", default="auto",
+                        choices=["auto", "direct", "krylov"],
+                        help="hydrofold's [solver] linear_method (Newton-Krylov or not)")
     parser.add_argument("--felupe-threads", action="store_true",
                         help="FElupe's threaded assembly (parallel=True)")
     parser.add_argument("--compare-felupe", action="store_true",

@@ -104,7 +104,8 @@ class Solver:
         self.potential = potential
         self.options = newton_options
         self.linear = make_linear_solver(linear_solver, potential.mesh.points,
-                                         potential.free_dofs, potential.dim)
+                                         potential.free_dofs, potential.dim,
+                                         newton_options.linear_method)
         self.on_iteration: Callable[[int, float], None] | None = None
         self.total_iterations = 0
 

@@ -11,6 +11,14 @@ amg        pyamg smoothed aggregation (rigid-body modes) + CG             full
 ``"auto"`` picks pardiso where pypardiso imports (x86-64), else superlu. Every solver raises
 :class:`NotPositiveDefinite` when the matrix is detected to be indefinite, so that Newton can
 fall back to a projected tangent.
+
+Every solver also hands out its factorization (:meth:`factorize` returns a
+:class:`Factorization`, the last one is kept as ``last``) so that further right-hand sides cost
+one back substitution (PARDISO phase 33 alone, SuperLU's ``lu.solve``, one AMG V-cycle as a
+preconditioner). :class:`KrylovSolver` wraps a solver so that a Newton system is solved by
+preconditioned CG with the last factorization of an earlier tangent, refactorizing only when CG
+needs more than ``max_iterations`` iterations or finds non-positive curvature
+(docs/engine.md, "Linear solvers").
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,6 +37,7 @@ from ..errors import ConfigError
 log = logging.getLogger(__name__)
 
 SOLVERS = ("auto", "pardiso", "superlu", "amg")
+METHODS = ("auto", "direct", "krylov")
 
 
 class NotPositiveDefinite(RuntimeError):
@@ -36,10 +46,62 @@ class NotPositiveDefinite(RuntimeError):
 
 @dataclass
 class SolveStats:
+    """What a linear solver did.
+
+    factorizations : numerical factorizations (an AMG hierarchy set-up counts as one).
+    back_substitutions : solves with an existing factorization (phase 33, ``lu.solve``, one
+        AMG V-cycle or CG solve), preconditioner applications of :class:`KrylovSolver`
+        included.
+    krylov_solves : Newton systems solved by preconditioned CG without a new factorization.
+    krylov_iterations : CG iterations of every Krylov attempt (also the failed ones).
+    refactorizations : attempts that gave up on CG and factorized, by reason.
+    factorization_s, solve_s : seconds of every factorization and of every direct solve
+        (factorization + back substitution); iterations: AMG-CG iterations per solve.
+    """
+
     factorizations: int = 0
+    back_substitutions: int = 0
+    krylov_solves: int = 0
+    krylov_iterations: list = field(default_factory=list)
+    refactorizations: dict = field(default_factory=dict)
     factorization_s: list = field(default_factory=list)
     solve_s: list = field(default_factory=list)
     iterations: list = field(default_factory=list)
+
+
+class Factorization:
+    """A factorization of ``matrix`` (in its solver's storage) that solves further right-hand
+    sides: ``solve(b)`` (exact up to round-off; AMG: CG to its tolerance) and
+    ``precondition(b)`` (an approximate inverse for a Krylov method: the same back
+    substitution for the direct solvers, one V-cycle for AMG). A solver keeping one handle
+    (PARDISO) holds one factorization at a time: an older object is then ``stale``."""
+
+    def __init__(self, solver, matrix: sp.csr_matrix, solve_fn: Callable,
+                 precondition_fn: Callable | None = None):
+        self.solver = solver
+        self.matrix = matrix
+        self.shape = matrix.shape
+        self._solve = solve_fn
+        self._precondition = precondition_fn or solve_fn
+        self.generation = getattr(solver, "_generation", 0)
+
+    @property
+    def stale(self) -> bool:
+        return self.generation != getattr(self.solver, "_generation", 0)
+
+    def _check(self):
+        if self.stale:
+            raise RuntimeError("this factorization was replaced by a newer one of its solver")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        self._check()
+        self.solver.stats.back_substitutions += 1
+        return self._solve(b)
+
+    def precondition(self, b: np.ndarray) -> np.ndarray:
+        self._check()
+        self.solver.stats.back_substitutions += 1
+        return self._precondition(b)
 
 
 def pardiso_available() -> bool:
@@ -70,6 +132,8 @@ class PardisoSolver:
         # (pypardiso's set_iparm(1, 2) would mean "user values" and leave iparm(2) = 0: AMD,
         # a worse ordering: 2-3x slower factorizations of 3D meshes)
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self._generation = 0
+        self.last: Factorization | None = None
         self.stats = SolveStats()
 
     def _same_pattern(self, K) -> bool:
@@ -79,32 +143,44 @@ class PardisoSolver:
         return (indptr.shape == K.indptr.shape and indices.shape == K.indices.shape
                 and np.array_equal(indptr, K.indptr) and np.array_equal(indices, K.indices))
 
-    def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+    def factorize(self, K: sp.csr_matrix) -> Factorization:
+        """Factorize the upper-triangle CSR ``K`` (phase 12, or 22 on the pattern before)."""
         ps = self._ps
         K = sp.csr_matrix(K)
         K.sort_indices()
         ps._check_A(K)
-        rhs = ps._check_b(K, np.asarray(b, dtype=float))
         t0 = time.perf_counter()
+        self._generation += 1  # the handle's factor is overwritten, whatever the outcome
         try:
             ps.set_phase(22 if self._same_pattern(K) else 12)
-            ps._call_pardiso(K, np.zeros_like(rhs))
+            ps._call_pardiso(K, np.zeros(K.shape[0]))
         except self._errors as exc:
             self._pattern = None
+            self.last = None
             ps.free_memory(everything=True)
             if "-4" in str(exc) or "zero pivot" in str(exc).lower():
                 raise NotPositiveDefinite(str(exc)) from None
             raise
         self._pattern = (K.indptr.copy(), K.indices.copy())
-        t1 = time.perf_counter()
-        ps.set_phase(33)
-        x = ps._call_pardiso(K, rhs)
-        t2 = time.perf_counter()
         self.stats.factorizations += 1
-        self.stats.factorization_s.append(t1 - t0)
-        self.stats.solve_s.append(t2 - t0)
-        if not np.all(np.isfinite(x)):
-            raise NotPositiveDefinite("PARDISO returned a non-finite solution")
+        self.stats.factorization_s.append(time.perf_counter() - t0)
+
+        def back_substitute(b):
+            ps.set_phase(33)
+            x = ps._call_pardiso(K, ps._check_b(K, np.asarray(b, dtype=float)))
+            if not np.all(np.isfinite(x)):
+                raise NotPositiveDefinite("PARDISO returned a non-finite solution")
+            return x
+
+        self.last = Factorization(self, K, back_substitute)
+        return self.last
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
+              ) -> np.ndarray:
+        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
+        t0 = time.perf_counter()
+        x = self.factorize(K).solve(b)
+        self.stats.solve_s.append(time.perf_counter() - t0)
         return x
 
     def __del__(self):
@@ -124,23 +200,30 @@ class SuperLUSolver:
 
     def __init__(self):
         self.stats = SolveStats()
+        self.last: Factorization | None = None
 
-    def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+    def factorize(self, K: sp.csr_matrix) -> Factorization:
         t0 = time.perf_counter()
+        self.last = None
         try:
             lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                            options={"SymmetricMode": True})
         except RuntimeError as exc:  # exactly singular
             raise NotPositiveDefinite(str(exc)) from None
-        t1 = time.perf_counter()
         pivots = lu.U.diagonal()
         if np.any(pivots <= 0.0) or not np.all(np.isfinite(pivots)):
             raise NotPositiveDefinite(f"{int(np.sum(pivots <= 0))} non-positive pivots")
-        x = lu.solve(b)
-        t2 = time.perf_counter()
         self.stats.factorizations += 1
-        self.stats.factorization_s.append(t1 - t0)
-        self.stats.solve_s.append(t2 - t0)
+        self.stats.factorization_s.append(time.perf_counter() - t0)
+        self.last = Factorization(self, sp.csr_matrix(K), lu.solve)
+        return self.last
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
+              ) -> np.ndarray:
+        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
+        t0 = time.perf_counter()
+        x = self.factorize(K).solve(b)
+        self.stats.solve_s.append(time.perf_counter() - t0)
         return x
 
 
@@ -159,6 +242,7 @@ class AMGSolver:
         self.rtol = rtol
         self.maxiter = maxiter
         self.stats = SolveStats()
+        self.last: Factorization | None = None
 
     def _near_null(self, n: int) -> np.ndarray | None:
         if self.coordinates is None or self.free_dofs is None:
@@ -171,26 +255,41 @@ class AMGSolver:
             modes = rigid_body_modes_2d(X)
         return modes[self.free_dofs]
 
-    def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+    def factorize(self, K: sp.csr_matrix) -> Factorization:
+        """The smoothed-aggregation hierarchy of ``K``: ``solve`` runs CG to ``rtol`` with it,
+        ``precondition`` applies one V-cycle."""
         import pyamg  # noqa: PLC0415 (loaded on first use: most runs never need it)
 
         K = sp.csr_matrix(K)
         t0 = time.perf_counter()
-        B = self._near_null(K.shape[0])
-        ml = pyamg.smoothed_aggregation_solver(K, B=B, symmetry="symmetric",
-                                               strength="symmetric", max_coarse=500)
-        t1 = time.perf_counter()
-        residuals: list[float] = []
-        x = ml.solve(b, tol=self.rtol, accel="cg", maxiter=self.maxiter, residuals=residuals)
-        t2 = time.perf_counter()
+        ml = pyamg.smoothed_aggregation_solver(K, B=self._near_null(K.shape[0]),
+                                               symmetry="symmetric", strength="symmetric",
+                                               max_coarse=500)
         self.stats.factorizations += 1
-        self.stats.factorization_s.append(t1 - t0)
-        self.stats.solve_s.append(t2 - t0)
-        self.stats.iterations.append(len(residuals))
-        if not np.all(np.isfinite(x)) or float(x @ (K @ x)) <= 0.0:
-            raise NotPositiveDefinite("CG found non-positive curvature")
-        if residuals and residuals[-1] > 1e3 * self.rtol * max(residuals[0], 1e-300):
-            log.warning("AMG-CG stopped at relative residual %.2e", residuals[-1] / residuals[0])
+        self.stats.factorization_s.append(time.perf_counter() - t0)
+        cycle = ml.aspreconditioner(cycle="V")
+
+        def cg(b):
+            residuals: list[float] = []
+            x = ml.solve(b, tol=self.rtol, accel="cg", maxiter=self.maxiter,
+                         residuals=residuals)
+            self.stats.iterations.append(len(residuals))
+            if not np.all(np.isfinite(x)) or float(x @ (K @ x)) <= 0.0:
+                raise NotPositiveDefinite("CG found non-positive curvature")
+            if residuals and residuals[-1] > 1e3 * self.rtol * max(residuals[0], 1e-300):
+                log.warning("AMG-CG stopped at relative residual %.2e",
+                            residuals[-1] / residuals[0])
+            return x
+
+        self.last = Factorization(self, K, cg, lambda b: cycle @ np.asarray(b, float))
+        return self.last
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
+              ) -> np.ndarray:
+        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
+        t0 = time.perf_counter()
+        x = self.factorize(K).solve(b)
+        self.stats.solve_s.append(time.perf_counter() - t0)
         return x
 
 
@@ -218,21 +317,136 @@ def rigid_body_modes_2d(X: np.ndarray) -> np.ndarray:
     return B.reshape(n * 2, 3)
 
 
-def make_linear_solver(name="auto", coordinates=None, free_dofs=None, dim: int = 3):
-    """A linear solver by name (see the module table); a solver object made before is
-    returned as it is (reused: a new PARDISO handle locates MKL, 1-2 s)."""
+def symmetric_matvec(K: sp.csr_matrix, storage: str) -> Callable[[np.ndarray], np.ndarray]:
+    """x -> K x of the symmetric matrix stored as ``K`` (``"upper"``: its upper triangle)."""
+    if storage != "upper":
+        return lambda x: K @ x
+    diagonal = K.diagonal()
+    return lambda x: K @ x + K.T @ x - diagonal * x
+
+
+def preconditioned_cg(matvec: Callable, b: np.ndarray, precondition: Callable, rtol: float,
+                      max_iterations: int) -> tuple[np.ndarray | None, int, str]:
+    """Preconditioned conjugate gradients from x = 0 until ``||b - K x|| <= rtol ||b||``.
+
+    Returns (x, iterations, "") on success, else (None, iterations, reason) with reason
+    ``"curvature"`` (p.K p <= 0: K is not positive definite along a search direction, so CG's
+    answer would not be a Newton step on a convex model) or ``"iterations"``. The residual is
+    the recursively updated one; its drift from ``b - K x`` is far below the tolerances used
+    here (a few tens of iterations)."""
+    b = np.asarray(b, dtype=float)
+    b_norm = float(np.linalg.norm(b))
+    x = np.zeros_like(b)
+    if b_norm == 0.0:
+        return x, 0, ""
+    r = b.copy()
+    z = precondition(r)
+    p = z.copy()
+    rz = float(r @ z)
+    for it in range(1, max_iterations + 1):
+        Kp = matvec(p)
+        curvature = float(p @ Kp)
+        if not curvature > 0.0 or not np.isfinite(curvature):
+            return None, it, "curvature"
+        alpha = rz / curvature
+        x += alpha * p
+        r -= alpha * Kp
+        if float(np.linalg.norm(r)) <= rtol * b_norm:
+            return x, it, ""
+        z = precondition(r)
+        rz_new = float(r @ z)
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return None, max_iterations, "iterations"
+
+
+class KrylovSolver:
+    """Newton-Krylov: solve K x = b by conjugate gradients preconditioned with the last
+    factorization the wrapped solver made (of an earlier tangent), and factorize K itself only
+    when CG needs more than ``max_iterations`` iterations or meets non-positive curvature (an
+    indefinite exact tangent: the factorization then raises :class:`NotPositiveDefinite`, as
+    the direct solve would, and Newton falls back to the projected tangent).
+
+    A preconditioned iteration costs one back substitution and one product with K, so CG wins
+    while ``max_iterations`` such iterations cost less than one factorization; the default
+    thresholds come from the measurements in docs/engine.md ("Linear solvers"). CG stops at
+    ``||b - K x|| <= rtol ||b||``: an inexact Newton step whose error (1e-6 of the step by
+    default) is far below what the next Newton iteration removes, so the converged states
+    equal the direct ones to the Newton tolerance."""
+
+    def __init__(self, inner, rtol: float = 1e-6, max_iterations: int = 10):
+        self.inner = inner
+        self.name = f"{inner.name}+krylov"
+        self.storage = inner.storage
+        self.stats = inner.stats
+        self.rtol = rtol
+        self.max_iterations = max_iterations
+
+    @property
+    def last(self) -> Factorization | None:
+        return self.inner.last
+
+    def factorize(self, K: sp.csr_matrix) -> Factorization:
+        return self.inner.factorize(K)
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
+              ) -> np.ndarray:
+        """K x = b to the relative residual ``rtol`` (None: the solver's own) by CG, or by a
+        new factorization (then exactly)."""
+        t0 = time.perf_counter()
+        fact = self.inner.last
+        reason = "first"
+        if fact is not None and not fact.stale and fact.shape == K.shape:
+            x, its, reason = preconditioned_cg(symmetric_matvec(sp.csr_matrix(K), self.storage),
+                                               b, fact.precondition,
+                                               self.rtol if rtol is None else rtol,
+                                               self.max_iterations)
+            self.stats.krylov_iterations.append(its)
+            if x is not None:
+                self.stats.krylov_solves += 1
+                return x
+            log.debug("Krylov solve gave up after %d iterations (%s): refactorizing", its,
+                      reason)
+        self.stats.refactorizations[reason] = self.stats.refactorizations.get(reason, 0) + 1
+        x = self.inner.factorize(K).solve(b)
+        self.stats.solve_s.append(time.perf_counter() - t0)
+        return x
+
+
+#: "auto" uses Newton-Krylov from this many free unknowns on (docs/engine.md: where the
+#: factorization costs several back substitutions)
+KRYLOV_FROM_UNKNOWNS = 10_000
+
+
+def make_linear_solver(name="auto", coordinates=None, free_dofs=None, dim: int = 3,
+                       method: str = "direct", n_unknowns: int | None = None):
+    """A linear solver by name (see the module table), direct or wrapped in
+    :class:`KrylovSolver` (``method``: "direct", "krylov", or "auto": Krylov from
+    :data:`KRYLOV_FROM_UNKNOWNS` free unknowns on). A solver object made before is returned
+    as it is (reused: a new PARDISO handle locates MKL, 1-2 s)."""
     if not isinstance(name, str):
         return name
     if name not in SOLVERS:
         raise ConfigError("solver.linear_solver", f"unknown solver {name!r}; allowed: "
                           f"{', '.join(SOLVERS)}")
+    if method not in METHODS:
+        raise ConfigError("solver.linear_method", f"unknown method {method!r}; allowed: "
+                          f"{', '.join(METHODS)}")
     if name == "auto":
         name = "pardiso" if pardiso_available() else "superlu"
     if name == "pardiso":
         if not pardiso_available():
             raise ConfigError("solver.linear_solver", "pardiso needs pypardiso (x86-64 only); "
                               "use 'superlu' or 'amg'")
-        return PardisoSolver()
-    if name == "superlu":
-        return SuperLUSolver()
-    return AMGSolver(coordinates, free_dofs, dim)
+        solver = PardisoSolver()
+    elif name == "superlu":
+        solver = SuperLUSolver()
+    else:
+        solver = AMGSolver(coordinates, free_dofs, dim)
+    if method == "auto":
+        n = n_unknowns if n_unknowns is not None else (
+            len(free_dofs) if free_dofs is not None else 0)
+        method = "krylov" if n >= KRYLOV_FROM_UNKNOWNS else "direct"
+    if method == "krylov":
+        return KrylovSolver(solver, max_iterations=40 if name == "amg" else 10)
+    return solver

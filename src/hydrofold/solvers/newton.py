@@ -9,6 +9,11 @@ nothing of finite elements. Safeguards (docs/engine.md, "Newton"):
   the factorization reports it indefinite or the direction is not a descent direction;
 - backtracking (Armijo) line search on the total energy, started from the largest step that
   keeps the state admissible (energy finite) and, with contact, collision free (CCD cap);
+- with an iterative linear solve (Newton-Krylov), each system is solved only to the relative
+  residual of Eisenstat and Walker's second forcing term, eta_k = 0.9 (|g_k| / |g_k-1|)^2
+  within [1e-10, 0.1] and no tighter than half the Newton tolerance needs: accurate where
+  Newton converges quadratically, loose far from the solution where an exact step is wasted
+  (Eisenstat & Walker, SIAM J. Sci. Comput. 17 (1996) 16-32); direct solves ignore it;
 - converged when the residual norm is below ``atol + rtol * reference``, or when the last
   update is below ``xtol`` relative to the size of the state while the residual is within
   1e3 of the tolerance (round-off stagnation).
@@ -41,6 +46,10 @@ class NewtonOptions:
     exact_tangent_below : relative residual where "auto" switches to the exact tangent.
     armijo : sufficient-decrease constant c in E(x + a d) <= E(x) + c a g.d.
     max_backtracks : halvings of the step before the line search fails.
+    linear_method : how the Newton systems are solved: "direct" (a factorization per
+        iteration), "krylov" (conjugate gradients preconditioned by the last factorization,
+        refactorizing when CG needs more than a few iterations: ``linear.KrylovSolver``) or
+        "auto" (Krylov on large problems: ``linear.KRYLOV_FROM_UNKNOWNS``).
     """
 
     rtol: float = 1e-8
@@ -51,6 +60,7 @@ class NewtonOptions:
     exact_tangent_below: float = 1e-2
     armijo: float = 1e-4
     max_backtracks: int = 30
+    linear_method: str = "auto"
 
 
 @dataclass
@@ -81,7 +91,8 @@ def newton(x0: np.ndarray,
     gradient : x -> gradient (free dofs).
     gradient_and_tangent : (x, projected) -> (gradient, sparse tangent in the storage the
         linear solver expects).
-    linear_solve : (K, b) -> x; raises :class:`NotPositiveDefinite` on an indefinite K.
+    linear_solve : (K, b, rtol) -> x with ``|K x - b| <= rtol |b|`` (a direct solve is
+        exact); raises :class:`NotPositiveDefinite` on an indefinite K.
     max_step : (x, dx) -> largest safe fraction of dx in (0, 1] (e.g. CCD); None: 1.
     on_iteration : called with (iteration, residual norm) after each iteration.
 
@@ -99,6 +110,7 @@ def newton(x0: np.ndarray,
     ref = residual_reference
     mode = options.tangent
     last_update = np.inf
+    eta = FORCING_MAX
     for it in range(options.max_iterations + 1):
         projected = mode == "projected"
         if mode == "auto":
@@ -124,7 +136,9 @@ def newton(x0: np.ndarray,
             return NewtonResult(x, True, it, gnorm, E, history)
         if it == options.max_iterations:
             break
-        d = _direction(g, K, projected, x, gradient_and_tangent, linear_solve)
+        eta = forcing_term(gnorm, history[-2] if len(history) > 1 else None, eta, tol)
+        d = _direction(g, K, projected, x, gradient_and_tangent,
+                       lambda M, b: linear_solve(M, b, eta))
         slope = float(g @ d)
         alpha = 1.0
         if max_step is not None:
@@ -156,6 +170,22 @@ def newton(x0: np.ndarray,
         energy_scale = max(energy_scale, abs(E))
     raise ConvergenceError(f"no convergence in {options.max_iterations} iterations "
                            f"(residual {history[-1]:.3e}, tolerance {tol:.3e})")
+
+
+FORCING_MAX, FORCING_MIN, FORCING_GAMMA = 0.1, 1e-10, 0.9
+
+
+def forcing_term(gnorm: float, gnorm_before: float | None, eta_before: float, tol: float) -> float:
+    """Eisenstat-Walker forcing term (choice 2, with its safeguard against a sudden drop)."""
+    if gnorm_before is None or not gnorm_before > 0.0:
+        eta = FORCING_MAX
+    else:
+        eta = FORCING_GAMMA * (gnorm / gnorm_before) ** 2
+        if FORCING_GAMMA * eta_before**2 > 0.1:
+            eta = max(eta, FORCING_GAMMA * eta_before**2)
+    # no more accuracy than the Newton tolerance needs: |g + K d| <= tol / 2
+    eta = max(eta, 0.5 * tol / max(gnorm, 1e-300))
+    return float(min(FORCING_MAX, max(FORCING_MIN, eta)))
 
 
 def _direction(g, K, projected, x, gradient_and_tangent, linear_solve):
