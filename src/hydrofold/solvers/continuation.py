@@ -34,7 +34,12 @@ class ContinuationOptions:
     initial_step, min_step, max_step : step sizes; None: 1/8, 1/2000 and 1/4 of the range.
     grow : factor after a step that converged in at most ``easy_iterations`` iterations.
     cut : factor after a failed step.
-    predictor : "extrapolate" (linear, from the last two states) or "previous".
+    target_iterations : when set, every converged step rescales the next by
+        ``target_iterations / iterations``, within [cut, grow] (a step that took twice the
+        target is halved, an easy one grown), instead of the grow-after-easy rule.
+    predictor : "extrapolate" (linear, from the last two states), "tangent" (the path
+        tangent at the last state), "hermite" (quadratic: the last two states and the tangent
+        at the last) or "previous" (:func:`predictions`).
     """
 
     initial_step: float | None = None
@@ -43,7 +48,8 @@ class ContinuationOptions:
     grow: float = 1.5
     cut: float = 0.5
     easy_iterations: int = 5
-    predictor: str = "extrapolate"
+    predictor: str = "hermite"
+    target_iterations: int | None = 4
 
     def sizes(self, length: float) -> tuple[float, float, float]:
         """(initial, minimum, maximum) step for a path of ``length`` (absolute value)."""
@@ -149,12 +155,41 @@ class ContinuationStep:
 
 #: (value, last converged state, guess) -> NewtonResult; raises ConvergenceError on failure.
 SolveFn = Callable[[float, ContinuationState, np.ndarray], NewtonResult]
+#: (value, x) -> dx/dvalue along the path at a converged state (K dx = -dr/dvalue), or None.
+TangentFn = Callable[[float, np.ndarray], "np.ndarray | None"]
+
+
+def predictions(options: ContinuationOptions, state: ContinuationState, t_new: float,
+                tangent: np.ndarray | None) -> list[np.ndarray]:
+    """The guesses for the step from ``state`` to ``t_new``, best first (the last converged
+    solution is always the last).
+
+    "extrapolate": the secant through the last two states; "tangent": the path tangent at the
+    last state, x + h v; "hermite": the quadratic through the last two states with the
+    tangent at the last, x + h v + h^2 c, c = (x_prev - x + h_p v) / h_p^2 (the tangent's
+    curvature correction from the secant: what a rotation of a rolling strip needs); both fall
+    back to "extrapolate" without a tangent, and "hermite" to "tangent" without a previous
+    state."""
+    t, x = state.value, state.x
+    h = t_new - t
+    guesses = []
+    have_previous = state.previous_x is not None and state.previous_value is not None
+    if options.predictor in ("tangent", "hermite") and tangent is not None:
+        if options.predictor == "hermite" and have_previous:
+            h_p = t - state.previous_value
+            c = (state.previous_x - x + h_p * tangent) / h_p**2
+            guesses.append(x + h * tangent + h * h * c)
+        guesses.append(x + h * tangent)
+    elif options.predictor != "previous" and have_previous:
+        guesses.append(x + (h / (t - state.previous_value)) * (x - state.previous_x))
+    guesses.append(x)
+    return guesses
 
 
 def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: float,
                  options: ContinuationOptions = ContinuationOptions(),
-                 on_attempt: Callable[[float, float], None] | None = None
-                 ) -> Iterator[ContinuationStep]:
+                 on_attempt: Callable[[float, float], None] | None = None,
+                 tangent: TangentFn | None = None) -> Iterator[ContinuationStep]:
     """Follow the path from ``state`` to ``stop``, yielding every converged step.
 
     Parameters
@@ -166,6 +201,8 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
     start, stop : the whole path's range (the step-size bounds follow from it).
     options : step control.
     on_attempt : called with (value, step size) before every attempt (progress reporting).
+    tangent : the path tangent at a converged state, for the "tangent" and "hermite"
+        predictors (computed once per converged state, when such a predictor asks).
 
     Raises ConvergenceError (with the step index and value) when the step size falls below
     the minimum; every step before has been yielded.
@@ -177,17 +214,19 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
     dt = state.step
     cuts = 0  # of the step in progress
     last_error = ""
+    tangent_at: tuple[float, np.ndarray | None] | None = None  # (value, tangent) of the state
     while outs:
         t, x = state.value, state.x
         target = outs[0]
         t_new = t + direction * dt
         if direction * (t_new - target) >= -1e-9 * length:
             t_new = target
-        guesses = []
-        if options.predictor == "extrapolate" and state.previous_x is not None:
-            ratio = (t_new - t) / (t - state.previous_value)
-            guesses.append(x + ratio * (x - state.previous_x))
-        guesses.append(x)
+        v = None
+        if tangent is not None and options.predictor in ("tangent", "hermite"):
+            if tangent_at is None or tangent_at[0] != t:
+                tangent_at = (t, tangent(t, x))
+            v = tangent_at[1]
+        guesses = predictions(options, state, t_new, v)
         if on_attempt is not None:
             on_attempt(t_new, abs(t_new - t))
         res = None
@@ -210,7 +249,10 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
-        if res.iterations <= options.easy_iterations:
+        if options.target_iterations is not None:
+            factor = options.target_iterations / max(res.iterations, 1)
+            dt = max(dt_min, min(dt_max, dt * min(options.grow, max(options.cut, factor))))
+        elif res.iterations <= options.easy_iterations:
             dt = min(dt_max, dt * options.grow)
         scale = state.force_scale
         if scale is None and res.residual_history and res.residual_history[0] > 0:

@@ -166,6 +166,23 @@ class Solver:
 
         return (r(value + h) - r(value - h)) / (2.0 * h)
 
+    def path_tangent(self, schedule: Schedule, value: float, x: np.ndarray
+                     ) -> np.ndarray | None:
+        """dx/dlambda at a converged state: K dx = -d r / d lambda with the exact tangent (the
+        one Newton assembled last, so its factorization is the last one), or the projected
+        one where the exact tangent is indefinite; None where neither factorizes."""
+        pot = self.potential
+        load = schedule.load(value)
+        rhs = -self.residual_derivative(schedule, value, x)
+        u = pot.full_vector(x, load.load_factor)
+        for projected in (False, True):
+            _, K = pot.gradient_and_tangent(u, load, projected, self.linear.storage)
+            try:
+                return self.linear.solve(K, rhs)
+            except NotPositiveDefinite:
+                continue
+        return None
+
     def dirichlet_predictor(self, load: LoadState, s_old: float,
                             x_old: np.ndarray) -> tuple[np.ndarray, int]:
         """Free dofs after the linearized response to the change of the prescribed values
@@ -277,8 +294,15 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         res.iterations += extra
         return res
 
+    def tangent(value: float, x: np.ndarray) -> np.ndarray | None:
+        # prescribed values that move with the load factor: the Dirichlet predictor replaces
+        # the continuation's guess (step above), so a path tangent would be wasted
+        if schedule.parameter == "load" and np.any(potential.dofs.values):
+            return None
+        return solver.path_tangent(schedule, value, x)
+
     for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
-                             on_attempt):
+                             on_attempt, tangent):
         record(done.record, done.state)
     result.wall_time_s = time.perf_counter() - t0
     return result

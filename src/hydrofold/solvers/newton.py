@@ -165,6 +165,9 @@ def newton(x0: np.ndarray,
         if not accepted:
             raise ConvergenceError(f"line search failed after {options.max_backtracks} "
                                    f"halvings (residual {gnorm:.3e})")
+        log.debug("Newton iteration %d: residual %.3e, %s tangent, step %.3g of |dx| %.3g",
+                  it, gnorm, "projected" if projected else "exact", alpha,
+                  float(np.max(np.abs(d))))
         last_update = float(np.max(np.abs(alpha * d)))
         x, E = x_try, E_try
         energy_scale = max(energy_scale, abs(E))
