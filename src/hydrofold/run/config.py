@@ -203,7 +203,8 @@ class ScheduleSection(_Section):
     grow: Number(1.0, low_incl=True) | None = None
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
-    predictor: Literal["extrapolate", "previous"] | None = None
+    predictor: Literal["hermite", "tangent", "extrapolate", "previous"] | None = None
+    target_iterations: Integer(0) | None = None
     temperature_history: Annotated[list[Numbers(length=2)],
                                    InPairs("time", "temperature")] | None = None
     ramp_rate: Annotated[Positive, In("temperature_rate")] | None = None
@@ -231,6 +232,7 @@ class SolverSection(_Section):
     exact_tangent_below: Number(0.0, 1.0, high_incl=True) = 1e-2
     armijo: Number(0.0, 1.0) = 1e-4
     max_backtracks: Integer(1) = 30
+    linear_method: Literal["auto", "direct", "krylov"] = "auto"
     volumetric_integration: Literal["full", "reduced"] | None = None  # a Model option
 
 
@@ -540,7 +542,7 @@ def _first_line(exc: BaseException) -> str:
 #: The step-control keys of ``[schedule]`` (``ContinuationOptions``); ``--resume`` may change
 #: them, e.g. to get past a failed step.
 STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
-              "predictor")
+              "predictor", "target_iterations")
 
 
 def config_hash(cfg: RunConfig) -> str:

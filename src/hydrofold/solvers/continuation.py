@@ -249,7 +249,7 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
-        if options.target_iterations is not None:
+        if options.target_iterations:  # 0 or None: the grow-after-easy rule
             factor = options.target_iterations / max(res.iterations, 1)
             dt = max(dt_min, min(dt_max, dt * min(options.grow, max(options.cut, factor))))
         elif res.iterations <= options.easy_iterations:
