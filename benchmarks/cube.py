@@ -162,7 +162,7 @@ class HydrofoldCube:
     code = "hydrofold"
 
     def __init__(self, n: int, mesh_out: str | None = None, solver: str = "hydrofold",
-                 method: str = "auto"):
+                 method: str = "auto", linear: str = "pardiso"):
         from hydrofold.materials import NeoHookean
         from hydrofold.mesh import box
         from hydrofold.model import Clamp, Model, Prescribed
@@ -176,7 +176,7 @@ class HydrofoldCube:
                       [Clamp("xmin"), Prescribed("xmax", 0, U_END)])
         self.system = build_potential(model)
         self.solver = Solver(self.system, NewtonOptions(tangent="exact", rtol=RTOL,
-                                                        linear_method=method), "pardiso")
+                                                        linear_method=method), linear)
         self.free = self.system.free_dofs
         self.n_free = self.system.n_free
         self.s = 0.0
@@ -184,10 +184,12 @@ class HydrofoldCube:
         self.extra_times: dict = {"predictor": []}
         self.material_path = ("NeoHookean (JAX AD in the invariants, chain rule and "
                               "contraction in numba)")
-        self.linear_solver = (f"hydrofold {self.solver.linear.name} (pypardiso mtype=2, "
-                              f"upper CSR; linear_method {method})")
+        self.linear_solver = (f"hydrofold {self.solver.linear.name} "
+                              f"({self.solver.linear.storage} CSR; linear_method {method})")
+        self.storage = self.solver.linear.storage
         self.pardiso = None
         if solver == "pardiso-spd":
+            self.storage = "upper"
             self.pardiso = Pardiso(2, reuse=True)
             self.linear_solver = "pardiso-spd (the benchmark's, not hydrofold's)"
 
@@ -195,7 +197,8 @@ class HydrofoldCube:
         """Compile the JAX and numba kernels and load MKL on this mesh (not timed)."""
         rng = np.random.default_rng(0)
         u = 1e-3 * rng.standard_normal(self.system.n_dofs)
-        g, K = self.system.gradient_and_tangent(u, _load(TEMPERATURE, 0.0), False, "upper")
+        g, K = self.system.gradient_and_tangent(u, _load(TEMPERATURE, 0.0), False,
+                                                 self.storage)
         self.system.tangent_action(u, TEMPERATURE, u)
         self.system.energy(u, TEMPERATURE)
         self.solve(K, -g[self.free], {"factorization": [], "back_substitution": [],
@@ -208,7 +211,7 @@ class HydrofoldCube:
     def assemble(self):
         """(r_f, K_ff upper CSR, r over all dofs) at the current state."""
         r, K = self.system.gradient_and_tangent(self.u, _load(TEMPERATURE, self.s), False,
-                                                 "upper")
+                                                 self.storage)
         self._r = r
         return r[self.free], K
 
@@ -599,7 +602,7 @@ def run_worker(args) -> dict:
     """One (code, n) run in this process: build, warm up, solve, report."""
     if args.worker == "hydrofold":
         cube = HydrofoldCube(args.n[0], args.mesh, args.hydrofold_solver,
-                             args.hydrofold_method)
+                             args.hydrofold_method, args.hydrofold_linear)
     else:
         cube = FelupeCube(args.n[0], args.mesh, args.felupe_material, args.felupe_solver[0],
                           args.felupe_threads)
@@ -615,7 +618,8 @@ def run_in_subprocess(code: str, n: int, mesh_file: str, args, felupe_solver: st
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", code, "--n", str(n),
            "--mesh", mesh_file, "--felupe-material", args.felupe_material,
            "--felupe-solver", felupe_solver, "--hydrofold-solver", args.hydrofold_solver,
-           "--hydrofold-method", args.hydrofold_method]
+           "--hydrofold-method", args.hydrofold_method,
+           "--hydrofold-linear", args.hydrofold_linear]
     if args.felupe_threads:
         cmd.append("--felupe-threads")
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -700,6 +704,8 @@ def main(argv=None) -> int:
     parser.add_argument("--hydrofold-method", default="auto",
                         choices=["auto", "direct", "krylov"],
                         help="hydrofold's [solver] linear_method (Newton-Krylov or not)")
+    parser.add_argument("--hydrofold-linear", default="pardiso", choices=["pardiso", "amg"],
+                        help="hydrofold's [solver] linear_solver")
     parser.add_argument("--felupe-threads", action="store_true",
                         help="FElupe's threaded assembly (parallel=True)")
     parser.add_argument("--compare-felupe", action="store_true",

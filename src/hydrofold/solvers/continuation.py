@@ -1,8 +1,10 @@
 """Continuation in a load parameter with adaptive steps, its state handed back as a value.
 
-Steps are cut on failure and grown after easy steps; they land exactly on the requested output
-values. The predictor extrapolates linearly from the last two converged states (a tangent
-predictor overshoots the large rotations of the gel bilayers: ``docs/engine.md``).
+Steps are cut on failure and otherwise scaled to a target number of Newton iterations; they
+land exactly on the requested output values. The default predictor is the quadratic through
+the last two converged states with the path tangent at the last (:func:`predictions`; the
+measured choice among tangent, secant and quadratic guesses is in ``docs/engine.md``,
+"Continuation").
 
 :func:`continuation` is a generator: it yields a :class:`ContinuationStep` (the step's record
 and the :class:`ContinuationState` after it) for every converged step, before it attempts the
