@@ -83,11 +83,11 @@ class Factorization:
         self.shape = matrix.shape
         self._solve = solve_fn
         self._precondition = precondition_fn or solve_fn
-        self.generation = getattr(solver, "_generation", 0)
+        self.generation = solver._generation
 
     @property
     def stale(self) -> bool:
-        return self.generation != getattr(self.solver, "_generation", 0)
+        return self.generation != self.solver._generation
 
     def _check(self):
         if self.stale:
@@ -201,6 +201,7 @@ class SuperLUSolver:
     def __init__(self):
         self.stats = SolveStats()
         self.last: Factorization | None = None
+        self._generation = 0  # each factorization is its own object: never stale
 
     def factorize(self, K: sp.csr_matrix) -> Factorization:
         t0 = time.perf_counter()
@@ -243,6 +244,7 @@ class AMGSolver:
         self.maxiter = maxiter
         self.stats = SolveStats()
         self.last: Factorization | None = None
+        self._generation = 0  # each hierarchy is its own object: never stale
 
     def _near_null(self, n: int) -> np.ndarray | None:
         if self.coordinates is None or self.free_dofs is None:
