@@ -203,7 +203,8 @@ class ScheduleSection(_Section):
     grow: Number(1.0, low_incl=True) | None = None
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
-    predictor: Literal["extrapolate", "previous"] | None = None
+    predictor: Literal["hermite", "tangent", "extrapolate", "previous"] | None = None
+    target_iterations: Integer(0) | None = None
     path: Literal["auto", "plain", "arclength"] | None = None
     stability: bool | None = None
     temperature_history: Annotated[list[Numbers(length=2)],
@@ -233,6 +234,7 @@ class SolverSection(_Section):
     exact_tangent_below: Number(0.0, 1.0, high_incl=True) = 1e-2
     armijo: Number(0.0, 1.0) = 1e-4
     max_backtracks: Integer(1) = 30
+    linear_method: Literal["auto", "direct", "krylov"] = "auto"
     volumetric_integration: Literal["full", "reduced"] | None = None  # a Model option
 
 
@@ -542,7 +544,7 @@ def _first_line(exc: BaseException) -> str:
 #: The step-control keys of ``[schedule]`` (``ContinuationOptions``); ``--resume`` may change
 #: them, e.g. to get past a failed step.
 STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
-              "predictor")
+              "predictor", "target_iterations")
 #: How ``[schedule]`` follows its path (``Schedule.path``, ``Schedule.stability``): like the
 #: step control, ``--resume`` may change them (e.g. ``path = "arclength"`` to get past a limit
 #: point that stopped a plain run).

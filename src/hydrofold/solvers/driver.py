@@ -133,7 +133,8 @@ class Solver:
         self.potential = potential
         self.options = newton_options
         self.linear = make_linear_solver(linear_solver, potential.mesh.points,
-                                         potential.free_dofs, potential.dim)
+                                         potential.free_dofs, potential.dim,
+                                         newton_options.linear_method)
         self.on_iteration: Callable[[int, float], None] | None = None
         self.total_iterations = 0
 
@@ -243,6 +244,23 @@ class Solver:
             _, K = pot.gradient_and_tangent(pot.full_vector(x, load.load_factor), load,
                                             False, storage)
         return analyse(K, storage, k)
+
+    def path_tangent(self, schedule: Schedule, value: float, x: np.ndarray
+                     ) -> np.ndarray | None:
+        """dx/dlambda at a converged state: K dx = -d r / d lambda with the exact tangent (the
+        one Newton assembled last, so its factorization is the last one), or the projected
+        one where the exact tangent is indefinite; None where neither factorizes."""
+        pot = self.potential
+        load = schedule.load(value)
+        rhs = -self.residual_derivative(schedule, value, x)
+        u = pot.full_vector(x, load.load_factor)
+        for projected in (False, True):
+            _, K = pot.gradient_and_tangent(u, load, projected, self.linear.storage)
+            try:
+                return self.linear.solve(K, rhs)
+            except NotPositiveDefinite:
+                continue
+        return None
 
     def dirichlet_predictor(self, load: LoadState, s_old: float,
                             x_old: np.ndarray) -> tuple[np.ndarray, int]:
@@ -361,6 +379,13 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         res.iterations += extra
         return res
 
+    def tangent(value: float, x: np.ndarray) -> np.ndarray | None:
+        # prescribed values that move with the load factor: the Dirichlet predictor replaces
+        # the continuation's guess (step above), so a path tangent would be wasted
+        if schedule.parameter == "load" and np.any(potential.dofs.values):
+            return None
+        return solver.path_tangent(schedule, value, x)
+
     length = abs(schedule.stop - schedule.start)
     sizes = schedule.steps.sizes(length)
     if state.path != "arclength" and schedule.path != "arclength":
@@ -372,7 +397,7 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
                   and first_stability.eigenvalues else None)
         try:
             for done in continuation(step, state, schedule.start, schedule.stop,
-                                     schedule.steps, on_attempt):
+                                     schedule.steps, on_attempt, tangent):
                 last = done.state
                 stab = None
                 if done.record.output and schedule.stability:
