@@ -168,7 +168,7 @@ def _travel_problem(stiffness):
     return np.array([100.0]), energy, gradient, gradient_and_tangent
 
 
-def _solve(K, b):
+def _solve(K, b, rtol=None):  # a direct solve: Newton's forcing term does not apply
     return spla.spsolve(sp.csc_matrix(K), b).reshape(b.shape)
 
 

@@ -156,11 +156,18 @@ def test_gel_cube_follows_the_volume_phase_transition():
 
 
 def test_auto_switches_to_arc_length_where_plain_continuation_fails():
-    # Newton held to a few iterations cannot jump from the fold to the collapsed branch (the
-    # snap a minimizer may take with a long step): the plain path fails at the limit point,
+    # Newton held to a few iterations (and no snap allowance) cannot jump from the fold to
+    # the collapsed branch (the snap a minimizer may take with a long step): the plain path
+    # fails at the limit point,
     # and "auto" goes on from there by arc length
-    steps = ContinuationOptions(initial_step=0.5, max_step=0.5, min_step=0.01)
-    newton = NewtonOptions(rtol=1e-10, atol=1e-12, max_iterations=5)
+    # (the exact tangent throughout, the secant predictor and fixed growth: with the
+    # projected tangent far from convergence, or the Hermite predictor's longer steps, a few
+    # iterations may carry the state from the fold onto the collapsed branch, a jump a
+    # minimizer is free to make)
+    steps = ContinuationOptions(initial_step=0.5, max_step=0.5, min_step=0.01,
+                                predictor="extrapolate", target_iterations=0)
+    newton = NewtonOptions(rtol=1e-10, atol=1e-12, max_iterations=5, snap_iterations=0,
+                           tangent="exact")
     sched = Schedule("temperature", 300.0, 306.5, path="auto", steps=steps)
     res = simulate(_gel_cube(), sched, newton)
     assert res.steps[-1].record.value == 306.5
