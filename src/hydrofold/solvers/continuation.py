@@ -29,6 +29,11 @@ from .newton import NewtonResult
 log = logging.getLogger(__name__)
 
 
+#: The Newton iterations an equilibrium step aims at (the 2D bilayer 300 -> 290 K: 5.7
+#: iterations per step against 11.3 with the grow-after-easy rule, benchmarks/bilayer.py).
+DEFAULT_TARGET_ITERATIONS = 4
+
+
 @dataclass(frozen=True)
 class ContinuationOptions:
     """Step control (absolute sizes in the units of the parameter, e.g. K).
@@ -38,7 +43,9 @@ class ContinuationOptions:
     cut : factor after a failed step.
     target_iterations : when set, every converged step rescales the next by
         ``target_iterations / iterations``, within [cut, grow] (a step that took twice the
-        target is halved, an easy one grown), instead of the grow-after-easy rule.
+        target is halved, an easy one grown), instead of the grow-after-easy rule (0);
+        None: the path's default (:data:`DEFAULT_TARGET_ITERATIONS` for equilibrium paths;
+        time stepping keeps the grow-after-easy rule: see :func:`continuation`).
     predictor : "extrapolate" (linear, from the last two states), "tangent" (the path
         tangent at the last state), "hermite" (quadratic: the last two states and the tangent
         at the last) or "previous" (:func:`predictions`).
@@ -51,7 +58,7 @@ class ContinuationOptions:
     cut: float = 0.5
     easy_iterations: int = 5
     predictor: str = "hermite"
-    target_iterations: int | None = 4
+    target_iterations: int | None = None
 
     def sizes(self, length: float) -> tuple[float, float, float]:
         """(initial, minimum, maximum) step for a path of ``length`` (absolute value)."""
@@ -210,7 +217,9 @@ def predictions(options: ContinuationOptions, state: ContinuationState, t_new: f
 def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: float,
                  options: ContinuationOptions = ContinuationOptions(),
                  on_attempt: Callable[[float, float], None] | None = None,
-                 tangent: TangentFn | None = None) -> Iterator[ContinuationStep]:
+                 tangent: TangentFn | None = None,
+                 default_target: int = DEFAULT_TARGET_ITERATIONS
+                 ) -> Iterator[ContinuationStep]:
     """Follow the path from ``state`` to ``stop``, yielding every converged step.
 
     Parameters
@@ -224,6 +233,11 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
     on_attempt : called with (value, step size) before every attempt (progress reporting).
     tangent : the path tangent at a converged state, for the "tangent" and "hermite"
         predictors (computed once per converged state, when such a predictor asks).
+    default_target : the Newton iterations a step aims at where ``options.target_iterations``
+        is None (0: grow after easy steps). Time stepping passes 0: a kinetic step's Newton
+        iterations follow the contact and the hinges' diffusion, not the step size alone
+        (measured on the sequential-folding smoke: 91 steps with the grow-after-easy rule,
+        2452 aiming at 4 iterations).
 
     Raises ConvergenceError (with the step index and value) when the step size falls below
     the minimum; every step before has been yielded.
@@ -236,6 +250,8 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
     cuts = 0  # of the step in progress
     last_error = ""
     tangent_at: tuple[float, np.ndarray | None] | None = None  # (value, tangent) of the state
+    aim = (default_target if options.target_iterations is None
+           else options.target_iterations)
     while outs:
         t, x = state.value, state.x
         target = outs[0]
@@ -270,8 +286,8 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
-        if options.target_iterations:  # 0 or None: the grow-after-easy rule
-            factor = options.target_iterations / max(res.iterations, 1)
+        if aim:  # 0: the grow-after-easy rule
+            factor = aim / max(res.iterations, 1)
             dt = max(dt_min, min(dt_max, dt * min(options.grow, max(options.cut, factor))))
         elif res.iterations <= options.easy_iterations:
             dt = min(dt_max, dt * options.grow)

@@ -351,7 +351,7 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
         return problem.solve(kstep, guess, newton_options, last.force_scale, on_iteration)
 
     for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
-                             on_attempt):
+                             on_attempt, default_target=0):
         record(done.record, done.state)
     result.wall_time_s = time.perf_counter() - t0
     return result
