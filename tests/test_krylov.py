@@ -158,8 +158,9 @@ def test_hermite_predictor_is_exact_on_a_quadratic_path():
 
 
 def test_step_control_scales_steps_to_the_target_iterations():
-    """A solve whose iterations grow with the step: the steps settle where they take the
-    target, and each step is the last times target / iterations within [cut, grow]."""
+    """A solve whose iterations grow with the step: the steps settle about where they take
+    the target; a step over the target shrinks by target / iterations (at least by cut), one
+    at the target grows by grow^(1/4), one under it by grow."""
     def solve(value, last, guess):
         h = abs(value - last.value)
         return NewtonResult(guess, True, int(np.ceil(h / 0.05)), 0.0, 0.0, [1.0])
@@ -171,10 +172,24 @@ def test_step_control_scales_steps_to_the_target_iterations():
         sizes.append(done.state.step)
         if len(sizes) == 6:
             break
-    # 0.5 K takes 10 iterations: cut by 0.5 (the floor), then 0.25 -> 5 its -> x0.8, ...
+    # 0.5 K takes 10 iterations: cut by 0.5 (the floor), then 0.25 -> 5 its -> x0.8, 0.2 ->
+    # exactly 4 -> x1.5^(1/4), 0.221 -> 5 -> x0.8, ...
     assert sizes[0] == pytest.approx(0.25)
     assert sizes[1] == pytest.approx(0.2)
-    assert all(abs(s - 0.2) < 1e-12 for s in sizes[1:])  # 0.2 K takes exactly 4
+    assert sizes[2] == pytest.approx(0.2 * 1.5**0.25)
+    assert sizes[3] == pytest.approx(0.2 * 1.5**0.25 * 0.8)
+    assert all(0.15 < s < 0.25 for s in sizes[1:])  # about where a step takes 4
+
+
+def test_step_control_grows_steps_that_take_fewer_than_the_target():
+    """A solve that takes 2 iterations at any step: each step grows by grow up to max_step."""
+    def solve(value, last, guess):
+        return NewtonResult(guess, True, 2, 0.0, 0.0, [1.0])
+
+    opts = ContinuationOptions(initial_step=0.1, target_iterations=4, max_step=1.0)
+    state = ContinuationState.start(np.zeros(1), 0.0, 10.0, (), opts)
+    sizes = [done.state.step for done in continuation(solve, state, 0.0, 10.0, opts)][:6]
+    assert sizes == pytest.approx([0.15, 0.225, 0.3375, 0.50625, 0.759375, 1.0])
 
 
 @pytest.mark.slow

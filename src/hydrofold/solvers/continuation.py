@@ -287,8 +287,14 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
         if aim:  # 0: the grow-after-easy rule
-            factor = aim / max(res.iterations, 1)
-            dt = max(dt_min, min(dt_max, dt * min(options.grow, max(options.cut, factor))))
+            # a step under the aim grows, one at the aim by grow^(1/4): a converged
+            # Newton solve takes a few iterations however short the step (the box at full
+            # size sat at 4 iterations and 0.14 K steps when a step at the aim kept its
+            # size); a harder one shrinks in proportion
+            factor = (options.grow if res.iterations < aim else
+                      options.grow ** 0.25 if res.iterations == aim else
+                      max(options.cut, aim / res.iterations))
+            dt = max(dt_min, min(dt_max, dt * factor))
         elif res.iterations <= options.easy_iterations:
             dt = min(dt_max, dt * options.grow)
         scale = state.force_scale
