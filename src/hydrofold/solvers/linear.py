@@ -417,7 +417,10 @@ class KrylovSolver:
 
 #: "auto" uses Newton-Krylov from this many free unknowns on (docs/engine.md: where the
 #: factorization costs several back substitutions)
-KRYLOV_FROM_UNKNOWNS = 10_000
+#: Free unknowns from which ``linear_method = "auto"`` uses Newton-Krylov (docs/engine.md):
+#: above the box example's 32k, where the direct solves were 2.9x faster (inexact
+#: solves held its steps short), below the cube at n = 30 (86k), where Krylov wins 3x.
+KRYLOV_FROM_UNKNOWNS = 50_000
 
 
 def make_linear_solver(name="auto", coordinates=None, free_dofs=None, dim: int = 3,
