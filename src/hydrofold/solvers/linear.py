@@ -113,7 +113,22 @@ def pardiso_available() -> bool:
     return True
 
 
-class PardisoSolver:
+class _FactorizingSolver:
+    """What the direct solvers share: a solve is a new factorization and one back
+    substitution (``factorize`` is each solver's own)."""
+
+    stats: SolveStats
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
+              ) -> np.ndarray:
+        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
+        t0 = time.perf_counter()
+        x = self.factorize(K).solve(b)
+        self.stats.solve_s.append(time.perf_counter() - t0)
+        return x
+
+
+class PardisoSolver(_FactorizingSolver):
     """MKL PARDISO Cholesky of a symmetric positive definite matrix (upper triangle CSR).
 
     One PARDISO handle is kept for the solver's lifetime (creating one locates the MKL library,
@@ -175,14 +190,6 @@ class PardisoSolver:
         self.last = Factorization(self, K, back_substitute)
         return self.last
 
-    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
-              ) -> np.ndarray:
-        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
-        t0 = time.perf_counter()
-        x = self.factorize(K).solve(b)
-        self.stats.solve_s.append(time.perf_counter() - t0)
-        return x
-
     def __del__(self):
         try:
             self._ps.free_memory(everything=True)
@@ -190,7 +197,7 @@ class PardisoSolver:
             pass
 
 
-class SuperLUSolver:
+class SuperLUSolver(_FactorizingSolver):
     """scipy's SuperLU on the full matrix, in symmetric mode (symmetric ordering, diagonal
     pivots), so that the signs of the pivots give the inertia: a non-positive pivot means the
     matrix is not positive definite."""
@@ -219,16 +226,8 @@ class SuperLUSolver:
         self.last = Factorization(self, sp.csr_matrix(K), lu.solve)
         return self.last
 
-    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
-              ) -> np.ndarray:
-        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
-        t0 = time.perf_counter()
-        x = self.factorize(K).solve(b)
-        self.stats.solve_s.append(time.perf_counter() - t0)
-        return x
 
-
-class AMGSolver:
+class AMGSolver(_FactorizingSolver):
     """Conjugate gradients preconditioned by pyamg smoothed aggregation with the rigid-body
     modes of the current free-node coordinates as near-null space."""
 
@@ -285,14 +284,6 @@ class AMGSolver:
 
         self.last = Factorization(self, K, cg, lambda b: cycle @ np.asarray(b, float))
         return self.last
-
-    def solve(self, K: sp.csr_matrix, b: np.ndarray, rtol: float | None = None
-              ) -> np.ndarray:
-        """K x = b by a new factorization (``rtol`` is for the Krylov solvers' protocol)."""
-        t0 = time.perf_counter()
-        x = self.factorize(K).solve(b)
-        self.stats.solve_s.append(time.perf_counter() - t0)
-        return x
 
 
 def rigid_body_modes_3d(X: np.ndarray) -> np.ndarray:
