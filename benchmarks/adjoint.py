@@ -1,6 +1,6 @@
 """Cost of the adjoint gradient against the forward path it differentiates.
 
-For each case a :class:`~hydrofold.run.design_problem.DesignProblem` is evaluated at its
+For each case a :class:`~hydrofold.design.DesignProblem` is evaluated at its
 starting design, warm (compilation done, one evaluation before the timed ones), best of
 ``--repeat``:
 
@@ -31,8 +31,7 @@ import numpy as np
 
 from hydrofold.analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
                                            spiral)
-from hydrofold.run.design_problem import DesignProblem
-from hydrofold.run.design_variables import CellField, MaterialVariable, StructureVariable
+from hydrofold.design import CellField, DesignProblem, MaterialVariable, StructureVariable
 from hydrofold.solvers import build_potential, simulate
 from hydrofold.structures import BUILDERS
 
@@ -83,13 +82,12 @@ def measure(problem: DesignProblem, repeat: int) -> dict:
         path_s = time.perf_counter() - t0
         stats = problem.linear_solver.stats
         before = stats.factorizations
-        problem.warm = None
         ev = problem.evaluate(z)  # path forward (no warm state) + adjoint
         counts["path_factorizations"] = stats.factorizations - before
         adjoint = ev.adjoint
         near = z + 1e-3 * (np.arange(problem.n) % 2 * 2 - 1)
         t1 = time.perf_counter()
-        warm = problem.evaluate(near, gradient=False, keep=False)
+        warm = problem.evaluate(near, gradient=False, warm=ev.warm)
         warm_s = time.perf_counter() - t1
         parts = {"forward_path_s": path_s, "forward_warm_s": warm_s,
                  "adjoint_s": ev.adjoint_s, "adjoint_tangent_s": adjoint.tangent_s,

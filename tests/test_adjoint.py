@@ -18,12 +18,11 @@ from hydrofold.analysis.objectives import (ClosureGap, CurveDistance, FoldAngles
 from hydrofold.analysis.shapes import measure, section_rotations
 from hydrofold.assembly import ElasticEnergy
 from hydrofold.assembly.sensitivity import ResidualSensitivity
+from hydrofold.design import (CellField, DesignProblem, MaterialVariable, StructureVariable,
+                              TotalVariation)
 from hydrofold.materials import NeoHookean, PNIPAMGel
-from hydrofold.materials.design import parameter_map, stress_free_mu_jax, with_field
+from hydrofold.materials.design_fields import parameter_map, stress_free_mu_jax, with_field
 from hydrofold.mesh import Mesh
-from hydrofold.run.design_problem import DesignProblem
-from hydrofold.run.design_variables import (CellField, MaterialVariable, StructureVariable,
-                                            TotalVariation)
 from hydrofold.solvers import build_potential, simulate
 from hydrofold.structures import BUILDERS
 
@@ -32,11 +31,11 @@ TOL = 1e-6
 
 def checked(problem: DesignProblem, **kw) -> dict:
     out = problem.check_gradient(**kw)
-    print(f"gradient check: step {out['step']:g}, max relative error "
-          f"{out['max_relative_error']:.2e}, |gradient| {out['gradient_norm']:.3g}")
-    assert out["gradient_norm"] > 0.0
-    assert out["directions"] == 10
-    assert out["max_relative_error"] <= TOL, out
+    print(f"gradient check: step {out.step:g}, max relative error "
+          f"{out.max_relative_error:.2e}, |gradient| {out.gradient_norm:.3g}")
+    assert out.gradient_norm > 0.0
+    assert out.directions == 10
+    assert out.max_relative_error <= TOL, out.to_json()
     return out
 
 
@@ -200,7 +199,7 @@ def test_gradient_hinge_width_and_depth_with_contact_active():
     contact = build_potential(structure.model).term("contact")
     u = structure.model.dofs.full(ev.states[284.0])
     assert contact.n_active(u) > 0
-    assert out["forward"] in ("warm", "path")
+    assert out.base.forward in ("warm", "path")
 
 
 def test_gradient_heart_on_its_floor_with_gravity():

@@ -11,10 +11,8 @@ import tomli_w
 
 from hydrofold.cli import FLAGS, build_parser, main
 from hydrofold.run import build_structure, examples, load_config
-from hydrofold.run.design import CHECKPOINT, design
-from hydrofold.run.design_build import design_problem
-from hydrofold.run.design_config import design_section
-from hydrofold.run.design_problem import DesignProblem
+from hydrofold.design import DesignProblem
+from hydrofold.run.design import CHECKPOINT, design, design_problem, design_section
 
 DESIGNS = ["design-field", "design-heart", "design-hinges"]
 

@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 
 from hydrofold.run import examples, load_config
-from hydrofold.run.design import design
-from hydrofold.run.design_build import design_problem
-from hydrofold.run.design_config import design_section
+from hydrofold.run.design import design, design_problem, design_section
 
 pytestmark = pytest.mark.slow
 

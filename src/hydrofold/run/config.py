@@ -271,7 +271,7 @@ class RunConfig(_Section):
     output: OutputSection = OutputSection()
     units: UnitsSection | None = None
     sweep: dict[str, Any] | None = None  # checked by hydrofold.run.sweep_spec
-    # ``hydrofold design``'s table, validated by hydrofold.run.design_config (``hydrofold run``
+    # ``hydrofold design``'s table, validated by hydrofold.run.design.config (``hydrofold run``
     # runs the starting design and leaves it alone)
     design: dict[str, Any] | None = None
 

@@ -23,7 +23,7 @@ factorized), so the adjoint factorizes once per state; the cost is measured by
 for the reference coordinates: the elastic energy and gravity through ``dN/dX`` and the
 Jacobian, the contact barrier, which depends on the positions ``x = X + u`` only, through its
 exact Hessian (``d(lambda . grad B)/dX = H lambda``). A design maps its variables to those
-(:mod:`hydrofold.run.design`). The barrier's stiffness and activation distance are taken as
+(:mod:`hydrofold.design`). The barrier's stiffness and activation distance are taken as
 fixed numbers (a design fixes them, so that the barrier is a function of the positions only).
 """
 

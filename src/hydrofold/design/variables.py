@@ -4,7 +4,7 @@ A design variable is a frozen dataclass that says which number of a structure it
 which bounds, and whether the optimiser sees it on a log scale:
 
 - :class:`MaterialVariable`: a design field of a region's material (``materials.R.E``,
-  ``materials.gel.lambda0``, ``materials.gel.nv``; :mod:`hydrofold.materials.design`), one
+  ``materials.gel.lambda0``, ``materials.gel.nv``; :mod:`hydrofold.materials.design_fields`), one
   value for the region;
 - :class:`CellField`: a density ``rho`` in [0, 1] per cell of a region, interpolating the
   region's Young's modulus between ``e_min`` and ``e_max`` (SIMP ``rho^p``, penalised, or RAMP

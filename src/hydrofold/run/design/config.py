@@ -49,8 +49,8 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import Field, ValidationError
 
-from .config import RunConfig, _from_validation
-from .schema import Integer, Number, Numbers, Positive, Real, _Section
+from ..config import RunConfig, _from_validation
+from ..schema import Integer, Number, Numbers, Positive, Real, _Section
 
 __all__ = ["DesignSection", "design_section"]
 

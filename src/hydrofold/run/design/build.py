@@ -1,4 +1,4 @@
-"""The design problem of a run file: ``[design]`` -> a :class:`~hydrofold.run.design_problem.
+"""The design problem of a run file: ``[design]`` -> a :class:`~hydrofold.design.
 DesignProblem` (variables, objective terms with their targets, constraints), and the run file
 of a design (``best.toml``).
 
@@ -18,21 +18,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
-                                   TipPosition, TipRotation, spiral)
-from ..errors import ConfigError
-from ..materials import NeoHookean
-from ..materials.gel import PNIPAMGel
-from ..solvers import TimeSchedule, simulate
-from ..structures import BUILDERS, Structure
-from .build import build_structure, linear_solver, newton_options, schedule
-from .bundled import resolve_run_file
-from .config import RunConfig, RunFileError, config_from_dict, load_config
-from .design_config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm,
-                            NodesTerm, TipPositionTerm, TipRotationTerm, TotalVariationTerm)
-from .design_problem import DesignProblem
-from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
-                               VolumeFraction, get_path, set_path)
+from ...analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
+                                    TipPosition, TipRotation, spiral)
+from ...design import (CellField, DesignProblem, MaterialVariable, StructureVariable,
+                       TotalVariation, VolumeFraction, get_path, set_path)
+from ...errors import ConfigError
+from ...materials import NeoHookean
+from ...materials.gel import PNIPAMGel
+from ...solvers import TimeSchedule, simulate
+from ...structures import BUILDERS, Structure
+from ..build import build_structure, linear_solver, newton_options, schedule
+from ..bundled import resolve_run_file
+from ..config import RunConfig, RunFileError, config_from_dict, load_config
+from .config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm, NodesTerm,
+                     TipPositionTerm, TipRotationTerm, TotalVariationTerm)
 
 log = logging.getLogger(__name__)
 

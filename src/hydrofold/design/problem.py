@@ -2,24 +2,27 @@
 temperatures -> objective and its gradient by the adjoint, and the finite-difference check.
 
 :class:`DesignProblem` takes a builder (``params -> Structure``), the builder's arguments, the
-variables (:mod:`hydrofold.run.design_variables`), the objective terms
+variables (:mod:`hydrofold.design.variables`), the objective terms
 (:mod:`hydrofold.analysis.objectives`), penalties and constraints. :meth:`DesignProblem.
-evaluate` at a scaled design vector ``z`` in [0, 1]:
+evaluate` at a scaled design vector ``z`` in [0, 1] and a warm start (the previous design's
+equilibria, a :class:`WarmStart` value the caller holds and passes on, as the continuation's
+state is):
 
 1. builds the structure (structure variables go to the builder; material variables and cell
    fields replace the regions' materials; the contact barrier's distance and stiffness are
    fixed at the starting design's values, so that the barrier depends on positions only);
 2. solves for the equilibria at the objective's temperatures: warm, by one Newton solve per
-   temperature from the previous design's solution, when the previous design had the same
+   temperature from the warm start's solution, when the previous design had the same
    unknowns and the new solution stays near it (the same branch: the largest nodal move below
    ``max_jump`` of the structure's size, and Newton converged); otherwise by the temperature
    path from the start of the schedule;
 3. adds up the objective terms and, with ``gradient``, chains the adjoint's sensitivities
    (:class:`hydrofold.solvers.adjoint.Adjoint`) to the variables: material parameters
-   through the JAX parameter maps of :mod:`hydrofold.materials.design` (and the cell field's
-   filter and interpolation), reference coordinates through ``dX/dv`` of the builder, taken
-   as ``(X(v + h) - X(v - h)) / 2h`` (the structured builders are affine in their lengths at
-   fixed cell counts, which :meth:`coordinate_map` checks).
+   through the JAX parameter maps of :mod:`hydrofold.materials.design_fields` (and the cell
+   field's filter and interpolation), reference coordinates through ``dX/dv`` of the
+   builder, taken as ``(X(v + h) - X(v - h)) / 2h`` (the structured builders are affine in
+   their lengths at fixed cell counts, which :meth:`coordinate_map` checks);
+4. returns an :class:`Evaluation` whose ``warm`` is the warm start of the next design.
 
 :meth:`DesignProblem.check_gradient` compares the adjoint gradient with central differences
 along random directions, the step chosen by a sweep.
@@ -40,19 +43,19 @@ from ..analysis.objectives import evaluate as evaluate_term
 from ..contact import make_contact_term
 from ..errors import ConfigError, ConvergenceError
 from ..fem.kinematics import cell_geometry
-from ..materials.design import design_fields, field_value, parameter_map, with_field
+from ..materials.design_fields import design_fields, field_value, parameter_map, with_field
 from ..materials.neohookean import NeoHookean
 from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_linear_solver,
                        simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
 from ..structures import Structure, label_of
-from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
-                               VolumeFraction, density_filter, from_scaled, get_path,
-                               neighbour_pairs, scaled_jnp, set_path, to_scaled)
+from .variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
+                        VolumeFraction, density_filter, from_scaled, get_path, neighbour_pairs,
+                        scaled_jnp, set_path, to_scaled)
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DesignProblem", "Evaluation", "TIGHT_NEWTON", "WarmStart"]
+__all__ = ["DesignProblem", "Evaluation", "GradientCheck", "TIGHT_NEWTON", "WarmStart"]
 
 #: Newton settings of the gradient check: forward solves converged to round-off.
 TIGHT_NEWTON = NewtonOptions(rtol=1e-12, atol=1e-14, xtol=1e-14, max_iterations=60)
@@ -63,7 +66,8 @@ class Evaluation:
     """One design evaluated: the scaled vector ``z``, the objective, its gradient in ``z``
     (None without one), the objective terms by name, the constraint values (``<= 0``) and
     gradients, how the equilibria were found (``"warm"`` or ``"path"``), the states (free
-    unknowns per temperature) and wall times (s)."""
+    unknowns per temperature), wall times (s), and the warm start this design leaves for the
+    next one (None where it was not solved here, e.g. read from a checkpoint)."""
 
     z: np.ndarray
     objective: float
@@ -76,6 +80,7 @@ class Evaluation:
     forward_s: float = 0.0
     adjoint_s: float = 0.0
     adjoint: AdjointStats | None = None
+    warm: WarmStart | None = None
 
 
 @dataclass(eq=False)
@@ -147,7 +152,6 @@ class DesignProblem:
                                                 float(v.filter_radius)).toarray()
                          for v in self.variables if isinstance(v, CellField)}
         self.z0 = self._initial(base)
-        self.warm: WarmStart | None = None
         self._prepared: list[PreparedTerm] | None = None
         self.prepared_terms(base)
 
@@ -347,18 +351,17 @@ class DesignProblem:
         return self._prepared
 
     def evaluate(self, z: np.ndarray, gradient: bool = True, newton: NewtonOptions | None = None,
-                 warm: WarmStart | None = None, keep: bool = True) -> Evaluation:
-        """The objective (and gradient) at ``z``; ``warm`` (default: the last design's)
-        seeds the forward solves; ``keep`` makes this design the next one's warm start."""
+                 warm: WarmStart | None = None) -> Evaluation:
+        """The objective (and gradient) at ``z``; ``warm`` (an earlier evaluation's
+        ``warm``; None: follow the path) seeds the forward solves. The returned evaluation's
+        ``warm`` seeds the next design's."""
         z = np.asarray(z, dtype=float)
         t0 = time.perf_counter()
         values = self.values(z)
         structure = self.structure(values)
         potential = build_potential(structure.model)
         states, mode, new_warm = self.forward(structure, potential, newton or self.newton,
-                                              self.warm if warm is None else warm)
-        if keep:
-            self.warm = new_warm
+                                              warm)
         t1 = time.perf_counter()
         X = structure.mesh.points
         prepared = self.prepared_terms(structure)
@@ -386,7 +389,7 @@ class DesignProblem:
             grad += penalty_grad
         t2 = time.perf_counter()
         return Evaluation(z.copy(), total, grad, terms, cons, cons_grad, mode,
-                          dict(new_warm.states), t1 - t0, t2 - t1, stats)
+                          dict(new_warm.states), t1 - t0, t2 - t1, stats, new_warm)
 
     def _gradient(self, z, values, structure, potential, states, dJdx, dJdX):
         adjoint = Adjoint(potential, self.linear_solver)
@@ -466,19 +469,19 @@ class DesignProblem:
     def check_gradient(self, z: np.ndarray | None = None, directions: int = 10, seed: int = 0,
                        steps: Sequence[float] = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5,
                                                  3e-6, 1e-6),
-                       newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6
-                       ) -> dict[str, Any]:
+                       newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6,
+                       warm: WarmStart | None = None) -> GradientCheck:
         """The adjoint gradient at ``z`` (default the start) against central differences
         ``(J(z + h d) - J(z - h d)) / 2h`` along ``directions`` random unit directions ``d``
         (seeded), every forward solve converged with ``newton`` and warm-started from the
-        solution at ``z``. The step ``h`` is chosen by a sweep over ``steps`` along the first
-        direction: the step whose difference agrees best with the next smaller one (the
-        plateau between truncation and round-off; small steps matter where a contact pair
-        sits at the barrier's activation distance, whose third derivative jumps there, so
-        that the central difference converges only linearly). Returns a JSON-ready dict."""
+        solution at ``z`` (itself found from ``warm``, or by the path). The step ``h`` is
+        chosen by a sweep over ``steps`` along the first direction: the step whose difference
+        agrees best with the next smaller one (the plateau between truncation and round-off;
+        small steps matter where a contact pair sits at the barrier's activation distance,
+        whose third derivative jumps there, so that the central difference converges only
+        linearly)."""
         z = self.z0 if z is None else np.asarray(z, dtype=float)
-        base = self.evaluate(z, gradient=True, newton=newton)
-        warm = self.warm
+        base = self.evaluate(z, gradient=True, newton=newton, warm=warm)
         rng = np.random.default_rng(seed)
         dirs = rng.standard_normal((directions, self.n))
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
@@ -492,8 +495,7 @@ class DesignProblem:
                 cells = self.structure(self.values(zz)).mesh.cells
                 if cells.shape != base_cells.shape or not np.array_equal(cells, base_cells):
                     return np.nan
-            return self.evaluate(zz, gradient=False, newton=newton, warm=warm,
-                                 keep=False).objective
+            return self.evaluate(zz, gradient=False, newton=newton, warm=base.warm).objective
 
         def fd(d, h):
             return (objective(z + h * d) - objective(z - h * d)) / (2.0 * h)
@@ -508,14 +510,41 @@ class DesignProblem:
             adjoint.append(a)
             finite.append(f)
             errors.append(abs(a - f) / max(abs(a), 1e-300))
-        self.warm = warm
-        return {"directions": int(directions), "step": h_best,
-                "sweep": [[h, f] for h, f in sweep], "adjoint": adjoint,
-                "finite_difference": finite, "relative_errors": errors,
-                "max_relative_error": float(max(errors)), "tolerance": float(tolerance),
-                "passed": bool(max(errors) <= tolerance),
-                "gradient_norm": float(np.linalg.norm(base.gradient)),
-                "objective": base.objective, "forward": base.forward}
+        return GradientCheck(int(directions), h_best, tuple(sweep), tuple(adjoint),
+                             tuple(finite), tuple(errors), float(max(errors)),
+                             float(tolerance), bool(max(errors) <= tolerance),
+                             float(np.linalg.norm(base.gradient)), base)
+
+
+@dataclass(frozen=True, eq=False)
+class GradientCheck:
+    """The result of :meth:`DesignProblem.check_gradient`: the number of directions, the
+    chosen step and the sweep ``((h, difference), ...)`` along the first direction, the
+    adjoint and finite-difference directional derivatives and their relative errors, the
+    largest error against ``tolerance`` (``passed``), the gradient's norm, and ``base``: the
+    evaluation at the checked design (its ``warm`` seeds what follows)."""
+
+    directions: int
+    step: float
+    sweep: tuple[tuple[float, float], ...]
+    adjoint: tuple[float, ...]
+    finite_difference: tuple[float, ...]
+    relative_errors: tuple[float, ...]
+    max_relative_error: float
+    tolerance: float
+    passed: bool
+    gradient_norm: float
+    base: Evaluation
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (``design.json``'s ``gradient_check``)."""
+        return {"directions": self.directions, "step": self.step,
+                "sweep": [[h, f] for h, f in self.sweep], "adjoint": list(self.adjoint),
+                "finite_difference": list(self.finite_difference),
+                "relative_errors": list(self.relative_errors),
+                "max_relative_error": self.max_relative_error, "tolerance": self.tolerance,
+                "passed": self.passed, "gradient_norm": self.gradient_norm,
+                "objective": self.base.objective, "forward": self.base.forward}
 
 
 def _same_indices(a: PreparedTerm, b: PreparedTerm) -> bool:

@@ -1,11 +1,12 @@
 """The design runner behind ``hydrofold design FILE.toml --out DIR``.
 
 :func:`design` validates the run file and its ``[design]`` table
-(:mod:`hydrofold.run.design_config`), builds the :class:`~hydrofold.run.design_problem.
-DesignProblem` (:mod:`hydrofold.run.design_build`) before it touches the output folder, then
-optimises in the scaled variables ``z`` in [0, 1] with L-BFGS-B (scipy) or, for constrained
-problems, MMA (nlopt), every objective and gradient from one forward solve (warm-started from
-the previous design where that stays on its branch) and one adjoint. It writes:
+(:mod:`hydrofold.run.design.config`), builds the :class:`~hydrofold.design.DesignProblem`
+(:mod:`hydrofold.run.design.build`) before it touches the output folder, then optimises it
+with :class:`~hydrofold.design.Optimization` (L-BFGS-B or, for constrained problems, MMA on
+the scaled variables ``z`` in [0, 1], every objective and gradient from one forward solve,
+warm-started from the previous design where that stays on its branch, and one adjoint). It
+writes:
 
 - ``checkpoint.npz`` after every evaluation (atomically): every evaluated design with its
   objective, gradient and constraints, the iterations so far, the gradient check and the
@@ -36,20 +37,19 @@ from pathlib import Path
 from typing import Any, Mapping, TextIO
 
 import numpy as np
-import scipy.optimize
 import tomli_w
 
-from ..analysis.objectives import CurveDistance, NodeDistance
-from ..errors import ConfigError, ConvergenceError
-from ..io.atomic import atomic_path, write_json_atomic, write_text_atomic
-from ..viz.design import plot_design_history, plot_target_and_result
-from .bundled import resolve_run_file
-from .config import RunConfig, config_from_dict, config_hash, load_config
-from .design_build import best_run_file, design_problem
-from .design_config import design_section
-from .design_problem import DesignProblem, Evaluation, WarmStart
-from .folder import run_log
-from .runner import run as run_file
+from ...analysis.objectives import CurveDistance, NodeDistance
+from ...design import DesignProblem, Evaluation, Optimization, WarmStart
+from ...errors import ConfigError, ConvergenceError
+from ...io.atomic import atomic_path, write_json_atomic, write_text_atomic
+from ...viz.design_plots import plot_design_history, plot_target_and_result
+from ..bundled import resolve_run_file
+from ..config import RunConfig, config_from_dict, config_hash, load_config
+from ..folder import run_log
+from ..runner import run as run_file
+from .build import best_run_file, design_problem
+from .config import design_section
 
 log = logging.getLogger(__name__)
 
@@ -60,9 +60,6 @@ CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "design.log"
 EXIT_CODES = {"completed": 0, "max_iterations": 0, "stopped": 0, "failed": 1,
               "interrupted": 130}
-#: a constraint value at most this is satisfied (the optimiser's own tolerance)
-FEASIBLE = 1e-6
-
 
 @dataclass(frozen=True)
 class DesignSummary:
@@ -102,36 +99,39 @@ class DesignProgress:
 
 
 class _Record:
-    """Evaluations and iterations of one design run, and its checkpoint."""
+    """The checkpoint of one design run: its :class:`Optimization` (evaluations, iterations,
+    failures, warm start), the gradient check and the wall time."""
 
     def __init__(self, out: Path, problem: DesignProblem, fingerprint: dict):
         self.out, self.problem, self.fingerprint = out, problem, fingerprint
-        self.evaluations: list[Evaluation] = []
-        self.iterations: list[int] = []  # index into evaluations of each iteration's design
+        self.optimization = Optimization(problem)
         self.gradient_check: dict | None = None
-        self.cache: dict[bytes, Evaluation] = {}
         self.t0 = time.perf_counter()
         self.wall_before = 0.0
-        self.failures = 0
+
+    @property
+    def evaluations(self) -> list[Evaluation]:
+        return self.optimization.evaluations
+
+    @property
+    def iterations(self) -> list[int]:
+        return self.optimization.iterations
 
     @property
     def wall_s(self) -> float:
         return self.wall_before + time.perf_counter() - self.t0
 
-    def add(self, ev: Evaluation) -> None:
-        self.evaluations.append(ev)
-        self.cache[ev.z.tobytes()] = ev
-
     def checkpoint(self) -> None:
-        evs = self.evaluations
+        opt = self.optimization
+        evs = opt.evaluations
         n, m = self.problem.n, len(self.problem.constraints)
-        warm = self.problem.warm
-        state = {"fingerprint": self.fingerprint, "iterations": self.iterations,
+        warm = opt.warm
+        state = {"fingerprint": self.fingerprint, "iterations": opt.iterations,
                  "gradient_check": self.gradient_check, "wall_s": self.wall_s,
                  "forward": [e.forward for e in evs], "terms": [e.terms for e in evs],
                  "warm_temperatures": sorted(warm.states) if warm else [],
                  "warm_force_scale": None if warm is None else warm.force_scale,
-                 "failures": self.failures}
+                 "failures": opt.failures}
         arrays = {"z": np.array([e.z for e in evs]).reshape(len(evs), n),
                   "objective": np.array([e.objective for e in evs], dtype=float),
                   "gradient": np.array([e.gradient for e in evs]).reshape(len(evs), n),
@@ -153,21 +153,22 @@ class _Record:
         if state["fingerprint"] != self.fingerprint:
             raise ConfigError("resume", f"{str(self.out)!r} holds a design of different "
                               "settings; use a new output folder")
+        opt = self.optimization
         for k in range(arrays["z"].shape[0]):
             ev = Evaluation(arrays["z"][k], float(arrays["objective"][k]),
                             arrays["gradient"][k], state["terms"][k],
                             arrays["constraints"][k], arrays["constraint_gradients"][k],
                             state["forward"][k], {})
-            self.add(ev)
+            opt.add(ev)
         self.gradient_check = state["gradient_check"]
         self.wall_before = float(state["wall_s"])
-        self.failures = int(state.get("failures", 0))
+        opt.failures = int(state.get("failures", 0))
         temps = state["warm_temperatures"]
         if temps:
             states = {float(T): arrays[f"warm_{k}"] for k, T in enumerate(temps)}
-            self.problem.warm = WarmStart(next(iter(states.values())).size, states,
-                                       state["warm_force_scale"])
-        log.info("resuming: %d evaluations in the checkpoint", len(self.evaluations))
+            opt.warm = WarmStart(next(iter(states.values())).size, states,
+                                 state["warm_force_scale"])
+        log.info("resuming: %d evaluations in the checkpoint", len(opt.evaluations))
 
 
 def _fingerprint(cfg: RunConfig, smoke: bool) -> dict:
@@ -221,111 +222,18 @@ class _Design:
                  progress: DesignProgress, smoke: bool):
         self.cfg, self.section, self.problem, self.record = cfg, section, problem, record
         self.progress, self.smoke = progress, smoke
-        self.scale: float | None = None
-        self.last_good: Evaluation | None = None
 
-    # ------------------------------------------------------------- evaluations
-    def evaluate(self, z: np.ndarray) -> Evaluation:
-        z = np.asarray(z, dtype=float).copy()
-        ev = self.record.cache.get(z.tobytes())
-        if ev is None:
-            try:
-                ev = self.problem.evaluate(z)
-            except ConvergenceError as exc:
-                if not self.record.evaluations:
-                    raise  # the starting design itself: nothing to step back to
-                # a design whose path fails: worse than every design seen, so that the
-                # optimiser's line search steps back (its gradient: the last good one's)
-                self.record.failures += 1
-                worst = max(e.objective for e in self.record.evaluations) \
-                    if self.record.evaluations else 1.0
-                log.warning("design at z = %s failed (%s); objective set to %g",
-                            np.array2string(z, precision=4), exc, 10.0 * abs(worst) + 1.0)
-                good = self.last_good
-                ev = Evaluation(z, 10.0 * abs(worst) + 1.0,
-                                np.zeros(z.size) if good is None else good.gradient.copy(),
-                                {}, np.zeros(len(self.problem.constraints)) if good is None
-                                else good.constraints.copy(),
-                                np.zeros((len(self.problem.constraints), z.size)) if good is None
-                                else good.constraint_gradients.copy(), "failed", {})
-            self.record.add(ev)
-            self.record.checkpoint()
-        if ev.forward != "failed":
-            self.last_good = ev
-        if self.scale is None:
-            self.scale = abs(ev.objective) if ev.objective != 0.0 else 1.0
-        return ev
-
-    def iteration(self, z: np.ndarray) -> None:
-        ev = self.evaluate(z)
-        index = next(i for i, e in enumerate(self.record.evaluations) if e is ev)
-        if self.record.iterations and self.record.iterations[-1] == index:
-            return
-        self.record.iterations.append(index)
-        k = len(self.record.iterations) - 1
+    # ------------------------------------------------------------- the run
+    def on_iteration(self, k: int, ev: Evaluation) -> None:
         self.record.checkpoint()
         self.progress.on_iteration(k, ev.objective, float(np.linalg.norm(ev.gradient)),
                                    self.record.wall_s, ev.forward)
-        log.info("iteration %d: objective %.9g, |gradient| %.3g, %s (%s)", k, ev.objective,
-                 float(np.linalg.norm(ev.gradient)), ev.terms, ev.forward)
 
-    # ------------------------------------------------------------- optimisers
-    def _lbfgsb(self) -> tuple[bool, str]:
-        p = self.problem
-        n_done = [0]
-
-        def fun(z):
-            ev = self.evaluate(z)
-            return ev.objective / self.scale, ev.gradient / self.scale
-
-        def callback(z):
-            self.iteration(z)
-            n_done[0] += 1
-
-        res = scipy.optimize.minimize(
-            fun, p.z0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * p.n,
-            callback=callback, options={"maxiter": self.section.max_iterations,
-                                        "ftol": self.section.tolerance,
-                                        "gtol": self.section.tolerance, "maxls": 30})
-        capped = n_done[0] >= self.section.max_iterations
-        return ("completed" if res.success and not capped else
-                "max_iterations" if capped else "stopped"), str(res.message)
-
-    def _mma(self) -> tuple[bool, str]:
-        import nlopt  # noqa: PLC0415 (optional optimiser, loaded when a design asks for it)
-
-        p = self.problem
-        opt = nlopt.opt(nlopt.LD_MMA, p.n)
-        opt.set_lower_bounds(np.zeros(p.n))
-        opt.set_upper_bounds(np.ones(p.n))
-        opt.set_maxeval(self.section.max_iterations)
-        opt.set_ftol_rel(self.section.tolerance)
-
-        def objective(z, grad):
-            ev = self.evaluate(z)
-            self.iteration(z)
-            if grad.size:
-                grad[:] = ev.gradient / self.scale
-            return float(ev.objective / self.scale)
-
-        opt.set_min_objective(objective)
-        for i in range(len(p.constraints)):
-            def constraint(z, grad, i=i):
-                ev = self.evaluate(z)
-                if grad.size:
-                    grad[:] = ev.constraint_gradients[i]
-                return float(ev.constraints[i])
-            opt.add_inequality_constraint(constraint, 1e-8)
-        opt.optimize(p.z0.copy())
-        code = opt.last_optimize_result()
-        done = code in (nlopt.SUCCESS, nlopt.FTOL_REACHED, nlopt.XTOL_REACHED,
-                        nlopt.STOPVAL_REACHED)
-        return ("completed" if done else "max_iterations" if code == nlopt.MAXEVAL_REACHED
-                else "stopped"), f"nlopt result {code}"
-
-    # ------------------------------------------------------------- the run
     def go(self, check_gradient: bool) -> DesignSummary:
         rec, p = self.record, self.problem
+        opt = rec.optimization
+        opt.on_evaluation = lambda ev: rec.checkpoint()
+        opt.on_iteration = self.on_iteration
         status, message = "completed", ""
         cfg = self.cfg
         log.info("design %s: %d variables (%d unknowns), %d objective terms, %s", cfg.source,
@@ -333,14 +241,15 @@ class _Design:
         try:
             if check_gradient and rec.gradient_check is None:
                 self.progress.message("checking the gradient against finite differences ...")
-                rec.gradient_check = p.check_gradient()
+                check = p.check_gradient(warm=opt.warm)
+                opt.warm = check.base.warm
+                rec.gradient_check = check.to_json()
                 rec.checkpoint()
                 self.progress.message(f"gradient check: max relative error "
-                                      f"{rec.gradient_check['max_relative_error']:.2e} "
-                                      f"over {rec.gradient_check['directions']} directions")
-            self.iteration(p.z0)
-            status, message = (self._mma() if self.section.optimizer == "mma"
-                               else self._lbfgsb())
+                                      f"{check.max_relative_error:.2e} "
+                                      f"over {check.directions} directions")
+            status, message = opt.run(self.section.optimizer, self.section.max_iterations,
+                                      self.section.tolerance)
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
                 "iterations"
@@ -352,9 +261,7 @@ class _Design:
         return summary
 
     def best(self) -> Evaluation | None:
-        ok = [e for e in self.record.evaluations if e.forward != "failed"
-              and (not e.constraints.size or np.all(e.constraints <= FEASIBLE))]
-        return min(ok, key=lambda e: e.objective) if ok else None
+        return self.record.optimization.best()
 
     def finish(self, status: str, message: str) -> DesignSummary:
         rec, p, out = self.record, self.problem, self.record.out
@@ -408,7 +315,7 @@ class _Design:
 
         def state(z):
             structure = p.structure(p.values(z))
-            ev = p.evaluate(z, gradient=False, keep=False)
+            ev = p.evaluate(z, gradient=False, warm=self.record.optimization.warm)
             return structure, structure.model.dofs.full(ev.states[T]).reshape(-1, 2)
 
         structure, u = state(best.z)
