@@ -251,3 +251,20 @@ def test_gradient_gel_parameters_of_a_region():
          MaterialVariable("nv", "gel", "nv", 0.005, 0.02, True)],
         [TipPosition("right", [5.0, 3.0], 296.0)], linear_solver="superlu")
     checked(problem)
+
+
+def test_gradient_check_at_a_jump_of_the_cell_count_takes_the_one_sided_difference():
+    """The hinge at smoke size spreads round(8 + width) cells along: 10 at width 2.5, 11 just
+    above. At 2.5 every step that widens the hinge changes the mesh, so each direction is
+    differenced on the side that keeps it (second order, one-sided), as the adjoint's dX/dv is
+    one-sided there; a wrong one-sided formula would miss the tolerance."""
+    problem = DesignProblem(
+        lambda p: BUILDERS["hinge"](smoke=True, **p), dict(hinge_width=2.5),
+        [StructureVariable("width", "hinge_width", 2.0, 3.0),
+         MaterialVariable("E", "polymer", "E", 0.5, 2.0, True)],
+        [FoldAngles(40.0, 296.0)], schedule=replace(BUILDERS["hinge"](smoke=True).schedule,
+                                                     stop=296.0, outputs=()),
+        linear_solver="superlu")
+    out = checked(problem)
+    assert "backward" in out.schemes or "forward" in out.schemes
+    assert any(s != "central" for _, _, s in out.sweep)

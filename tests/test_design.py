@@ -12,7 +12,8 @@ import tomli_w
 from hydrofold.cli import FLAGS, build_parser, main
 from hydrofold.run import build_structure, examples, load_config
 from hydrofold.design import DesignProblem
-from hydrofold.run.design import CHECKPOINT, design, design_problem, design_section
+from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem,
+                                  design_section)
 
 DESIGNS = ["design-field", "design-heart", "design-hinges"]
 
@@ -127,6 +128,59 @@ def test_cli_design_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert "[design]" in capsys.readouterr().err
     assert main(["design", "design-heart", "--out", str(tmp_path / "q"), "--resume"]) == 2
     assert "--resume" in capsys.readouterr().err
+
+
+def _hinge_design(tmp_path, lower: float, initial: float) -> str:
+    """A run file designing the width of the smoke-size hinge (at smoke size it has
+    round(8 + width) cells along: 10 at width 2.5, 11 just above)."""
+    data = {"structure": {"builder": "hinge", "hinge_width": initial},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"max_iterations": 2,
+                       "variables": [{"name": "width", "parameter": "structure.hinge_width",
+                                      "lower": lower, "upper": 3.0}],
+                       "objective": [{"type": "fold_angles", "temperature": 296.0,
+                                      "target": 40.0}]}}
+    path = tmp_path / f"hinge-{lower:g}.toml"
+    path.write_text(tomli_w.dumps(data))
+    return str(path)
+
+
+def test_check_gradient_that_cannot_difference_fails_the_command(tmp_path, capsys):
+    """The width at its lower bound 2.5, where every step up changes the mesh's cell count
+    and every step down leaves the bounds: no difference can be made. The command says why
+    on one line and exits 3 before optimising; design.json says so, with no NaN in it."""
+    out = tmp_path / "cannot"
+    code = main(["design", _hinge_design(tmp_path, 2.5, 2.5), "--out", str(out), "--smoke",
+                 "--check-gradient", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3 == EXIT_CODES["check_failed"]
+    assert len(err) == 1 and "gradient check cannot be made" in err[0], err
+    assert "changes the mesh" in err[0] and "outside the bounds" in err[0]
+    text = (out / "design.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    data = json.loads(text)
+    assert data["status"] == "check_failed" and data["iterations"] == 0
+    assert data["gradient_check"]["passed"] is False
+    assert not (out / "best.toml").exists()
+
+
+def test_a_failed_gradient_check_stops_the_design_with_exit_3(tmp_path, capsys, monkeypatch):
+    """A gradient 1 % off (as a wrong sensitivity would make it) fails the check: exit 3, the
+    errors in design.json, no optimisation."""
+    original = DesignProblem._gradient
+
+    def off(self, *args, **kwargs):
+        grad, stats = original(self, *args, **kwargs)
+        return 1.01 * grad, stats
+    monkeypatch.setattr(DesignProblem, "_gradient", off)
+    out = tmp_path / "off"
+    code = main(["design", _hinge_design(tmp_path, 2.0, 2.3), "--out", str(out), "--smoke",
+                 "--check-gradient", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3 and "gradient check failed: max relative error 9.90e-03" in err, err
+    check = json.loads((out / "design.json").read_text())["gradient_check"]
+    assert check["passed"] is False
+    assert min(check["relative_errors"]) == pytest.approx(0.01 / 1.01, rel=1e-3)
 
 
 def test_cli_design_help_lists_check_gradient(capsys):

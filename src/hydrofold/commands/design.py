@@ -2,7 +2,8 @@
 
 Progress is one line per iteration (iteration, objective, gradient norm, wall time). Exit
 status: 0 completed or stopped at the iteration cap (``DIR/design.json`` says which), 1 the
-design failed, 2 bad input, 130 interrupted (``--resume`` goes on).
+design failed, 2 bad input, 3 the gradient check (``--check-gradient``) failed or could not be
+made, 130 interrupted (``--resume`` goes on).
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         description="Optimise the [design] table of a run file (docs/design.md) and write "
                     "DIR/design.json, DIR/best.toml (a run file of the best design), "
                     "DIR/best/ (its run folder), DIR/history.png and DIR/checkpoint.npz. "
-                    "Exit status: 0 done, 1 failed, 2 bad input, 130 interrupted.")
+                    "Exit status: 0 done, 1 failed, 2 bad input, 3 the gradient check failed or "
+                    "could not be made, 130 interrupted.")
     p.add_argument("file", metavar="FILE_OR_EXAMPLE",
                    help="a run file with a [design] table, or a bundled design example")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
@@ -30,7 +32,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="continue the design in DIR from its checkpoint")
     p.add_argument("--check-gradient", action="store_true",
                    help="first compare the adjoint gradient with finite differences along "
-                        "10 random directions (stored in design.json)")
+                        "10 random directions (stored in design.json); a check that fails or "
+                        "cannot be made stops the design with exit status 3")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     p.add_argument("--smoke", action="store_true", help="the builder's smoke size")
     p.set_defaults(func=run)

@@ -16,13 +16,14 @@ table and writes the design's folder.
     status, message = optimization.run("lbfgsb", max_iterations=30)
 """
 
+from .check import TIGHT_NEWTON, GradientCheck, GradientCheckError
 from .optimize import FEASIBLE, OPTIMIZERS, Optimization
-from .problem import TIGHT_NEWTON, DesignProblem, Evaluation, GradientCheck, WarmStart
+from .problem import DesignProblem, Evaluation, WarmStart
 from .variables import (CellField, DesignVariable, MaterialVariable, StructureVariable,
                         TotalVariation, VolumeFraction, density_filter, get_path,
                         neighbour_pairs, set_path)
 
 __all__ = ["CellField", "DesignProblem", "DesignVariable", "Evaluation", "FEASIBLE",
-           "GradientCheck", "MaterialVariable", "OPTIMIZERS", "Optimization",
+           "GradientCheck", "GradientCheckError", "MaterialVariable", "OPTIMIZERS", "Optimization",
            "StructureVariable", "TIGHT_NEWTON", "TotalVariation", "VolumeFraction",
            "WarmStart", "density_filter", "get_path", "neighbour_pairs", "set_path"]

@@ -24,8 +24,8 @@ state is):
    their lengths at fixed cell counts, which :meth:`coordinate_map` checks);
 4. returns an :class:`Evaluation` whose ``warm`` is the warm start of the next design.
 
-:meth:`DesignProblem.check_gradient` compares the adjoint gradient with central differences
-along random directions, the step chosen by a sweep.
+:meth:`DesignProblem.check_gradient` compares the adjoint gradient with finite differences
+along random directions (:mod:`hydrofold.design.check`).
 """
 
 from __future__ import annotations
@@ -49,17 +49,14 @@ from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_li
                        simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
 from ..structures import Structure, label_of
+from .check import DEFAULT_STEPS, TIGHT_NEWTON, GradientCheck, check_gradient
 from .variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
                         VolumeFraction, density_filter, from_scaled, get_path, neighbour_pairs,
                         scaled_jnp, set_path, to_scaled)
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DesignProblem", "Evaluation", "GradientCheck", "TIGHT_NEWTON", "WarmStart"]
-
-#: Newton settings of the gradient check: forward solves converged to round-off.
-TIGHT_NEWTON = NewtonOptions(rtol=1e-12, atol=1e-14, xtol=1e-14, max_iterations=60)
-
+__all__ = ["DesignProblem", "Evaluation", "WarmStart"]
 
 @dataclass(eq=False)
 class Evaluation:
@@ -467,84 +464,13 @@ class DesignProblem:
 
     # ------------------------------------------------------------------ the check
     def check_gradient(self, z: np.ndarray | None = None, directions: int = 10, seed: int = 0,
-                       steps: Sequence[float] = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5,
-                                                 3e-6, 1e-6),
+                       steps: Sequence[float] = DEFAULT_STEPS,
                        newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6,
                        warm: WarmStart | None = None) -> GradientCheck:
-        """The adjoint gradient at ``z`` (default the start) against central differences
-        ``(J(z + h d) - J(z - h d)) / 2h`` along ``directions`` random unit directions ``d``
-        (seeded), every forward solve converged with ``newton`` and warm-started from the
-        solution at ``z`` (itself found from ``warm``, or by the path). The step ``h`` is
-        chosen by a sweep over ``steps`` along the first direction: the step whose difference
-        agrees best with the next smaller one (the plateau between truncation and round-off;
-        small steps matter where a contact pair sits at the barrier's activation distance,
-        whose third derivative jumps there, so that the central difference converges only
-        linearly)."""
-        z = self.z0 if z is None else np.asarray(z, dtype=float)
-        base = self.evaluate(z, gradient=True, newton=newton, warm=warm)
-        rng = np.random.default_rng(seed)
-        dirs = rng.standard_normal((directions, self.n))
-        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-
-        base_cells = self.structure(self.values(z)).mesh.cells
-
-        def objective(zz):
-            # a step that changes the cell counts (a mesh-moving variable near a rounding of
-            # the builder's divisions) leaves the objective's node set: no difference there
-            if any(isinstance(v, StructureVariable) for v in self.variables):
-                cells = self.structure(self.values(zz)).mesh.cells
-                if cells.shape != base_cells.shape or not np.array_equal(cells, base_cells):
-                    return np.nan
-            return self.evaluate(zz, gradient=False, newton=newton, warm=base.warm).objective
-
-        def fd(d, h):
-            return (objective(z + h * d) - objective(z - h * d)) / (2.0 * h)
-        sweep = [(float(h), fd(dirs[0], h)) for h in steps]
-        spread = [abs(sweep[i][1] - sweep[i + 1][1]) for i in range(len(sweep) - 1)]
-        spread = [np.inf if not np.isfinite(v) else v for v in spread]
-        h_best = sweep[int(np.argmin(spread))][0]
-        adjoint, finite, errors = [], [], []
-        for k, d in enumerate(dirs):
-            a = float(base.gradient @ d)
-            f = sweep[[s[0] for s in sweep].index(h_best)][1] if k == 0 else fd(d, h_best)
-            adjoint.append(a)
-            finite.append(f)
-            errors.append(abs(a - f) / max(abs(a), 1e-300))
-        return GradientCheck(int(directions), h_best, tuple(sweep), tuple(adjoint),
-                             tuple(finite), tuple(errors), float(max(errors)),
-                             float(tolerance), bool(max(errors) <= tolerance),
-                             float(np.linalg.norm(base.gradient)), base)
-
-
-@dataclass(frozen=True, eq=False)
-class GradientCheck:
-    """The result of :meth:`DesignProblem.check_gradient`: the number of directions, the
-    chosen step and the sweep ``((h, difference), ...)`` along the first direction, the
-    adjoint and finite-difference directional derivatives and their relative errors, the
-    largest error against ``tolerance`` (``passed``), the gradient's norm, and ``base``: the
-    evaluation at the checked design (its ``warm`` seeds what follows)."""
-
-    directions: int
-    step: float
-    sweep: tuple[tuple[float, float], ...]
-    adjoint: tuple[float, ...]
-    finite_difference: tuple[float, ...]
-    relative_errors: tuple[float, ...]
-    max_relative_error: float
-    tolerance: float
-    passed: bool
-    gradient_norm: float
-    base: Evaluation
-
-    def to_json(self) -> dict[str, Any]:
-        """A JSON-ready dict (``design.json``'s ``gradient_check``)."""
-        return {"directions": self.directions, "step": self.step,
-                "sweep": [[h, f] for h, f in self.sweep], "adjoint": list(self.adjoint),
-                "finite_difference": list(self.finite_difference),
-                "relative_errors": list(self.relative_errors),
-                "max_relative_error": self.max_relative_error, "tolerance": self.tolerance,
-                "passed": self.passed, "gradient_norm": self.gradient_norm,
-                "objective": self.base.objective, "forward": self.base.forward}
+        """The adjoint gradient at ``z`` (default the start) against finite differences
+        along ``directions`` random directions (:func:`hydrofold.design.check.
+        check_gradient`); raises GradientCheckError where the check cannot be made."""
+        return check_gradient(self, z, directions, seed, steps, newton, tolerance, warm)
 
 
 def _same_indices(a: PreparedTerm, b: PreparedTerm) -> bool:

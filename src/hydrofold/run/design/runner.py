@@ -17,7 +17,8 @@ writes:
   start first), "variables" (the best design; a cell field as a list), "gradient_check"
   (``--check-gradient``'s result, or null)}``; status ``completed`` (the optimiser's
   tolerance met), ``max_iterations`` (the cap reached), ``stopped`` (the optimiser gave up
-  first, e.g. its line search found no decrease), ``failed`` or ``interrupted``;
+  first, e.g. its line search found no decrease), ``failed``, ``check_failed`` (the gradient
+  check failed or could not be made: no optimisation; exit status 3) or ``interrupted``;
 - ``best.toml``: a plain run file of the best design (``hydrofold run`` reproduces it; a
   smoke-size design with ``--smoke``), ``best/``: its run folder (frames, GIF, XDMF),
   ``history.png`` (objective and gradient norm per iteration) and ``target.png`` (2D: the
@@ -40,13 +41,14 @@ import numpy as np
 import tomli_w
 
 from ...analysis.objectives import CurveDistance, NodeDistance
-from ...design import DesignProblem, Evaluation, Optimization, WarmStart
+from ...design import DesignProblem, Evaluation, GradientCheckError, Optimization, WarmStart
 from ...errors import ConfigError, ConvergenceError
 from ...io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ...viz.design_plots import plot_design_history, plot_target_and_result
 from ..bundled import resolve_run_file
 from ..config import RunConfig, config_from_dict, config_hash, load_config
 from ..folder import run_log
+from ..runner import QUIET
 from ..runner import run as run_file
 from .build import best_run_file, design_problem
 from .config import design_section
@@ -58,8 +60,10 @@ __all__ = ["DESIGN_JSON", "DesignProgress", "DesignSummary", "design"]
 DESIGN_JSON = "design.json"
 CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "design.log"
+#: the exit status of ``hydrofold design`` per status of ``design.json``: 3 where
+#: ``--check-gradient`` failed or could not be made (the design stops before optimising)
 EXIT_CODES = {"completed": 0, "max_iterations": 0, "stopped": 0, "failed": 1,
-              "interrupted": 130}
+              "check_failed": 3, "interrupted": 130}
 
 @dataclass(frozen=True)
 class DesignSummary:
@@ -239,26 +243,48 @@ class _Design:
         log.info("design %s: %d variables (%d unknowns), %d objective terms, %s", cfg.source,
                  len(p.variables), p.n, len(p.objective), self.section.optimizer)
         try:
-            if check_gradient and rec.gradient_check is None:
-                self.progress.message("checking the gradient against finite differences ...")
-                check = p.check_gradient(warm=opt.warm)
-                opt.warm = check.base.warm
-                rec.gradient_check = check.to_json()
-                rec.checkpoint()
-                self.progress.message(f"gradient check: max relative error "
-                                      f"{check.max_relative_error:.2e} "
-                                      f"over {check.directions} directions")
-            status, message = opt.run(self.section.optimizer, self.section.max_iterations,
-                                      self.section.tolerance)
+            failed_check = check_gradient and self.check_gradient()
+            if failed_check:
+                status, message = "check_failed", failed_check
+            else:
+                status, message = opt.run(self.section.optimizer,
+                                          self.section.max_iterations, self.section.tolerance)
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
                 "iterations"
         except ConvergenceError as exc:
             status, message = "failed", f"the starting design's path failed: {exc}"
         summary = self.finish(status, message)
+        # in the log file; the command prints the message itself (once, with its hint)
         (log.info if EXIT_CODES.get(status) == 0 else log.error)(
-            "%s: %s", status, message)
+            "%s: %s", status, message, extra=QUIET)
         return summary
+
+    def check_gradient(self) -> str:
+        """``--check-gradient`` at the starting design (once: a resumed design reports the
+        checkpoint's result); returns why it failed ("" where it passed)."""
+        rec, opt = self.record, self.record.optimization
+        if rec.gradient_check is None:
+            self.progress.message("checking the gradient against finite differences ...")
+            try:
+                check = self.problem.check_gradient(warm=opt.warm)
+            except GradientCheckError as exc:
+                rec.gradient_check = {"passed": False, "reason": f"cannot be made: {exc}"}
+            else:
+                opt.warm = check.base.warm
+                rec.gradient_check = {**check.to_json(), "reason": "" if check.passed else
+                                      f"failed: max relative error "
+                                      f"{check.max_relative_error:.2e} above the tolerance "
+                                      f"{check.tolerance:.0e} (step {check.step:g})"}
+            rec.checkpoint()
+        check = rec.gradient_check
+        if check["passed"]:
+            self.progress.message(f"gradient check passed: max relative error "
+                                  f"{check['max_relative_error']:.2e} (tolerance "
+                                  f"{check['tolerance']:.0e}) over {check['directions']} "
+                                  "directions")
+            return ""
+        return f"gradient check {check['reason']}"
 
     def best(self) -> Evaluation | None:
         return self.record.optimization.best()
