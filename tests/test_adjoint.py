@@ -19,12 +19,15 @@ from hydrofold.analysis.shapes import measure, section_rotations
 from hydrofold.assembly import ElasticEnergy
 from hydrofold.assembly.sensitivity import ResidualSensitivity
 from hydrofold.design import (CellField, DesignProblem, MaterialVariable, StructureVariable,
-                              TotalVariation)
+                              TotalVariation, WarmStart)
 from hydrofold.materials import NeoHookean, PNIPAMGel
 from hydrofold.materials.design_fields import parameter_map, stress_free_mu_jax, with_field
-from hydrofold.mesh import Mesh
-from hydrofold.solvers import build_potential, simulate
-from hydrofold.structures import BUILDERS
+from hydrofold.materials.swelling import free_swelling_stretches
+from hydrofold.mesh import Mesh, box
+from hydrofold.model import Clamp, Model
+from hydrofold.solvers import ContinuationOptions, Schedule, build_potential, simulate
+from hydrofold.structures import BUILDERS, Structure
+from hydrofold.structures.structure import MeshGeometry
 
 TOL = 1e-6
 
@@ -268,3 +271,56 @@ def test_gradient_check_at_a_jump_of_the_cell_count_takes_the_one_sided_differen
     out = checked(problem)
     assert "backward" in out.schemes or "forward" in out.schemes
     assert any(s != "central" for _, _, s in out.sweep)
+
+
+# --------------------------------------------------------------------------- warm starts
+def _gel_cube(params):
+    """A free gel cube at mu = 0 (one hex8, symmetry supports), heated 300 -> 305 K: 305 K
+    lies in its bistable range, where the free-swelling equation has three roots (swollen,
+    middle, collapsed), the middle one unstable; the path from 300 K stays swollen."""
+    gel = PNIPAMGel.pnipam(mu=0.0, nv=params.get("nv", 0.01))
+    mesh = box(1.0, 1.0, 1.0, 1, 1, 1, "hexahedron")
+    model = Model(mesh, {"all": gel}, [Clamp("left", (0,)), Clamp("front", (1,)),
+                                       Clamp("bottom", (2,))])
+    schedule = Schedule("temperature", 300.0, 305.0, path="plain",
+                        steps=ContinuationOptions(initial_step=0.5, max_step=0.5))
+    return Structure("gel cube", model, schedule, MeshGeometry("cube"))
+
+
+def test_a_warm_start_on_another_branch_falls_back_to_the_path():
+    base = _gel_cube({})
+    X = base.mesh.points
+    problem = DesignProblem(_gel_cube, {}, [MaterialVariable("nv", "all", "nv", 0.005, 0.02,
+                                                             True)],
+                            [NodeDistance(1.2 * X, 305.0)], linear_solver="superlu")
+    path = problem.evaluate(problem.z0)
+    swollen, middle, collapsed = sorted(free_swelling_stretches(305.0, 0.0)
+                                        .stretch_from_reference(1.5), reverse=True)
+    dofs = base.model.dofs
+    corner = np.argmax(X.sum(axis=1))
+    u = dofs.full(path.states[305.0]).reshape(X.shape)
+    assert path.forward == "path" and 1.0 + u[corner, 0] == pytest.approx(swollen, abs=1e-8)
+    assert path.stability[305.0].stable
+
+    def warm(stretch, reference):
+        states = {305.0: ((stretch - 1.0) * X).ravel()[dofs.free]}
+        return WarmStart(dofs.n_free, states, path.warm.force_scale, reference)
+
+    # on the path's own branch the warm start is taken
+    again = problem.evaluate(problem.z0, warm=warm(swollen, path.warm.reference))
+    assert again.forward == "warm"
+    assert again.objective == pytest.approx(path.objective, rel=1e-10)
+    # a chain of warm starts that drifted to the collapsed branch (Newton converges there,
+    # a stable state): too far from the last path evaluation's state, so the path again
+    drifted = problem.evaluate(problem.z0, warm=warm(collapsed, path.warm.reference))
+    assert drifted.forward == "path"
+    assert drifted.objective == pytest.approx(path.objective, rel=1e-10)
+    # a warm start (here with no reference to compare with) whose Newton solve converges to
+    # the unstable middle root: refused for its stability, so the path again
+    unstable = problem.evaluate(problem.z0, warm=warm(middle, None))
+    assert unstable.forward == "path" and unstable.stability[305.0].stable
+    assert unstable.objective == pytest.approx(path.objective, rel=1e-10)
+    # ... where taken as it is (no gradient asked, so no stability), it is the middle root
+    taken = problem.evaluate(problem.z0, gradient=False, warm=warm(middle, None))
+    u = dofs.full(taken.states[305.0]).reshape(X.shape)
+    assert taken.forward == "warm" and 1.0 + u[corner, 0] == pytest.approx(middle, abs=1e-8)

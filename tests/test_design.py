@@ -2,8 +2,11 @@
 here, full size in the slow suite), the folder it writes, resume after an interrupt, bad
 input."""
 
+import dataclasses
 import json
 import math
+import textwrap
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,17 +14,29 @@ import tomli_w
 
 from hydrofold.cli import FLAGS, build_parser, main
 from hydrofold.run import build_structure, examples, load_config
-from hydrofold.design import DesignProblem
+from hydrofold.analysis.objectives import FoldAngles
+from hydrofold.design import NEAR_SINGULAR, DesignProblem, Optimization, StructureVariable
+from hydrofold.errors import ConfigError
 from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem,
                                   design_section)
+from hydrofold.solvers.stability import Stability
+from hydrofold.structures import BUILDERS
 
 DESIGNS = ["design-field", "design-heart", "design-hinges"]
 
 
 def check_folder(out, status=("completed", "max_iterations", "stopped")):
     data = json.loads((out / "design.json").read_text())
-    assert list(data) == ["status", "iterations", "objective", "variables", "gradient_check"]
+    assert list(data) == ["status", "iterations", "objective", "variables", "gradient_check",
+                          "evaluations", "failed_evaluations", "stability", "reproduced"]
     assert data["status"] in status
+    # the best design's run reproduces its objective; every differentiated state is stable
+    reproduced = data["reproduced"]
+    print("reproduced:", {k: reproduced[k] for k in ("objective", "design_objective",
+                                                     "difference", "tolerance")})
+    assert reproduced["agrees"], reproduced
+    assert data["stability"] and all(s["stable"] and s["eigenvalues"][0] > 0
+                                     for s in data["stability"].values())
     assert len(data["objective"]) == data["iterations"] + 1
     for name in ("best.toml", "history.png", "checkpoint.npz", "design.log"):
         assert (out / name).is_file(), name
@@ -216,3 +231,120 @@ def test_mma_keeps_a_volume_fraction_constraint(tmp_path):
     bad = {**data, "design": {**data["design"], "optimizer": "lbfgsb"}}
     with pytest.raises(Exception, match="mma"):
         design(config_from_dict(bad, "bad.toml", tmp_path), tmp_path / "bad", smoke=True)
+
+
+# --------------------------------------------------------------------------- trust
+def _hinge_problem(build=None, target=40.0, **kw):
+    """The smoke-size hinge's width in [2, 3], its fold at 296 K asked to be ``target`` deg
+    (it folds 34 deg at width 2.3, 42 deg at 3)."""
+    build = build or (lambda p: BUILDERS["hinge"](smoke=True, **p))
+    schedule = replace(BUILDERS["hinge"](smoke=True).schedule, stop=296.0, outputs=())
+    return DesignProblem(build, dict(hinge_width=2.3),
+                         [StructureVariable("width", "hinge_width", 2.0, 3.0)],
+                         [FoldAngles(target, 296.0)], schedule=schedule,
+                         linear_solver="superlu", **kw)
+
+
+def test_an_error_inside_an_evaluation_is_a_failed_evaluation():
+    """A builder that refuses in-bounds widths (here: between 2.6 and 3, where the best
+    width lies) fails the evaluations that ask for them: the optimiser steps back and ends
+    outside that band, with a better design than the start, not as bad input."""
+    def build(p):
+        if 2.6 < p["hinge_width"] < 2.999:
+            raise ConfigError("hinge_width", f"{p['hinge_width']:g} is too wide here")
+        return BUILDERS["hinge"](smoke=True, **p)
+    opt = Optimization(_hinge_problem(build))
+    status, _ = opt.run("lbfgsb", max_iterations=6)
+    failed = [e for e in opt.evaluations if e.forward == "failed"]
+    assert failed and all("too wide" in e.failure for e in failed)
+    assert all(e.objective > opt.start.objective for e in failed)
+    best = opt.best()
+    assert not 2.6 < opt.problem.values(best.z)["width"] < 2.999
+    assert best.objective < opt.start.objective and status in ("completed", "stopped",
+                                                                "max_iterations")
+
+
+def test_a_gradient_at_an_unstable_or_near_singular_state_is_a_failed_evaluation(
+        monkeypatch):
+    """The optimiser is never handed the gradient of a state whose exact tangent has a
+    negative eigenvalue, or whose lowest eigenvalue fell below NEAR_SINGULAR of the
+    start's: such an evaluation is failed (objective above every other, the last good
+    gradient), and its stability stays in the record."""
+    problem = _hinge_problem()
+    opt = Optimization(problem)
+    start = opt.evaluate(problem.z0)
+    lowest = start.stability[296.0].eigenvalues[0]
+    assert start.stability[296.0].stable and lowest > 0
+    original = DesignProblem.evaluate
+    cases = {0.4: Stability((-1e-3 * lowest, lowest), 1, False),
+             0.5: Stability((0.5 * NEAR_SINGULAR * lowest,), 0, True),
+             0.6: Stability((0.5 * lowest,), 0, True)}
+
+    def with_stability(self, z, *args, **kwargs):
+        ev = original(self, z, *args, **kwargs)
+        return dataclasses.replace(ev, stability={296.0: cases[round(float(z[0]), 6)]})
+    monkeypatch.setattr(DesignProblem, "evaluate", with_stability)
+    unstable, singular, fine = (opt.evaluate(np.array([z])) for z in (0.4, 0.5, 0.6))
+    assert unstable.forward == "failed" and "unstable (1 negative" in unstable.failure
+    assert singular.forward == "failed" and "near-singular" in singular.failure
+    assert fine.forward != "failed" and not fine.failure  # a softer state is no failure
+    for ev in (unstable, singular):
+        assert ev.objective > start.objective
+        np.testing.assert_array_equal(ev.gradient, start.gradient)
+        assert ev.stability[296.0] is cases[round(float(ev.z[0]), 6)]
+    assert opt.failures == 2
+
+
+def test_bounds_and_initial_are_checked_before_any_solve(tmp_path, capsys):
+    """A gel's lambda0 bound at 1 (the gel needs lambda0 > 1) and an initial value outside
+    the bounds are bad input, one line, exit 2, before a solve or a file."""
+    base = {"structure": {"builder": "layered_beam", "length": 8.0, "clamp": "left",
+                          "layers": [["gel", 0.5, "gel"], ["polymer", 0.5, 0.3]]},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"variables": [{"name": "l0", "parameter": "materials.gel.lambda0",
+                                      "lower": 1.0, "upper": 1.7}],
+                       "objective": [{"type": "tip_rotation", "temperature": 296.0,
+                                      "target": 5.0}]}}
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps(base))
+    assert main(["design", str(path), "--out", str(tmp_path / "o"), "--smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "design.variables.l0.lower" in err[0] and "lambda0" in err[0]
+    base["design"]["variables"][0].update(lower=1.3, initial=1.8)
+    path.write_text(tomli_w.dumps(base))
+    assert main(["design", str(path), "--out", str(tmp_path / "o"), "--smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "design.variables.l0.initial" in err[0] and "1.8" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_user_module_is_loaded_once_per_design(tmp_path):
+    """A design whose builder runs at every evaluation (a width that moves the mesh) with a
+    user material: the module is executed when the run file is read and when best.toml is,
+    not once per evaluation (each new copy of its functions would be compiled again)."""
+    log_file = tmp_path / "loads.txt"
+    (tmp_path / "polymer.py").write_text(textwrap.dedent("""\
+        import jax.numpy as jnp
+        with open(LOG, "a") as f:
+            f.write("loaded\\n")
+
+        def W(F, T, p):
+            J = jnp.linalg.det(F)
+            return 0.5 * p["mu"] * (jnp.sum(F * F) - 3 - 2 * jnp.log(J)) \\
+                + 0.5 * p["lam"] * jnp.log(J) ** 2
+        """).replace("LOG", repr(str(log_file))))
+    data = {"structure": {"builder": "hinge", "hinge_width": 2.3},
+            "materials": {"polymer": {"type": "user", "module": "polymer.py",
+                                      "function": "W",
+                                      "params": {"mu": 0.38, "lam": 0.58}}},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"max_iterations": 3,
+                       "variables": [{"name": "width", "parameter": "structure.hinge_width",
+                                      "lower": 2.0, "upper": 3.0}],
+                       "objective": [{"type": "fold_angles", "temperature": 296.0,
+                                      "target": 40.0}]}}
+    path = tmp_path / "user.toml"
+    path.write_text(tomli_w.dumps(data))
+    summary = design(path, tmp_path / "out", smoke=True)
+    assert summary.data["evaluations"] >= 3
+    assert len(log_file.read_text().splitlines()) <= 2

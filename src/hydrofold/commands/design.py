@@ -52,8 +52,13 @@ def run(args) -> int:
                                f"{k} = [{len(v)} cell values]"
                                for k, v in data["variables"].items())
             final = data["objective"][-1] if data["objective"] else float("nan")
+            reproduced = data.get("reproduced") or {}
+            check = ("; best/ reproduces the objective" if reproduced.get("agrees") else
+                     "; WARNING: best/ does not reproduce the objective (design.json, "
+                     "reproduced)" if reproduced else "")
             print(f"{summary.status} after {data['iterations']} iterations, objective "
-                  f"{final:.6g}; best design: {values}; results in {summary.out_dir}")
+                  f"{final:.6g}; best design: {values}{check}; results in "
+                  f"{summary.out_dir}")
         return summary.exit_code
     again = f"hydrofold design {args.file} --out {args.out}" + (" --smoke" if args.smoke
                                                                else "")

@@ -10,10 +10,16 @@ failed evaluations and the warm start the next evaluation takes (a value it pass
 caller is told of each new evaluation and iteration (``on_evaluation``, ``on_iteration``) and
 writes what it wants (``hydrofold design``'s checkpoint, progress lines).
 
-A design whose forward path fails (a path that cannot pass a contact event) is a *failed
-evaluation*: its objective is ten times the worst seen (plus one), its gradient the last good
-evaluation's, so that the optimiser's line search steps back; the starting design's failure is
-raised (there is nothing to step back to).
+An evaluation is *failed* when it raises (a forward path that cannot pass a contact event, a
+state outside an energy's domain, a builder that refuses an in-bounds value) or when its
+gradient cannot be trusted: a differentiated state that is unstable (its exact tangent has a
+negative eigenvalue) or near-singular (its lowest eigenvalue below :data:`NEAR_SINGULAR` of
+the starting design's at the same temperature: a limit point of the path is near, where the
+state, and the objective with it, stops depending smoothly on the design). Its objective is
+ten times the worst seen (plus one), its gradient the last good evaluation's, so that the
+optimiser's line search steps back; the failure and the states' stability stay in the
+evaluation (``forward == "failed"``, ``failure``, ``stability``). A failure of the starting
+design raises :class:`DesignFailure` (there is nothing to step back to).
 """
 
 from __future__ import annotations
@@ -24,16 +30,44 @@ from typing import Callable
 import numpy as np
 import scipy.optimize
 
-from ..errors import ConvergenceError
+from ..errors import ConvergenceError, HydrofoldError
 from .problem import DesignProblem, Evaluation, WarmStart
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FEASIBLE", "OPTIMIZERS", "Optimization"]
+__all__ = ["DesignFailure", "FEASIBLE", "NEAR_SINGULAR", "OPTIMIZERS", "Optimization",
+           "untrusted"]
 
 #: a constraint value at most this is satisfied (the optimiser's own tolerance)
 FEASIBLE = 1e-6
 OPTIMIZERS = ("lbfgsb", "mma")
+#: a state whose lowest tangent eigenvalue fell below this fraction of the starting design's
+#: is near-singular (a design that softens a region 100-fold lowers it 100-fold; at a fold of
+#: the path it goes to zero)
+NEAR_SINGULAR = 1e-3
+
+
+class DesignFailure(ConvergenceError):
+    """The starting design cannot be evaluated (its path fails, or its state is unstable)."""
+
+
+def untrusted(ev: Evaluation, start: Evaluation | None) -> str:
+    """Why the gradient of ``ev`` cannot be used ("" where it can): an unstable or
+    near-singular differentiated state (against the starting design ``start``)."""
+    for T, st in ev.stability.items():
+        if st is None:
+            continue
+        if not st.stable:
+            n = "some" if st.negative is None else str(st.negative)
+            return f"the state at {T:g} K is unstable ({n} negative tangent eigenvalues)"
+        ref = None if start is None else start.stability.get(T)
+        if ref is not None and ref.eigenvalues and st.eigenvalues and ref.eigenvalues[0] > 0:
+            ratio = st.eigenvalues[0] / ref.eigenvalues[0]
+            if ratio < NEAR_SINGULAR:
+                return (f"the state at {T:g} K is near-singular (lowest tangent eigenvalue "
+                        f"{st.eigenvalues[0]:.3g}, {ratio:.2g} of the start's: a limit point "
+                        "is near)")
+    return ""
 
 
 class Optimization:
@@ -58,6 +92,7 @@ class Optimization:
         self._cache: dict[bytes, Evaluation] = {}
         self.scale: float | None = None
         self.last_good: Evaluation | None = None
+        self.start: Evaluation | None = None  # the first evaluation (the starting design)
 
     def add(self, ev: Evaluation) -> None:
         """Record an evaluation (a new one, or one read back from a checkpoint)."""
@@ -73,35 +108,48 @@ class Optimization:
         if ev is None:
             try:
                 ev = self.problem.evaluate(z, warm=self.warm)
-            except ConvergenceError as exc:
-                if not self.evaluations:
-                    raise  # the starting design itself: nothing to step back to
-                ev = self._failed(z, exc)
-            if ev.warm is not None:
-                self.warm = ev.warm
+            except (HydrofoldError, np.linalg.LinAlgError) as exc:
+                if not self.evaluations:  # the starting design: nothing to step back to
+                    raise DesignFailure(f"the starting design cannot be evaluated: "
+                                        f"{exc}") from exc
+                ev = self._failed(z, str(exc))
+            else:
+                if ev.warm is not None:
+                    self.warm = ev.warm
+                reason = untrusted(ev, self.start)
+                if reason and not self.evaluations:
+                    raise DesignFailure(f"the starting design's gradient cannot be used: "
+                                        f"{reason}")
+                if reason:
+                    ev = self._failed(z, reason, ev)
             self.add(ev)
             if self.on_evaluation is not None:
                 self.on_evaluation(ev)
+        if self.start is None:
+            self.start = ev
         if ev.forward != "failed":
             self.last_good = ev
         if self.scale is None:
             self.scale = abs(ev.objective) if ev.objective != 0.0 else 1.0
         return ev
 
-    def _failed(self, z: np.ndarray, exc: Exception) -> Evaluation:
-        # worse than every design seen, so that the optimiser's line search steps back (its
-        # gradient: the last good one's)
+    def _failed(self, z: np.ndarray, reason: str, ev: Evaluation | None = None) -> Evaluation:
+        """The failed evaluation at ``z``: worse than every design seen, so that the
+        optimiser's line search steps back (its gradient: the last good one's); ``ev``: the
+        evaluation whose gradient is not to be used (its terms and stability are kept)."""
         self.failures += 1
         worst = max(e.objective for e in self.evaluations) if self.evaluations else 1.0
         value = 10.0 * abs(worst) + 1.0
-        log.warning("design at z = %s failed (%s); objective set to %g",
-                    np.array2string(z, precision=4), exc, value)
+        log.warning("evaluation %d failed: %s; objective set to %g (the optimiser steps "
+                    "back)", len(self.evaluations), reason, value)
         m = len(self.problem.constraints)
         good = self.last_good
         return Evaluation(z, value, np.zeros(z.size) if good is None else good.gradient.copy(),
-                          {}, np.zeros(m) if good is None else good.constraints.copy(),
+                          {} if ev is None else dict(ev.terms),
+                          np.zeros(m) if good is None else good.constraints.copy(),
                           np.zeros((m, z.size)) if good is None
-                          else good.constraint_gradients.copy(), "failed", {})
+                          else good.constraint_gradients.copy(), "failed", {},
+                          stability={} if ev is None else dict(ev.stability), failure=reason)
 
     def iteration(self, z: np.ndarray) -> None:
         """Record the design ``z`` as the next iteration (once)."""
@@ -130,7 +178,7 @@ class Optimization:
         tolerance ``tolerance`` (the objective scaled to 1 at the start). Returns the status
         (``"completed"``: the optimiser's tolerance met, ``"max_iterations"``, ``"stopped"``:
         the optimiser gave up first) and the optimiser's message. A failure of the starting
-        design raises ConvergenceError; KeyboardInterrupt passes through."""
+        design raises :class:`DesignFailure`; KeyboardInterrupt passes through."""
         self.iteration(self.problem.z0)
         if optimizer == "mma":
             return self._mma(max_iterations, tolerance)

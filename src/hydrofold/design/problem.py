@@ -13,16 +13,26 @@ state is):
    fixed at the starting design's values, so that the barrier depends on positions only);
 2. solves for the equilibria at the objective's temperatures: warm, by one Newton solve per
    temperature from the warm start's solution, when the previous design had the same
-   unknowns and the new solution stays near it (the same branch: the largest nodal move below
-   ``max_jump`` of the structure's size, and Newton converged); otherwise by the temperature
-   path from the start of the schedule;
+   unknowns and the new solution is on the branch the path gives (checked below); otherwise
+   by the temperature path from the start of the schedule;
 3. adds up the objective terms and, with ``gradient``, chains the adjoint's sensitivities
    (:class:`hydrofold.solvers.adjoint.Adjoint`) to the variables: material parameters
    through the JAX parameter maps of :mod:`hydrofold.materials.design_fields` (and the cell
    field's filter and interpolation), reference coordinates through ``dX/dv`` of the
    builder, taken as ``(X(v + h) - X(v - h)) / 2h`` (the structured builders are affine in
    their lengths at fixed cell counts, which :meth:`coordinate_map` checks);
-4. returns an :class:`Evaluation` whose ``warm`` is the warm start of the next design.
+4. returns an :class:`Evaluation` whose ``warm`` is the warm start of the next design, and,
+   with the gradient, the stability of every differentiated state (the lowest eigenvalues of
+   its exact tangent and their inertia, :attr:`Evaluation.stability`).
+
+A warm start is taken for the path's branch when Newton converges, no node moves by more than
+``max_jump`` of the structure's size, neither from the warm start nor from the equilibria of
+the *last design that followed the path* (``WarmStart.reference``, carried along the chain
+of warm starts: a chain may drift, step by small step, onto a branch the path would not give,
+and a state within a tenth of the size of a path's state is taken for that state's branch),
+and the state is stable (its exact tangent positive definite: the path's plain continuation
+follows stable equilibria; Newton converges to unstable ones as readily). Otherwise the
+design follows the path, which becomes the next reference.
 
 :meth:`DesignProblem.check_gradient` compares the adjoint gradient with finite differences
 along random directions (:mod:`hydrofold.design.check`).
@@ -48,6 +58,7 @@ from ..materials.neohookean import NeoHookean
 from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_linear_solver,
                        simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
+from ..solvers.stability import Stability
 from ..structures import Structure, label_of
 from .check import DEFAULT_STEPS, TIGHT_NEWTON, GradientCheck, check_gradient
 from .variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
@@ -58,13 +69,16 @@ log = logging.getLogger(__name__)
 
 __all__ = ["DesignProblem", "Evaluation", "WarmStart"]
 
+
 @dataclass(eq=False)
 class Evaluation:
     """One design evaluated: the scaled vector ``z``, the objective, its gradient in ``z``
     (None without one), the objective terms by name, the constraint values (``<= 0``) and
-    gradients, how the equilibria were found (``"warm"`` or ``"path"``), the states (free
-    unknowns per temperature), wall times (s), and the warm start this design leaves for the
-    next one (None where it was not solved here, e.g. read from a checkpoint)."""
+    gradients, how the equilibria were found (``"warm"`` or ``"path"``; ``"failed"``: a
+    failed evaluation, ``failure`` says why), the states (free unknowns per temperature),
+    wall times (s), the warm start this design leaves for the next one (None where it was not
+    solved here, e.g. read from a checkpoint) and, with a gradient, the stability of the
+    exact tangent at each objective temperature (None where not computed)."""
 
     z: np.ndarray
     objective: float
@@ -78,17 +92,21 @@ class Evaluation:
     adjoint_s: float = 0.0
     adjoint: AdjointStats | None = None
     warm: WarmStart | None = None
+    stability: dict[float, Stability | None] = field(default_factory=dict)
+    failure: str = ""
 
 
-@dataclass(eq=False)
+@dataclass(frozen=True, eq=False)
 class WarmStart:
-    """The previous design's equilibria: free unknowns per temperature, and the path's
-    residual reference (the Newton tolerance's force scale)."""
+    """The previous design's equilibria (free unknowns per temperature), the path's residual
+    reference (the Newton tolerance's force scale) and ``reference``: the equilibria of the
+    last design that followed the path (the branch a warm start must stay on; None: no
+    check against it)."""
 
     n_free: int
-    states: dict[float, np.ndarray]
+    states: Mapping[float, np.ndarray]
     force_scale: float | None
-    extra: dict = field(default_factory=dict)
+    reference: Mapping[float, np.ndarray] | None = None
 
 
 def _jax_value(variable, z):
@@ -193,9 +211,36 @@ class DesignProblem:
                 if not (v.lower < v.upper) or (v.log and v.lower <= 0.0):
                     raise ConfigError(f"{where}.lower", f"needs lower < upper (and > 0 on a "
                                       f"log scale), got {v.lower:g}, {v.upper:g}")
+                self._check_bounds(v, base, where)
+            elif isinstance(v, CellField):
+                rho = np.asarray(v.initial, dtype=float)
+                if not np.all((rho >= 0.0) & (rho <= 1.0)):
+                    raise ConfigError(f"{where}.initial", "a density lies in [0, 1], got "
+                                      f"{float(rho.min()):g} ... {float(rho.max()):g}")
             if isinstance(v, StructureVariable):
                 # checks that it moves X only
                 self.coordinate_map(v, set_path(self.params, v.key, self.initial_value(v, base)))
+
+    def _check_bounds(self, v, base: Structure, where: str) -> None:
+        """The starting value within the bounds, and the bounds themselves values the
+        material or the builder takes (a gel's lambda0 > 1, a positive modulus, a hinge that
+        fits), so that no value the optimiser may try is bad input."""
+        initial = self.initial_value(v, base)
+        if not v.lower <= initial <= v.upper:
+            raise ConfigError(f"{where}.initial", f"{initial:g} is outside the bounds "
+                              f"[{v.lower:g}, {v.upper:g}]")
+        who, what = ("material", v.field) if isinstance(v, MaterialVariable) else \
+            ("builder", v.key)
+        for key in ("lower", "upper"):
+            bound = float(getattr(v, key))
+            try:
+                if isinstance(v, MaterialVariable):
+                    with_field(base.model.materials[v.region], v.field, bound, v.name)
+                else:
+                    self.build(set_path(self.params, v.key, bound))
+            except ConfigError as exc:
+                raise ConfigError(f"{where}.{key}", f"{what} = {bound:g} is not a value the "
+                                  f"{who} takes: {exc.message}") from None
 
     def _size(self, v, base: Structure) -> int:
         return base.mesh.cells_of(v.region).size if isinstance(v, CellField) else 1
@@ -240,8 +285,11 @@ class DesignProblem:
         return params
 
     def structure(self, values: Mapping[str, Any], params: Mapping | None = None) -> Structure:
-        """The structure of the design ``values`` (see the module docstring, step 1)."""
-        built = self.build(self.structure_params(values) if params is None else params)
+        """The structure of the design ``values`` (see the module docstring, step 1); the
+        builder runs again only for other builder arguments (a design of materials alone
+        reuses the starting design's mesh, and a user module's functions with it)."""
+        params = self.structure_params(values) if params is None else params
+        built = self.base if params == self.params else self.build(params)
         materials = dict(built.model.materials)
         for v in self.variables:
             if isinstance(v, MaterialVariable):
@@ -319,10 +367,16 @@ class DesignProblem:
                     if jump > self.max_jump:
                         raise ConvergenceError(f"the warm start moved nodes by {jump:.3g} of "
                                                "the size (another branch?)")
+                    if warm.reference is not None:
+                        drift = np.max(np.abs(res.x - warm.reference[T])) / size
+                        if drift > self.max_jump:
+                            raise ConvergenceError(
+                                f"at {T:g} K the warm state is {drift:.3g} of the size from "
+                                "the last path evaluation's")
                     xs[T] = res.x
                     states[T] = EquilibriumState(potential.full_vector(res.x,
                                                                        load.load_factor), load)
-                return states, "warm", WarmStart(n_free, xs, warm.force_scale)
+                return states, "warm", WarmStart(n_free, xs, warm.force_scale, warm.reference)
             except ConvergenceError as exc:
                 log.info("warm start refused (%s); following the path", exc.reason)
         result = simulate(potential, self._path_schedule(), newton, self.linear_solver)
@@ -333,7 +387,7 @@ class DesignProblem:
             states[T] = EquilibriumState(st.displacement.reshape(-1),
                                          self.schedule.load(T))
         scale = result.steps[-1].continuation.force_scale
-        return states, "path", WarmStart(n_free, xs, scale)
+        return states, "path", WarmStart(n_free, xs, scale, dict(xs))
 
     # ------------------------------------------------------------------ evaluate
     def prepared_terms(self, structure: Structure) -> list[PreparedTerm]:
@@ -381,12 +435,37 @@ class DesignProblem:
         cons, cons_grad = self._constraints(z, structure)
         grad = None
         stats = None
+        stability: dict[float, Stability | None] = {}
         if gradient:
-            grad, stats = self._gradient(z, values, structure, potential, states, dJdx, dJdX)
+            grad, stats, stability = self._gradient(z, values, structure, potential, states,
+                                                    dJdx, dJdX)
             grad += penalty_grad
+            unstable = [T for T, st in stability.items() if st is not None and not st.stable]
+            if mode == "warm" and unstable:
+                log.info("warm start refused (the state at %g K is unstable: another "
+                         "branch); following the path", unstable[0])
+                return self.evaluate(z, gradient, newton, warm=None)
         t2 = time.perf_counter()
         return Evaluation(z.copy(), total, grad, terms, cons, cons_grad, mode,
-                          dict(new_warm.states), t1 - t0, t2 - t1, stats, new_warm)
+                          dict(new_warm.states), t1 - t0, t2 - t1, stats, new_warm, stability)
+
+    def objective_of(self, z: np.ndarray, structure: Structure,
+                     displacements: Mapping[float, np.ndarray]) -> tuple[float, dict]:
+        """The objective and its terms at the design ``z`` (its ``structure``) for given
+        displacements ``(n_nodes, dim)`` per objective temperature (a run's written states,
+        for instance): what :meth:`evaluate` adds up, without solving."""
+        X = structure.mesh.points
+        total, terms = 0.0, {}
+        for term in self.prepared_terms(structure):
+            x = X + np.asarray(displacements[term.temperature]).reshape(X.shape)
+            value = float(evaluate_term(term, x, X)[0])
+            total += value
+            key = f"{term.name}@{term.temperature:g}"
+            terms[key] = terms.get(key, 0.0) + value
+        penalty, _ = self._penalties(np.asarray(z, dtype=float), structure)
+        if self.penalties:
+            terms["penalty"] = penalty
+        return total + penalty, terms
 
     def _gradient(self, z, values, structure, potential, states, dJdx, dJdX):
         adjoint = Adjoint(potential, self.linear_solver)
@@ -422,7 +501,7 @@ class DesignProblem:
                     return pmap(jnp.full(n, _jax_value(v, s)))
                 _, vjp = jax.vjp(chain, jnp.asarray(float(z[a])))
                 grad[a] = float(vjp(cot)[0])
-        return grad, adjoint.stats
+        return grad, adjoint.stats, dict(zip(temps, sens.stability))
 
     # ------------------------------------------------------------------ penalties
     def _field(self, name: str) -> tuple[CellField, int, int]:

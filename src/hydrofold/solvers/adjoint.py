@@ -12,7 +12,15 @@ state::
 
 ``K_k`` is the exact tangent of the converged state, the contact barrier's exact Hessian
 included (:meth:`TotalPotential.gradient_and_tangent` with ``projected=False``): symmetric and,
-at a stable equilibrium, positive definite. Newton's last factorization is of the tangent at
+at a stable equilibrium, positive definite. Every state's stability comes with its gradient
+(:attr:`Sensitivities.stability`): at a positive definite tangent its lowest eigenvalue, by a
+few back substitutions with the factorization that solved for ``lambda_k``; where the
+Cholesky factorization fails (an unstable state, or a singular one) the inertia and the
+eigenvalues nearest zero from a symmetric indefinite factorization
+(:func:`~hydrofold.solvers.stability.analyse`), and ``lambda_k`` by LU. A caller that
+optimises must not use a gradient at such a state as if it were one of a stable equilibrium
+(:class:`hydrofold.design.Optimization` makes it a failed evaluation). Newton's last
+factorization is of the tangent at
 the iterate *before* the converged one (the converged state's tangent is assembled for the
 convergence test, and is reused here when that test used the exact tangent, but it is never
 factorized), so the adjoint factorizes once per state; the cost is measured by
@@ -42,10 +50,11 @@ import scipy.sparse.linalg as spla
 from ..assembly import ElasticEnergy, ExternalForce, GravityPotential
 from ..assembly.sensitivity import ResidualSensitivity
 from ..contact import ContactTerm
-from ..errors import ConfigError
+from ..errors import ConfigError, ConvergenceError
 from ..model import LoadState
 from .linear import NotPositiveDefinite, make_linear_solver
 from .potential import TotalPotential
+from .stability import Stability, analyse, lowest_of_positive_definite
 
 log = logging.getLogger(__name__)
 
@@ -64,16 +73,20 @@ class EquilibriumState:
 class Sensitivities:
     """``sum_k lambda_k . dR_k/d(...)``: with respect to every material parameter of every
     cell (``{region: {parameter: (n_cells_region,)}}``, in the order of the region's cells)
-    and to the reference coordinates ``(n_nodes, dim)`` (None when not asked for)."""
+    and to the reference coordinates ``(n_nodes, dim)`` (None when not asked for); the
+    stability of each state's exact tangent, in the order of the states (None for a state
+    that does not enter the objective: no adjoint solve there)."""
 
     parameters: Mapping[str, Mapping[str, np.ndarray]]
     coordinates: np.ndarray | None
+    stability: tuple[Stability | None, ...] = ()
 
 
 @dataclass
 class AdjointStats:
-    """Wall time (s) of the adjoint's parts: tangent assembly, factorization and solve,
-    residual sensitivities; ``states``: adjoint solves done."""
+    """Wall time (s) of the adjoint's parts: tangent assembly, factorization and solve (the
+    stability's lowest eigenvalues included), residual sensitivities; ``states``: adjoint
+    solves done; ``indefinite``: of them at a tangent that is not positive definite."""
 
     tangent_s: float = 0.0
     solve_s: float = 0.0
@@ -97,8 +110,8 @@ class Adjoint:
     """Adjoint solves and residual sensitivities of one :class:`TotalPotential`.
 
     linear_solver : the linear solver's name (as for the forward solve); an indefinite exact
-        tangent (an unstable state) falls back to scipy's LU and is counted in
-        ``stats.indefinite``.
+        tangent (an unstable state) falls back to scipy's LU, is counted in
+        ``stats.indefinite`` and reported by its stability.
     """
 
     def __init__(self, potential: TotalPotential, linear_solver: str = "auto"):
@@ -108,9 +121,11 @@ class Adjoint:
         self.sensitivity = ResidualSensitivity(potential.model)
         self.stats = AdjointStats()
 
-    def multiplier(self, state: EquilibriumState, dJdu: np.ndarray) -> np.ndarray:
+    def multiplier(self, state: EquilibriumState, dJdu: np.ndarray
+                   ) -> tuple[np.ndarray, Stability | None]:
         """``lambda`` ``(n_dofs,)`` (zero at the prescribed dofs) with ``K lambda = dJ/du``
-        over the free dofs, ``K`` the exact tangent at ``state``; ``dJdu`` ``(n_dofs,)``."""
+        over the free dofs, ``K`` the exact tangent at ``state``, and the stability of ``K``
+        (None where it could not be computed); ``dJdu`` ``(n_dofs,)``."""
         pot = self.potential
         free = pot.free_dofs
         t0 = time.perf_counter()
@@ -118,12 +133,25 @@ class Adjoint:
         _, K = pot.gradient_and_tangent(state.u, state.load, projected=False, storage=storage)
         t1 = time.perf_counter()
         rhs = np.asarray(dJdu, dtype=float)[free]
+        stability = None
         try:
-            lam_free = self.linear.solve(K, rhs)
+            factorization = self.linear.factorize(K)
+            lam_free = factorization.solve(rhs)
+            try:
+                stability = lowest_of_positive_definite(K, storage, factorization.solve)
+            except (RuntimeError, ValueError) as exc:  # ARPACK did not converge
+                log.warning("lowest tangent eigenvalue at %s not computed: %s", state.load,
+                            exc)
         except NotPositiveDefinite:
             self.stats.indefinite += 1
-            log.warning("the exact tangent at %s is not positive definite (an unstable "
-                        "state); the adjoint uses an LU factorization", state.load)
+            try:
+                stability = analyse(K, storage, k=2)
+            except (ConvergenceError, RuntimeError, ValueError) as exc:
+                log.warning("stability at %s not computed: %s", state.load, exc)
+                stability = Stability((), None, False)
+            log.info("the exact tangent at %s is not positive definite (%s negative "
+                     "eigenvalues); the adjoint uses an LU factorization", state.load,
+                     stability.negative)
             lam_free = spla.splu(_full_matrix(K, storage)).solve(rhs)
         t2 = time.perf_counter()
         self.stats.tangent_s += t1 - t0
@@ -131,7 +159,7 @@ class Adjoint:
         self.stats.states += 1
         lam = np.zeros(pot.n_dofs)
         lam[free] = lam_free
-        return lam
+        return lam, stability
 
     def sensitivities(self, states: Sequence[EquilibriumState], dJdu: Sequence[np.ndarray],
                       coordinates: bool = False) -> Sensitivities:
@@ -140,10 +168,13 @@ class Adjoint:
         the reference coordinates."""
         params: dict[str, dict[str, np.ndarray]] | None = None
         coords = np.zeros(self.potential.mesh.points.shape) if coordinates else None
+        stability: list[Stability | None] = []
         for state, g in zip(states, dJdu, strict=True):
             if not np.any(g):
+                stability.append(None)
                 continue
-            lam = self.multiplier(state, g)
+            lam, stab = self.multiplier(state, g)
+            stability.append(stab)
             t0 = time.perf_counter()
             T = state.load.temperature
             p = self.sensitivity.parameters(state.u, T, lam)
@@ -155,7 +186,7 @@ class Adjoint:
             self.stats.sensitivity_s += time.perf_counter() - t0
         if params is None:  # no state enters the objective
             params = self.sensitivity.zero_parameters()
-        return Sensitivities(params, coords)
+        return Sensitivities(params, coords, tuple(stability))
 
 
 @singledispatch

@@ -30,11 +30,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import ConvergenceError
-from .linear import pardiso_available
+from .linear import pardiso_available, symmetric_matvec
 
 log = logging.getLogger(__name__)
 
-__all__ = ["IndefiniteFactorization", "Stability", "analyse"]
+__all__ = ["IndefiniteFactorization", "Stability", "analyse", "lowest_of_positive_definite"]
 
 #: below this many unknowns SuperLU's symmetric-mode factorization is as fast as PARDISO's
 #: (no MKL handle to set up) and needs no upper-triangle storage
@@ -214,3 +214,23 @@ def analyse(K: sp.spmatrix, storage: str = "full", k: int = 4, tol: float = 1e-9
         stable = negative == 0 and bool(eig[0] >= sigma)
         return Stability(tuple(float(v) for v in eig), None, stable)
     return Stability(tuple(float(v) for v in eig), negative_shifted, negative_shifted == 0)
+
+
+def lowest_of_positive_definite(K: sp.spmatrix, storage: str, solve, k: int = 1,
+                                tol: float = 1e-6) -> Stability:
+    """The stability of a positive definite ``K`` (CSR in ``storage``) whose factorization is
+    at hand (``solve``: ``b -> K^-1 b``, e.g. the Cholesky factor that just solved with it):
+    its ``k`` lowest eigenvalues by shift-invert Lanczos at zero on that factorization (a few
+    back substitutions, no new factorization; relative tolerance ``tol``, a fixed start
+    vector so that the same matrix gives the same numbers), no negative eigenvalue."""
+    n = K.shape[0]
+    if n <= k + 1:
+        w = np.linalg.eigvalsh(_full(K, storage).toarray())
+        return Stability(tuple(float(v) for v in np.sort(w)[:k]), 0, True)
+    A = spla.LinearOperator((n, n), matvec=symmetric_matvec(sp.csr_matrix(K), storage),
+                            dtype=float)
+    op = spla.LinearOperator((n, n), matvec=solve, dtype=float)
+    v0 = 1.0 + 0.1 * np.cos(np.arange(n, dtype=float))
+    w = spla.eigsh(A, k=k, sigma=0.0, which="LM", OPinv=op, v0=v0, tol=tol,
+                   ncv=min(n, max(2 * k + 1, 8)), return_eigenvectors=False)
+    return Stability(tuple(float(v) for v in np.sort(w)), 0, True)

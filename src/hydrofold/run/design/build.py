@@ -29,7 +29,7 @@ from ...solvers import TimeSchedule, simulate
 from ...structures import BUILDERS, Structure
 from ..build import build_structure, linear_solver, newton_options, schedule
 from ..bundled import resolve_run_file
-from ..config import RunConfig, RunFileError, config_from_dict, load_config
+from ..config import RunConfig, RunFileError, StructureSection, load_config
 from .config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm, NodesTerm,
                      TipPositionTerm, TipRotationTerm, TotalVariationTerm)
 
@@ -197,16 +197,16 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
 def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
                    ) -> DesignProblem:
     """The :class:`DesignProblem` of a run file with a validated ``[design]`` table."""
-    data = run_data(cfg)
-    data.pop("design", None)
     params = cfg.structure.params() if cfg.structure is not None else {}
 
     def build(p: Mapping[str, Any]) -> Structure:
         if cfg.structure is None:
             return build_structure(cfg, smoke=smoke)
-        table = {"builder": cfg.structure.builder, **p}
-        return build_structure(config_from_dict({**data, "structure": table}, cfg.source,
-                                                cfg.base_dir), smoke=smoke)
+        # the file's configuration with other builder arguments: not validated again from
+        # the TOML, so that a user module it names is not executed again per design (its
+        # functions, and the kernels JAX compiled for them, stay the same)
+        section = StructureSection.model_validate({"builder": cfg.structure.builder, **p})
+        return build_structure(cfg.model_copy(update={"structure": section}), smoke=smoke)
 
     variables = _variables(cfg, section)
     base = build(params)

@@ -41,10 +41,13 @@ import numpy as np
 import tomli_w
 
 from ...analysis.objectives import CurveDistance, NodeDistance
-from ...design import DesignProblem, Evaluation, GradientCheckError, Optimization, WarmStart
-from ...errors import ConfigError, ConvergenceError
+from ...design import (DesignFailure, DesignProblem, Evaluation, GradientCheckError,
+                       Optimization, WarmStart)
+from ...errors import ConfigError
+from ...solvers.stability import Stability
 from ...io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ...viz.design_plots import plot_design_history, plot_target_and_result
+from ...viz.result import read_run_folder
 from ..bundled import resolve_run_file
 from ..config import RunConfig, config_from_dict, config_hash, load_config
 from ..folder import run_log
@@ -64,6 +67,10 @@ LOG_FILE = "design.log"
 #: ``--check-gradient`` failed or could not be made (the design stops before optimising)
 EXIT_CODES = {"completed": 0, "max_iterations": 0, "stopped": 0, "failed": 1,
               "check_failed": 3, "interrupted": 130}
+#: ``reproduced`` agrees when the objective of ``best/``'s run is within this fraction of the
+#: design's (or of the starting objective times 1e-6, for an objective that went to zero)
+REPRODUCED_RTOL = 1e-3
+
 
 @dataclass(frozen=True)
 class DesignSummary:
@@ -133,8 +140,11 @@ class _Record:
         state = {"fingerprint": self.fingerprint, "iterations": opt.iterations,
                  "gradient_check": self.gradient_check, "wall_s": self.wall_s,
                  "forward": [e.forward for e in evs], "terms": [e.terms for e in evs],
+                 "failure": [e.failure for e in evs],
+                 "stability": [stability_json(e.stability) for e in evs],
                  "warm_temperatures": sorted(warm.states) if warm else [],
                  "warm_force_scale": None if warm is None else warm.force_scale,
+                 "warm_reference": warm is not None and warm.reference is not None,
                  "failures": opt.failures}
         arrays = {"z": np.array([e.z for e in evs]).reshape(len(evs), n),
                   "objective": np.array([e.objective for e in evs], dtype=float),
@@ -145,6 +155,8 @@ class _Record:
         if warm is not None:
             for k, T in enumerate(sorted(warm.states)):
                 arrays[f"warm_{k}"] = warm.states[T]
+                if warm.reference is not None:
+                    arrays[f"warm_reference_{k}"] = warm.reference[T]
         with atomic_path(self.out / CHECKPOINT) as tmp, open(tmp, "wb") as f:
             np.savez(f, state_json=json.dumps(state), **arrays)
 
@@ -162,7 +174,9 @@ class _Record:
             ev = Evaluation(arrays["z"][k], float(arrays["objective"][k]),
                             arrays["gradient"][k], state["terms"][k],
                             arrays["constraints"][k], arrays["constraint_gradients"][k],
-                            state["forward"][k], {})
+                            state["forward"][k], {},
+                            stability=stability_from_json(state["stability"][k]),
+                            failure=state["failure"][k])
             opt.add(ev)
         self.gradient_check = state["gradient_check"]
         self.wall_before = float(state["wall_s"])
@@ -170,9 +184,22 @@ class _Record:
         temps = state["warm_temperatures"]
         if temps:
             states = {float(T): arrays[f"warm_{k}"] for k, T in enumerate(temps)}
+            reference = ({float(T): arrays[f"warm_reference_{k}"] for k, T in enumerate(temps)}
+                         if state["warm_reference"] else None)
             opt.warm = WarmStart(next(iter(states.values())).size, states,
-                                 state["warm_force_scale"])
+                                 state["warm_force_scale"], reference)
         log.info("resuming: %d evaluations in the checkpoint", len(opt.evaluations))
+
+
+def stability_json(stability: Mapping[float, Stability | None]) -> dict[str, Any]:
+    """``{temperature: {"stable", "eigenvalues", "negative_eigenvalues"} or None}``."""
+    return {f"{T:g}": None if st is None else st.as_dict() for T, st in stability.items()}
+
+
+def stability_from_json(data: Mapping[str, Any]) -> dict[float, Stability | None]:
+    return {float(T): None if d is None else Stability(tuple(d["eigenvalues"]),
+                                                       d["negative_eigenvalues"], d["stable"])
+            for T, d in data.items()}
 
 
 def _fingerprint(cfg: RunConfig, smoke: bool) -> dict:
@@ -252,8 +279,8 @@ class _Design:
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
                 "iterations"
-        except ConvergenceError as exc:
-            status, message = "failed", f"the starting design's path failed: {exc}"
+        except DesignFailure as exc:
+            status, message = "failed", str(exc)
         summary = self.finish(status, message)
         # in the log file; the command prints the message itself (once, with its hint)
         (log.info if EXIT_CODES.get(status) == 0 else log.error)(
@@ -298,7 +325,13 @@ class _Design:
                 "objective": objective,
                 "variables": {k: (v.tolist() if isinstance(v, np.ndarray) else float(v))
                               for k, v in values.items()},
-                "gradient_check": rec.gradient_check}
+                "gradient_check": rec.gradient_check,
+                "evaluations": len(rec.evaluations),
+                "failed_evaluations": [{"evaluation": i, "reason": e.failure}
+                                       for i, e in enumerate(rec.evaluations)
+                                       if e.forward == "failed"],
+                "stability": None if best is None else stability_json(best.stability),
+                "reproduced": None}
         write_json_atomic(out / DESIGN_JSON, data)
         if objective:
             try:
@@ -308,11 +341,18 @@ class _Design:
                                     f"{Path(self.cfg.source).stem}: {status}")
             except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
                 log.warning("history.png failed: %s", exc)
-        if best is not None and status != "interrupted":
-            self.write_best(best, values)
+        if best is not None and status not in ("interrupted", "check_failed"):
+            data["reproduced"] = reproduced = self.write_best(best, values)
+            if reproduced["agrees"]:
+                message = (f"{message}; best/ reproduces the objective "
+                           f"({reproduced['objective']:.6g})").lstrip("; ")
+            else:
+                message = f"{message}; warning: {reproduced['warning']}".lstrip("; ")
+            write_json_atomic(out / DESIGN_JSON, data)
         return DesignSummary(status, message, out, data)
 
-    def write_best(self, best: Evaluation, values: Mapping[str, Any]) -> None:
+    def write_best(self, best: Evaluation, values: Mapping[str, Any]) -> dict[str, Any]:
+        """``best.toml`` and its run ``best/``; returns ``design.json``'s ``reproduced``."""
         out = self.record.out
         table = best_run_file(self.cfg, self.problem, values)
         header = (f"# best design of {Path(self.cfg.source).name} (hydrofold design): "
@@ -322,10 +362,52 @@ class _Design:
         summary = run_file(best_cfg, out / "best", smoke=self.smoke)
         if summary.status != "completed":
             log.warning("the best design's run: %s", summary.message)
+        reproduced = self.reproduce(best, summary)
+        if not reproduced["agrees"]:
+            log.warning("%s", reproduced["warning"])
         try:
             self.picture(best_cfg, summary)
         except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
             log.warning("target.png failed: %s", exc)
+        return reproduced
+
+    def reproduce(self, best: Evaluation, summary) -> dict[str, Any]:
+        """The best design's objective recomputed from ``best/``'s written states (its own
+        forward path, from the run file ``best.toml``) beside the optimiser's; they agree
+        within :data:`REPRODUCED_RTOL` of the design's objective (or of 1e-6 of the starting
+        objective, for one that went to zero)."""
+        p = self.problem
+        start = self.record.evaluations[self.record.iterations[0]].objective \
+            if self.record.iterations else best.objective
+        tolerance = REPRODUCED_RTOL * max(abs(best.objective), 1e-6 * abs(start))
+        out = {"objective": None, "design_objective": best.objective, "difference": None,
+               "tolerance": tolerance, "agrees": False, "terms": {}, "warning": ""}
+        try:
+            if summary.status != "completed":
+                raise ConfigError("best", f"the best design's run {summary.status}: "
+                                  f"{summary.message}")
+            frames = read_run_folder(self.record.out / "best")
+            structure = p.structure(p.values(best.z))
+            if frames.displacements[0].shape != structure.mesh.points.shape:
+                raise ConfigError("best", "best/ has another mesh than the design")
+            states = {}
+            for T in p.temperatures:
+                near = np.flatnonzero(np.abs(frames.values - T) <= 1e-6)
+                if not near.size:
+                    raise ConfigError("best", f"best/ wrote no state at {T:g} K")
+                states[T] = frames.displacements[near[-1]]
+            value, terms = p.objective_of(best.z, structure, states)
+        except ConfigError as exc:
+            out["warning"] = f"the best design's objective was not recomputed: {exc.message}"
+            return out
+        diff = value - best.objective
+        out.update(objective=value, difference=diff, terms=terms,
+                   agrees=bool(abs(diff) <= tolerance))
+        if not out["agrees"]:
+            out["warning"] = (f"best/ does not reproduce the design's objective: "
+                              f"{value:.6g} from its run against {best.objective:.6g} "
+                              f"(tolerance {tolerance:.2g}; another branch of the path?)")
+        return out
 
     def picture(self, best_cfg: RunConfig, summary) -> None:
         """``target.png`` (2D): the target beside the best design at the first term's
