@@ -135,6 +135,9 @@ class IntersectionWatch:
     def begin_solve(self, u, load, force):
         pass
 
+    def smooth(self, u):
+        return True
+
 
 def watched(model):
     """(total potential with an :class:`IntersectionWatch`, the watch)."""

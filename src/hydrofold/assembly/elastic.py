@@ -401,3 +401,7 @@ class ElasticEnergy:
 
     def begin_solve(self, u: np.ndarray, load: LoadState, force) -> None:
         """Nothing to adapt between solves."""
+
+    def smooth(self, u: np.ndarray) -> bool:
+        """True: the strain energies are smooth wherever they are finite."""
+        return True

@@ -64,6 +64,10 @@ class ExternalForce:
     def begin_solve(self, u: np.ndarray, load: LoadState, force) -> None:
         """Nothing to adapt between solves."""
 
+    def smooth(self, u: np.ndarray) -> bool:
+        """True: the potential is linear."""
+        return True
+
 
 class GravityPotential(ExternalForce):
     """The energy term ``"gravity"`` of the model's body force (see the module docstring)."""

@@ -240,6 +240,14 @@ class ContactTerm:
             alpha = min(alpha, floor_max_step(self.floor, V0, V1))
         return alpha
 
+    def smooth(self, u: np.ndarray) -> bool:
+        """Whether no pair (or floor vertex) is within the barrier's reach ``dhat`` at ``u``
+        ``(n_dofs,)``: with one, the energy is only piecewise smooth (the point-edge and
+        edge-edge distances of ipctk change their formula where the closest point crosses a
+        vertex of the linear surface), and a sliding contact crosses such a kink at every
+        surface vertex it passes."""
+        return self.n_active(u) == 0
+
     # ------------------------------------------------------- adaptive stiffness
     def _minimum_stiffness(self) -> float:
         """The starting adaptive kappa: the barrier's stiffness halfway into its zone equals

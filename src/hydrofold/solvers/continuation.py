@@ -214,6 +214,32 @@ def predictions(options: ContinuationOptions, state: ContinuationState, t_new: f
     return guesses
 
 
+def step_factor(options: ContinuationOptions, aim: int, result: NewtonResult) -> float:
+    """The factor on the nominal step after a step converged as ``result``, aiming at ``aim``
+    Newton iterations (0: no aim).
+
+    With an aim, on a smooth potential (``result.smooth``): ``grow`` under the aim,
+    ``grow^(1/4)`` at it (a converged solve takes a few iterations however short the step:
+    the box at full size sat at 4 iterations and 0.14 K steps when a step at the aim kept its
+    size), ``max(cut, aim / iterations)`` over it. Without an aim, or where the solution has
+    contact pairs within reach, the older rule: ``grow`` after at most ``easy_iterations``,
+    else the step is kept; only a failure cuts it.
+
+    Why contact is different: aiming at an iteration count assumes a shorter step takes
+    fewer iterations. Along a sliding contact the potential is only piecewise smooth (its
+    formula changes wherever the closest point crosses a vertex of the linear surface) and
+    the structure is soft along the contact; there Newton's iterations stop falling with the
+    step. Measured on the bundled swiss-roll: 2-17 iterations (6 in the median) at 0.008 K
+    steps, with predictor errors of the order of the step itself, and 25-130 at 0.5 K, so a
+    long step costs fewer iterations per kelvin; aiming at 4 walked its steps down to the
+    minimum, 0.008 K, where the next hard step could not be cut (the run failed at 296.66 K)."""
+    its = result.iterations
+    if aim and result.smooth:
+        return (options.grow if its < aim else options.grow ** 0.25 if its == aim else
+                max(options.cut, aim / its))
+    return options.grow if its <= options.easy_iterations else 1.0
+
+
 def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: float,
                  options: ContinuationOptions = ContinuationOptions(),
                  on_attempt: Callable[[float, float], None] | None = None,
@@ -286,17 +312,7 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
-        if aim:  # 0: the grow-after-easy rule
-            # a step under the aim grows, one at the aim by grow^(1/4): a converged
-            # Newton solve takes a few iterations however short the step (the box at full
-            # size sat at 4 iterations and 0.14 K steps when a step at the aim kept its
-            # size); a harder one shrinks in proportion
-            factor = (options.grow if res.iterations < aim else
-                      options.grow ** 0.25 if res.iterations == aim else
-                      max(options.cut, aim / res.iterations))
-            dt = max(dt_min, min(dt_max, dt * factor))
-        elif res.iterations <= options.easy_iterations:
-            dt = min(dt_max, dt * options.grow)
+        dt = max(dt_min, min(dt_max, dt * step_factor(options, aim, res)))
         scale = state.force_scale
         if scale is None and res.residual_history and res.residual_history[0] > 0:
             scale = res.residual_history[0]

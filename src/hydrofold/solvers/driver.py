@@ -377,6 +377,7 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         # barrier switching on) and tighten it below round-off after a very good predictor.
         res = solver.solve(load, guess, residual_reference=last.force_scale)
         res.iterations += extra
+        res.smooth = potential.smooth(potential.full_vector(res.x, load.load_factor))
         return res
 
     def tangent(value: float, x: np.ndarray) -> np.ndarray | None:

@@ -84,6 +84,9 @@ class NewtonResult:
     energy: float
     residual_history: list = field(default_factory=list)
     message: str = ""
+    #: whether the potential is smooth around the solution (no contact pair within reach):
+    #: the continuation's step control aims at an iteration count only there
+    smooth: bool = True
 
 
 def newton(x0: np.ndarray,
@@ -150,11 +153,14 @@ def newton(x0: np.ndarray,
             return NewtonResult(x, True, it, gnorm, E, history)
         if it == limit:
             # a solve that is still falling steadily has left a branch that ended (a
-            # snap); cutting the step cannot help there: let it arrive
+            # snap), and one whose residual still falls is converging, if slowly (a
+            # contact sliding over the kinks of a piecewise-linear surface, on a soft
+            # structure); cutting the step cannot help either: let it arrive
             if (limit < options.max_iterations + options.snap_iterations
                     and len(energies) > SNAP_WINDOW
-                    and energies[-SNAP_WINDOW - 1] - energies[-1]
-                    > options.snap_decrease * energy_scale):
+                    and (energies[-SNAP_WINDOW - 1] - energies[-1]
+                         > options.snap_decrease * energy_scale
+                         or _residual_falling(history))):
                 limit = min(limit + SNAP_WINDOW, options.max_iterations +
                             options.snap_iterations)
                 log.debug("iteration %d: energy still falling, solve goes on", it)
@@ -189,6 +195,8 @@ def newton(x0: np.ndarray,
         if not accepted:
             raise ConvergenceError(f"line search failed after {options.max_backtracks} "
                                    f"halvings (residual {gnorm:.3e})")
+        if alpha == 1.0 and _stalled(history):
+            alpha, x_try, E_try = _extend(x, d, E_try, energy, max_step)
         log.debug("Newton iteration %d: residual %.3e, %s tangent, step %.3g of |dx| %.3g",
                   it, gnorm, "projected" if projected else "exact", alpha,
                   float(np.max(np.abs(d))))
@@ -201,6 +209,49 @@ def newton(x0: np.ndarray,
 
 
 FORCING_MAX, FORCING_MIN, FORCING_GAMMA = 0.1, 1e-10, 0.9
+
+
+#: Iterations over which a residual that fell by less than 10 % counts as stalled.
+STALL_WINDOW = 3
+
+
+def _stalled(history: list[float]) -> bool:
+    """Whether the residual fell by less than 10 % over the last ``STALL_WINDOW``
+    iterations."""
+    return (len(history) > STALL_WINDOW
+            and history[-1] >= 0.9 * history[-1 - STALL_WINDOW])
+
+
+def _extend(x, d, E_full, energy, max_step, max_doublings: int = 10):
+    """The full Newton step ``d`` doubled while the energy keeps falling (and the move
+    stays admissible and collision free): (alpha, x + alpha d, its energy).
+
+    For a solve whose residual has stalled while every full step is accepted: the tangent
+    overestimates the curvature along ``d``, so each step is a small, constant slide down a
+    nearly straight slope. Measured on the bundled swiss-roll at full size, where a sliding
+    contact has a tangent change at every vertex of the linear surface it crosses: 30
+    iterations of full steps of |dx| 7.5e-5 with the residual fixed at 1.3e-7 (tolerance
+    1.7e-9), until the step was cut below its minimum."""
+    alpha, E = 1.0, E_full
+    for _ in range(max_doublings):
+        trial = 2.0 * alpha
+        if max_step is not None and max_step(x, trial * d) < 1.0:
+            break
+        E_trial = energy(x + trial * d)
+        if not (np.isfinite(E_trial) and E_trial < E):
+            break
+        alpha, E = trial, E_trial
+    if alpha > 1.0:
+        log.debug("stalled residual: the full step extended %g times", alpha)
+    return alpha, x + alpha * d, E
+
+
+def _residual_falling(history: list[float]) -> bool:
+    """Whether the smallest residual of the last ``SNAP_WINDOW`` iterations is at most half
+    the smallest of the window before: linear convergence at a rate of 0.93 or better."""
+    if len(history) < 2 * SNAP_WINDOW:
+        return False
+    return min(history[-SNAP_WINDOW:]) <= 0.5 * min(history[-2 * SNAP_WINDOW:-SNAP_WINDOW])
 
 
 def forcing_term(gnorm: float, gnorm_before: float | None, eta_before: float, tol: float) -> float:

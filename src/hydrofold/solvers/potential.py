@@ -55,6 +55,13 @@ class EnergyTerm(Protocol):
         its own parameters here (the barrier stiffness), never inside a solve."""
         ...
 
+    def smooth(self, u: np.ndarray) -> bool:
+        """Whether the term is twice continuously differentiable around ``u``: False where
+        it is only piecewise smooth there (contact pairs within the barrier's reach: the
+        distance to a piecewise-linear surface changes its formula where the closest point
+        crosses a vertex). The step control reads it (``continuation.step_factor``)."""
+        ...
+
 
 class TotalPotential:
     """The sum of energy terms of one model over its free dofs.
@@ -149,6 +156,10 @@ class TotalPotential:
         for term in self.terms:
             alpha = min(alpha, term.max_step(u, du))
         return alpha
+
+    def smooth(self, u: np.ndarray) -> bool:
+        """Whether every term is smooth around ``u`` (:meth:`EnergyTerm.smooth`)."""
+        return all(term.smooth(u) for term in self.terms)
 
     def begin_solve(self, u: np.ndarray, load: LoadState | float) -> None:
         """Every term's hook before a Newton solve; a term's ``force()`` is the gradient of
