@@ -175,20 +175,36 @@ def _solve(K, b, rtol=None):  # a direct solve: Newton's forcing term does not a
     return spla.spsolve(sp.csc_matrix(K), b).reshape(b.shape)
 
 
+def _unit_moves(x, dx):
+    """A step cap of one unit of travel (as a CCD bound caps a contact's slide), so that a
+    stalled solve cannot extend its steps."""
+    return min(1.0, 1.0 / max(float(np.max(np.abs(dx))), 1e-300))
+
+
 def test_a_solve_that_keeps_falling_goes_on_past_max_iterations():
     x0, energy, gradient, grad_tangent = _travel_problem(1.0)
     opts = NewtonOptions(max_iterations=30, tangent="exact")
-    res = newton(x0, energy, gradient, grad_tangent, _solve, opts)
+    res = newton(x0, energy, gradient, grad_tangent, _solve, opts, _unit_moves)
     assert res.converged and 100 < res.iterations <= 30 + opts.snap_iterations
     assert abs(res.x[0]) < 1e-8
     with pytest.raises(ConvergenceError, match="no convergence in 30 iterations"):
-        newton(x0, energy, gradient, grad_tangent, _solve, replace(opts, snap_iterations=0))
+        newton(x0, energy, gradient, grad_tangent, _solve, replace(opts, snap_iterations=0),
+               _unit_moves)
+
+
+def test_a_stalled_solve_travels_by_extending_its_steps():
+    """Without a step cap the same travel doubles its accepted full steps (a stall: the
+    tangent claims the curvature 1 where it is 1e-6) and arrives within max_iterations."""
+    x0, energy, gradient, grad_tangent = _travel_problem(1.0)
+    res = newton(x0, energy, gradient, grad_tangent, _solve,
+                 NewtonOptions(max_iterations=30, tangent="exact", snap_iterations=0))
+    assert res.converged and res.iterations < 30 and abs(res.x[0]) < 1e-8
 
 
 def test_a_solve_that_stagnates_stops_at_max_iterations():
-    """Steps of 1e-9: the energy falls by 1e-8 per 10 iterations, under snap_decrease (1e-8)
-    of its size (100): no allowance."""
-    x0, energy, gradient, grad_tangent = _travel_problem(1e9)
+    """Steps of 1e-13 (1e-10 when a stall extends them 1024 times): the energy falls by at
+    most 1e-9 per 10 iterations, under snap_decrease (1e-8) of its size (100): no allowance."""
+    x0, energy, gradient, grad_tangent = _travel_problem(1e13)
     with pytest.raises(ConvergenceError, match="no convergence in 30 iterations"):
         newton(x0, energy, gradient, grad_tangent, _solve,
                NewtonOptions(max_iterations=30, tangent="exact"))
