@@ -17,6 +17,7 @@ from hydrofold.run import build_structure, examples, load_config
 from hydrofold.analysis.objectives import FoldAngles
 from hydrofold.design import NEAR_SINGULAR, DesignProblem, Optimization, StructureVariable
 from hydrofold.errors import ConfigError
+from hydrofold.run.runner import _Run
 from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem,
                                   design_section)
 from hydrofold.solvers.stability import Stability
@@ -348,3 +349,55 @@ def test_a_user_module_is_loaded_once_per_design(tmp_path):
     summary = design(path, tmp_path / "out", smoke=True)
     assert summary.data["evaluations"] >= 3
     assert len(log_file.read_text().splitlines()) <= 2
+
+
+# --------------------------------------------------------------------------- interrupts, smoke
+def test_ctrl_c_in_the_best_design_run_exits_130_and_resume_completes_it(tmp_path, capsys,
+                                                                           monkeypatch):
+    """Ctrl-C during the run of best.toml: exit 130, design.json and the message say
+    "interrupted" after the same iteration count; --resume continues best/ (no "replacing")
+    and completes the design. best.toml of the smoke design is smoke size by itself: `hydrofold
+    run best.toml` (no --smoke) folds as best/ did."""
+    data = {"structure": {"builder": "hinge", "hinge_width": 2.3},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"max_iterations": 1,
+                       "variables": [{"name": "width", "parameter": "structure.hinge_width",
+                                      "lower": 2.0, "upper": 3.0}],
+                       "objective": [{"type": "fold_angles", "temperature": 296.0,
+                                      "target": 40.0}]}}
+    path = tmp_path / "hinge.toml"
+    path.write_text(tomli_w.dumps(data))
+    out = tmp_path / "out"
+    original = _Run.on_step
+    interrupted = []
+
+    def ctrl_c(self, st):
+        original(self, st)
+        if self.out.name == "best" and st.record.index == 2 and not interrupted:
+            interrupted.append(st.record.value)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(_Run, "on_step", ctrl_c)
+    assert main(["design", str(path), "--out", str(out), "--smoke"]) == 130
+    err = capsys.readouterr().err
+    record = json.loads((out / "design.json").read_text())
+    assert interrupted and record["status"] == "interrupted"
+    assert f"after {record['iterations']} iterations" in err and "--resume" in err
+    assert "running the best design" in err and "step    2" in err  # its progress lines
+    assert json.loads((out / "best" / "summary.json").read_text())["status"] == "interrupted"
+
+    assert main(["design", str(path), "--out", str(out), "--smoke", "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "continuing the best design's run" in err and "replacing" not in err
+    assert "resuming" in (out / "best" / "hydrofold.log").read_text()
+    record, best = check_folder(out)
+    assert record["iterations"] == 1
+
+    first = (out / "best.toml").read_text().splitlines()[0]
+    assert "smoke size" in first and "--smoke" in first
+    assert load_config(out / "best.toml").structure.smoke
+    assert main(["run", str(out / "best.toml"), "--out", str(tmp_path / "again"),
+                 "--quiet"]) == 0
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert again["final_measures"]["fold_angle_deg"] == pytest.approx(
+        best["final_measures"]["fold_angle_deg"], rel=1e-8)

@@ -68,7 +68,7 @@ def build_structure(cfg: RunConfig, smoke: bool = False) -> Structure:
     contact options applied. Raises :class:`RunFileError` for unknown regions and mismatched
     sizes."""
     if cfg.structure is not None:
-        base = _call_builder(cfg, smoke)
+        base = _call_builder(cfg, smoke or cfg.structure.smoke)
         model = base.model
         mesh, materials = model.mesh, dict(model.materials)
         constraints, gravity, contact = model.constraints, model.gravity, model.contact

@@ -68,10 +68,13 @@ __all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "config_from_d
 
 class StructureSection(_Section):
     """``builder`` plus the builder's keyword arguments (checked against its signature;
-    quantity strings converted by :data:`~hydrofold.structures.dimensions.PARAMETER_KINDS`)."""
+    quantity strings converted by :data:`~hydrofold.structures.dimensions.PARAMETER_KINDS`);
+    ``smoke = true``: the builder's smoke size, as ``--smoke`` asks for it (so that a run file
+    written from a smoke-size run, a design's ``best.toml``, reproduces it as a plain run)."""
 
     model_config = ConfigDict(extra="allow", strict=True, frozen=True)
     builder: str
+    smoke: bool = False
 
     @model_validator(mode="before")
     @classmethod

@@ -198,6 +198,8 @@ def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
                    ) -> DesignProblem:
     """The :class:`DesignProblem` of a run file with a validated ``[design]`` table."""
     params = cfg.structure.params() if cfg.structure is not None else {}
+    # a file that asks for the smoke size itself (a smoke design's best.toml) is designed at it
+    smoke = smoke or (cfg.structure is not None and cfg.structure.smoke)
 
     def build(p: Mapping[str, Any]) -> Structure:
         if cfg.structure is None:
@@ -205,7 +207,8 @@ def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
         # the file's configuration with other builder arguments: not validated again from
         # the TOML, so that a user module it names is not executed again per design (its
         # functions, and the kernels JAX compiled for them, stay the same)
-        section = StructureSection.model_validate({"builder": cfg.structure.builder, **p})
+        section = StructureSection.model_validate({"builder": cfg.structure.builder,
+                                                   "smoke": cfg.structure.smoke, **p})
         return build_structure(cfg.model_copy(update={"structure": section}), smoke=smoke)
 
     variables = _variables(cfg, section)

@@ -50,7 +50,8 @@ from ...viz.design_plots import plot_design_history, plot_target_and_result
 from ...viz.result import read_run_folder
 from ..bundled import resolve_run_file
 from ..config import RunConfig, config_from_dict, config_hash, load_config
-from ..folder import run_log
+from ..folder import SUMMARY, clear_outputs, run_log
+from ..progress import ProgressReporter
 from ..runner import QUIET
 from ..runner import run as run_file
 from .build import best_run_file, design_problem
@@ -63,6 +64,8 @@ __all__ = ["DESIGN_JSON", "DesignProgress", "DesignSummary", "design"]
 DESIGN_JSON = "design.json"
 CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "design.log"
+#: the best design's run folder (of the run file ``best.toml``)
+BEST = "best"
 #: the exit status of ``hydrofold design`` per status of ``design.json``: 3 where
 #: ``--check-gradient`` failed or could not be made (the design stops before optimising)
 EXIT_CODES = {"completed": 0, "max_iterations": 0, "stopped": 0, "failed": 1,
@@ -88,8 +91,9 @@ class DesignSummary:
 
 
 class DesignProgress:
-    """One line per iteration (iteration, objective, gradient norm, wall time) on
-    ``stream`` (default stderr); nothing when ``quiet``."""
+    """One line per iteration (iteration, objective, gradient norm, wall time) and per failed
+    evaluation on ``stream`` (default stderr), the best design's run as a run's progress
+    (:meth:`run_progress`); nothing when ``quiet``."""
 
     def __init__(self, stream: TextIO | None = None, quiet: bool = False):
         self.stream = sys.stderr if stream is None else stream
@@ -102,6 +106,15 @@ class DesignProgress:
                               f"|gradient| {gradient_norm:.3e}  wall {wall_s:7.1f} s  "
                               f"({forward})\n")
             self.stream.flush()
+
+    def on_failure(self, evaluation: int, reason: str, wall_s: float) -> None:
+        """A failed evaluation (the optimiser is told and steps back)."""
+        self.message(f"evaluation {evaluation:3d}  failed: {reason}  wall {wall_s:7.1f} s  "
+                     "(the optimiser steps back)")
+
+    def run_progress(self) -> ProgressReporter:
+        """The progress of the best design's run (one line per step off a terminal)."""
+        return ProgressReporter(self.stream, quiet=self.quiet)
 
     def message(self, text: str) -> None:
         if not self.quiet:
@@ -242,19 +255,27 @@ def design(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: 
     else:
         for name in (DESIGN_JSON, CHECKPOINT, "best.toml", "history.png", "target.png"):
             (out / name).unlink(missing_ok=True)
+        clear_outputs(out / BEST)  # an earlier design's best run (a resume continues it)
     with run_log(out / LOG_FILE):
-        return _Design(cfg, section, problem, record, progress, smoke).go(check_gradient)
+        return _Design(cfg, section, problem, record, progress, smoke, resume).go(
+            check_gradient)
 
 
 class _Design:
     """One design while it runs (not part of the API)."""
 
     def __init__(self, cfg, section, problem: DesignProblem, record: _Record,
-                 progress: DesignProgress, smoke: bool):
+                 progress: DesignProgress, smoke: bool, resume: bool = False):
         self.cfg, self.section, self.problem, self.record = cfg, section, problem, record
-        self.progress, self.smoke = progress, smoke
+        self.progress, self.smoke, self.resume = progress, smoke, resume
 
     # ------------------------------------------------------------- the run
+    def on_evaluation(self, ev: Evaluation) -> None:
+        self.record.checkpoint()
+        if ev.forward == "failed":
+            self.progress.on_failure(len(self.record.evaluations) - 1, ev.failure,
+                                     self.record.wall_s)
+
     def on_iteration(self, k: int, ev: Evaluation) -> None:
         self.record.checkpoint()
         self.progress.on_iteration(k, ev.objective, float(np.linalg.norm(ev.gradient)),
@@ -263,7 +284,7 @@ class _Design:
     def go(self, check_gradient: bool) -> DesignSummary:
         rec, p = self.record, self.problem
         opt = rec.optimization
-        opt.on_evaluation = lambda ev: rec.checkpoint()
+        opt.on_evaluation = self.on_evaluation
         opt.on_iteration = self.on_iteration
         status, message = "completed", ""
         cfg = self.cfg
@@ -277,8 +298,9 @@ class _Design:
                 status, message = opt.run(self.section.optimizer,
                                           self.section.max_iterations, self.section.tolerance)
         except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted after {len(rec.iterations)} " \
-                "iterations"
+            # the count design.json gives: iterations after the starting design
+            status, message = "interrupted", f"interrupted after " \
+                f"{max(0, len(rec.iterations) - 1)} iterations"
         except DesignFailure as exc:
             status, message = "failed", str(exc)
         summary = self.finish(status, message)
@@ -332,34 +354,59 @@ class _Design:
                                        if e.forward == "failed"],
                 "stability": None if best is None else stability_json(best.stability),
                 "reproduced": None}
+        runs_best = best is not None and status not in ("interrupted", "check_failed")
+        # until the best design's run is done the design is not: a kill during it leaves a
+        # design.json that says so (a resume runs, or continues, best/)
+        write_json_atomic(out / DESIGN_JSON, {**data, "status": "interrupted"} if runs_best
+                          else data)
+        try:
+            if objective:
+                try:
+                    grads = [float(np.linalg.norm(rec.evaluations[i].gradient))
+                             for i in rec.iterations]
+                    plot_design_history(objective, grads, out / "history.png",
+                                        f"{Path(self.cfg.source).stem}: {status}")
+                except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
+                    log.warning("history.png failed: %s", exc)
+            if runs_best:
+                data["reproduced"] = reproduced = self.write_best(best, values)
+                if reproduced["agrees"]:
+                    message = (f"{message}; best/ reproduces the objective "
+                               f"({reproduced['objective']:.6g})").lstrip("; ")
+                else:
+                    message = f"{message}; warning: {reproduced['warning']}".lstrip("; ")
+        except KeyboardInterrupt:
+            status = data["status"] = "interrupted"
+            message = (f"interrupted during the best design's run ({BEST}/) after "
+                       f"{data['iterations']} iterations")
         write_json_atomic(out / DESIGN_JSON, data)
-        if objective:
-            try:
-                grads = [float(np.linalg.norm(rec.evaluations[i].gradient))
-                         for i in rec.iterations]
-                plot_design_history(objective, grads, out / "history.png",
-                                    f"{Path(self.cfg.source).stem}: {status}")
-            except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
-                log.warning("history.png failed: %s", exc)
-        if best is not None and status not in ("interrupted", "check_failed"):
-            data["reproduced"] = reproduced = self.write_best(best, values)
-            if reproduced["agrees"]:
-                message = (f"{message}; best/ reproduces the objective "
-                           f"({reproduced['objective']:.6g})").lstrip("; ")
-            else:
-                message = f"{message}; warning: {reproduced['warning']}".lstrip("; ")
-            write_json_atomic(out / DESIGN_JSON, data)
         return DesignSummary(status, message, out, data)
 
     def write_best(self, best: Evaluation, values: Mapping[str, Any]) -> dict[str, Any]:
         """``best.toml`` and its run ``best/``; returns ``design.json``'s ``reproduced``."""
         out = self.record.out
         table = best_run_file(self.cfg, self.problem, values)
-        header = (f"# best design of {Path(self.cfg.source).name} (hydrofold design): "
-                  f"objective {best.objective:.6g}\n")
+        name = Path(self.cfg.source).name
+        if self.smoke and "structure" in table:
+            # what makes the design smoke size travels in the file, so that `hydrofold run
+            # best.toml` (no --smoke) folds as the design did
+            table["structure"] = {**table["structure"], "smoke": True}
+            header = (f"# best design of {name} at smoke size (hydrofold design --smoke): "
+                      f"objective {best.objective:.6g}; [structure] smoke = true asks the "
+                      "builder for its smoke size, as the design did\n")
+        else:
+            header = f"# best design of {name} (hydrofold design): objective " \
+                f"{best.objective:.6g}\n"
         write_text_atomic(out / "best.toml", header + tomli_w.dumps(_toml_ready(table)))
         best_cfg = config_from_dict(table, str(out / "best.toml"), out)
-        summary = run_file(best_cfg, out / "best", smoke=self.smoke)
+        folder = out / BEST
+        # best.toml carries the smoke size itself ([structure] smoke = true), so best/ is the
+        # run of `hydrofold run best.toml`; a resumed design continues an interrupted best/
+        summary = self.run_best(best_cfg, folder)
+        if summary.status == "interrupted":
+            raise KeyboardInterrupt  # the design is interrupted with it (a resume goes on)
+        self.progress.message(f"best design's run ({BEST}/): {summary.status}: "
+                              f"{summary.message}")
         if summary.status != "completed":
             log.warning("the best design's run: %s", summary.message)
         reproduced = self.reproduce(best, summary)
@@ -370,6 +417,22 @@ class _Design:
         except Exception as exc:  # noqa: BLE001 (a picture must not lose the design)
             log.warning("target.png failed: %s", exc)
         return reproduced
+
+    def run_best(self, best_cfg: RunConfig, folder: Path):
+        """The run of ``best.toml`` into ``folder``: a resumed design continues the run there
+        where it is of the same design (an interrupted one; a completed one is kept), and
+        replaces it where it is of another (the resumed optimiser went further)."""
+        progress = self.progress.run_progress()
+        if self.resume and (folder / SUMMARY).is_file():
+            self.progress.message(f"continuing the best design's run in {folder} ...")
+            try:
+                return run_file(best_cfg, folder, resume=True, progress=progress)
+            except ConfigError as exc:
+                log.info("%s/ is not the run of this best design (%s)", BEST, exc.message)
+                self.progress.message(f"{folder} holds the run of another design")
+        clear_outputs(folder)
+        self.progress.message(f"running the best design (best.toml) into {folder} ...")
+        return run_file(best_cfg, folder, progress=progress)
 
     def reproduce(self, best: Evaluation, summary) -> dict[str, Any]:
         """The best design's objective recomputed from ``best/``'s written states (its own
