@@ -20,6 +20,7 @@ import pytest
 from hydrofold.cli import main
 from hydrofold.errors import ConfigError
 from hydrofold.run import RunFileError, run
+from hydrofold.run import sweep as module
 from hydrofold.run.sweep import sweep
 from hydrofold.run.sweep_spec import flatten_measures, make_cases, parse_sweep
 from hydrofold.viz.sweep_map import plot_sweep_map
@@ -249,3 +250,36 @@ def test_bundled_sweep_hinge_is_a_chart_of_width_and_temperature():
     assert spec.parameters[1].values == (10.0, 15.0, 20.0, 25.0)
     assert len(make_cases(spec)) == 28 and len(make_cases(spec, smoke=True)) == 4
     assert spec.map_measure == "fold_angle_deg"
+
+
+def test_ctrl_c_in_a_sweep_exits_130_and_a_rerun_goes_on(tmp_path, capsys, monkeypatch):
+    """Ctrl-C after the first case (the cases run here, in this process, in place of Dask):
+    exit 130, the table holds the finished case and the others as "interrupted"; the same
+    command again skips the finished case and runs the rest."""
+    path = write(tmp_path, depths="[0.5, 0.75]")
+    ran = []
+
+    def here(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
+             scheduler, workers, stop_after=None):
+        for case, overrides in pending:
+            if ran and stop_after is not None and len(ran) >= stop_after:
+                raise KeyboardInterrupt
+            outcome = module.run_case(data, source, base_dir, overrides,
+                                      str(out / module.CASES / case.name), smoke)
+            ran.append(case.name)
+            rows[case.index] = module.CaseResult(
+                case.index, case.name, case.inputs, outcome["status"], outcome["message"],
+                flatten_measures(outcome["final_measures"], spec.measures),
+                outcome["wall_time_s"])
+
+    monkeypatch.setattr(module, "_run_pending", lambda *a: here(*a, stop_after=1))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 130
+    assert "interrupted after 1 of 2 cases" in capsys.readouterr().err
+    with open(out / "sweep.csv") as f:
+        assert [r["status"] for r in csv.DictReader(f)] == ["completed", "interrupted"]
+    monkeypatch.setattr(module, "_run_pending", here)
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 0
+    assert len(ran) == 2  # the first case was not run again
+    with open(out / "sweep.csv") as f:
+        assert [r["status"] for r in csv.DictReader(f)] == ["completed", "completed"]

@@ -57,6 +57,12 @@ def run(args) -> int:
     result = sweep(args.file, args.out, scheduler=args.scheduler, workers=args.workers,
                    smoke=args.smoke, overrides=overrides_of(args), on_case=on_case)
     files = ", ".join(result.files.values())
+    if result.interrupted:
+        finished = sum(c.status != "interrupted" for c in result.cases)
+        print(f"hydrofold sweep: interrupted after {finished} of {len(result.cases)} cases "
+              f"(the table in {result.out_dir} has them); run the same command again to go "
+              "on (finished cases are skipped)", file=sys.stderr)
+        return 130
     failed = result.n_failed
     if not args.quiet:
         print(f"{len(result.cases)} cases, {failed} failed; results in {result.out_dir} "

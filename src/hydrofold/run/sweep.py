@@ -83,6 +83,9 @@ class SweepResult:
     spec: SweepSpec
     cases: tuple[CaseResult, ...]
     files: Mapping[str, str]
+    #: Ctrl-C stopped it: the unfinished cases are rows of status "interrupted" (a re-run
+    #: runs them and skips the finished ones)
+    interrupted: bool = False
 
     @property
     def n_failed(self) -> int:
@@ -204,11 +207,21 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
     for row in sorted(rows.values(), key=lambda r: r.index):
         if on_case is not None:
             on_case(row, sum(1 for r in rows.values() if r.index <= row.index), total)
+    interrupted = False
     if pending:
-        _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
-                     scheduler, workers)
+        try:
+            _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total,
+                         on_case, scheduler, workers)
+        except KeyboardInterrupt:
+            # the tables of what finished, so that the state on disk says where it stopped
+            interrupted = True
+            for case, _ in pending:
+                rows.setdefault(case.index, CaseResult(
+                    case.index, case.name, case.inputs, "interrupted",
+                    "not finished (interrupted; a re-run runs it)"))
     result = SweepResult(out, spec, tuple(rows[i] for i in sorted(rows)), {})
-    return SweepResult(out, spec, result.cases, _write_tables(result, base.source))
+    return SweepResult(out, spec, result.cases, _write_tables(result, base.source),
+                       interrupted)
 
 
 def _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
@@ -239,6 +252,8 @@ def _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total,
                 outcome["wall_time_s"])
             if on_case is not None:
                 on_case(rows[case.index], len(rows), total)
+            if outcome["status"] == "interrupted":  # Ctrl-C reached the worker's run
+                raise KeyboardInterrupt
     finally:
         client.close()
         if cluster is not None:
