@@ -186,8 +186,8 @@ def test_a_failed_gradient_check_stops_the_design_with_exit_3(tmp_path, capsys, 
     original = DesignProblem._gradient
 
     def off(self, *args, **kwargs):
-        grad, stats = original(self, *args, **kwargs)
-        return 1.01 * grad, stats
+        grad, stats, stability = original(self, *args, **kwargs)
+        return 1.01 * grad, stats, stability
     monkeypatch.setattr(DesignProblem, "_gradient", off)
     out = tmp_path / "off"
     code = main(["design", _hinge_design(tmp_path, 2.0, 2.3), "--out", str(out), "--smoke",
