@@ -15,7 +15,8 @@ import tomli_w
 from hydrofold.cli import FLAGS, build_parser, main
 from hydrofold.run import build_structure, examples, load_config
 from hydrofold.analysis.objectives import FoldAngles
-from hydrofold.design import NEAR_SINGULAR, DesignProblem, Optimization, StructureVariable
+from hydrofold.design import (NEAR_SINGULAR, DesignFailure, DesignProblem, Optimization,
+                              StructureVariable)
 from hydrofold.errors import ConfigError
 from hydrofold.run.runner import _Run
 from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem,
@@ -401,3 +402,25 @@ def test_ctrl_c_in_the_best_design_run_exits_130_and_resume_completes_it(tmp_pat
     again = json.loads((tmp_path / "again" / "summary.json").read_text())
     assert again["final_measures"]["fold_angle_deg"] == pytest.approx(
         best["final_measures"]["fold_angle_deg"], rel=1e-8)
+
+
+def test_any_error_of_one_evaluation_fails_it_alone(monkeypatch):
+    """An error that is not the package's (a solver library's, a user function's) fails that
+    evaluation with its type in the reason; at the starting design it is a DesignFailure (the
+    design's status "failed", not bad input)."""
+    problem = _hinge_problem()
+    original = DesignProblem.evaluate
+
+    def flaky(self, z, *args, **kwargs):
+        if z[0] > 0.8:
+            raise RuntimeError("factor is exactly singular")
+        return original(self, z, *args, **kwargs)
+    monkeypatch.setattr(DesignProblem, "evaluate", flaky)
+    opt = Optimization(problem)
+    start = opt.evaluate(problem.z0)
+    bad = opt.evaluate(np.array([0.9]))
+    assert bad.forward == "failed" and bad.failure == "RuntimeError: factor is exactly singular"
+    assert bad.objective > start.objective
+    with pytest.raises(DesignFailure, match="starting design cannot be evaluated: "
+                       "RuntimeError"):
+        Optimization(problem).evaluate(np.array([0.9]))  # a first evaluation that raises

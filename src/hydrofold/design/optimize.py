@@ -11,7 +11,8 @@ caller is told of each new evaluation and iteration (``on_evaluation``, ``on_ite
 writes what it wants (``hydrofold design``'s checkpoint, progress lines).
 
 An evaluation is *failed* when it raises (a forward path that cannot pass a contact event, a
-state outside an energy's domain, a builder that refuses an in-bounds value) or when its
+state outside an energy's domain, a builder that refuses an in-bounds value, any other error;
+KeyboardInterrupt passes through) or when its
 gradient cannot be trusted: a differentiated state that is unstable (its exact tangent has a
 negative eigenvalue) or near-singular (its lowest eigenvalue below :data:`NEAR_SINGULAR` of
 the starting design's at the same temperature: a limit point of the path is near, where the
@@ -108,11 +109,16 @@ class Optimization:
         if ev is None:
             try:
                 ev = self.problem.evaluate(z, warm=self.warm)
-            except (HydrofoldError, np.linalg.LinAlgError) as exc:
+            except Exception as exc:  # noqa: BLE001 (any error of one design fails it alone)
+                # an error of the package (a path that fails, a value a builder refuses) by
+                # its message; any other (a solver library's, a user function's) with its type
+                reason = str(exc) if isinstance(exc, HydrofoldError) else \
+                    f"{type(exc).__name__}: {exc}".splitlines()[0]
+                log.debug("evaluation %d raised", len(self.evaluations), exc_info=True)
                 if not self.evaluations:  # the starting design: nothing to step back to
                     raise DesignFailure(f"the starting design cannot be evaluated: "
-                                        f"{exc}") from exc
-                ev = self._failed(z, str(exc))
+                                        f"{reason}") from exc
+                ev = self._failed(z, reason)
             else:
                 if ev.warm is not None:
                     self.warm = ev.warm

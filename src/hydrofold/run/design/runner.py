@@ -43,7 +43,7 @@ import tomli_w
 from ...analysis.objectives import CurveDistance, NodeDistance
 from ...design import (DesignFailure, DesignProblem, Evaluation, GradientCheckError,
                        Optimization, WarmStart)
-from ...errors import ConfigError
+from ...errors import ConfigError, HydrofoldError
 from ...solvers.stability import Stability
 from ...io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ...viz.design_plots import plot_design_history, plot_target_and_result
@@ -319,6 +319,9 @@ class _Design:
                 check = self.problem.check_gradient(warm=opt.warm)
             except GradientCheckError as exc:
                 rec.gradient_check = {"passed": False, "reason": f"cannot be made: {exc}"}
+            except Exception as exc:  # noqa: BLE001 (as the optimiser's first evaluation)
+                raise DesignFailure(f"the starting design cannot be evaluated: {exc}") \
+                    from exc
             else:
                 opt.warm = check.base.warm
                 rec.gradient_check = {**check.to_json(), "reason": "" if check.passed else
@@ -379,6 +382,14 @@ class _Design:
             status = data["status"] = "interrupted"
             message = (f"interrupted during the best design's run ({BEST}/) after "
                        f"{data['iterations']} iterations")
+        except (HydrofoldError, OSError) as exc:
+            # the design's results stay (design.json, the checkpoint): its best run failed
+            text = f"the best design's run failed: {exc}"
+            log.warning("%s", text)
+            data["reproduced"] = {"objective": None, "design_objective": best.objective,
+                                  "difference": None, "tolerance": None, "agrees": False,
+                                  "terms": {}, "warning": text}
+            message = f"{message}; warning: {text}".lstrip("; ")
         write_json_atomic(out / DESIGN_JSON, data)
         return DesignSummary(status, message, out, data)
 
