@@ -318,3 +318,79 @@ def test_symmetric_indefinite_solver_reports_the_saddle_inertia():
     assert problem.solver.inertia == (problem.n_free_u, n_mu)
     full = (K + sp.triu(K, 1).T).toarray()
     assert np.sum(np.linalg.eigvalsh(full) < 0) == n_mu
+
+
+# ------------------------------------------------------------------ histories in time
+def test_histories_have_left_limits_breakpoints_and_jumps():
+    history = History(((0.0, 300.0), (1.0, 300.0), (1.0, 290.0), (3.0, 284.0)))
+    assert history(1.0) == 290.0 and history.before(1.0) == 300.0  # right-continuous
+    assert history.before(2.0) == history(2.0) == 287.0
+    assert history.before(0.0) == history.before(-1.0) == 300.0
+    assert history.before(3.0) == history.before(5.0) == 284.0
+    assert history.jumps() == (1.0,)
+    sched = TimeSchedule(stop=2.5, temperature=history,
+                         bath=History(((0.0, 0.0), (0.5, 0.0), (0.5, 1e-3))))
+    assert sched.breakpoints == (0.5, 1.0) and sched.jumps == (0.5, 1.0)  # 3.0: after stop
+    assert sched.temperature_at(1.0) == 300.0 and sched.temperature_at(1.0 + 1e-12) < 300.0
+    assert sched.bath_at(0.5) == 0.0 and sched.bath_at(0.6) == 1e-3
+
+
+def test_a_quench_between_outputs_is_applied_when_it_happens():
+    """300 -> 290 K at t_q = 0.37, between the outputs 0.2 and 1: a step lands on t_q, the
+    state there is the unquenched one (the start, untouched), and from t_q on the gel
+    responds exactly as one quenched at t = 0 (the steps start again from the initial step
+    after a jump, so the two take the same steps)."""
+    model, planes = free_square(n=2)
+    boundary = SolventBoundary(sealed=planes)
+    steps = ContinuationOptions(initial_step=1e-3, min_step=1e-9, max_step=0.05)
+    t_q, stop = 0.37, 1.0
+    quenched = simulate_kinetics(model, TimeSchedule(
+        stop=stop, outputs=(0.2,), steps=steps,
+        temperature=History(((0.0, 300.0), (t_q, 300.0), (t_q, 290.0)))), boundary=boundary)
+    at_zero = simulate_kinetics(model, TimeSchedule(
+        stop=stop - t_q, steps=steps, temperature=History(((0.0, 300.0), (0.0, 290.0)))),
+        boundary=boundary)
+    times = [st.time for st in quenched.steps]
+    k = times.index(t_q)  # a step lands exactly on the quench
+    assert not quenched.steps[k].record.output
+    for st in quenched.steps[:k + 1]:  # before the quench (and at it): unquenched
+        assert st.temperature == 300.0
+        assert np.array_equal(st.displacement, quenched.steps[0].displacement)
+    after = quenched.steps[k + 1:]
+    assert len(after) == len(at_zero.steps) - 1 and after[0].temperature == 290.0
+    for a, b in zip(after, at_zero.steps[1:]):
+        assert a.time - t_q == pytest.approx(b.time, rel=1e-9, abs=1e-12)
+        assert a.gel_volume_ratio == pytest.approx(b.gel_volume_ratio, abs=1e-8)
+    assert after[-1].gel_volume_ratio > 1.4  # and it did swell
+
+
+def test_two_gels_of_different_lambda0_reach_the_equilibrium_each_at_its_own_bath():
+    """A clamped strip of two gel layers, lambda0 1.5 under 1.4 (bath mu -0.0343 and
+    -0.0441 kT), immersed all round and sharing the nodes of their interface, quenched
+    300 -> 296 K: long after, u equals the equilibrium solver's (both gels at their own
+    bath mu) and each gel's mu is its bath's, the interface included."""
+    low, high = PNIPAMGel.pnipam(lambda0=1.5), PNIPAMGel.pnipam(lambda0=1.4)
+    assert abs(low.chemical_potential - high.chemical_potential) > 5e-3
+    mesh = grid([[0.0, 2.0], [0.0, 0.25, 0.5]], [4, 1], "quad9")
+    model = Model(mesh, {"y0": low, "y1": high}, [Clamp("left")])
+    tight = NewtonOptions(rtol=1e-12, atol=1e-14)
+    sched = TimeSchedule(stop=300.0, temperature=History(((0.0, 300.0), (0.0, 296.0))),
+                         steps=ContinuationOptions(initial_step=1e-3, max_step=50.0))
+    result = simulate_kinetics(model, sched, tight)
+    u_eq = simulate(model, Schedule("temperature", 300.0, 296.0), tight).displacement
+    final = result.steps[-1]
+    assert np.max(np.abs(u_eq)) > 0.3  # the bilayer of gels bends
+    assert np.max(np.abs(final.displacement - u_eq)) <= 1e-8 * np.max(np.abs(u_eq))
+    owner = model.material_of_cell()
+    interface = np.intersect1d(mesh.cells[mesh.cells_of("y0")], mesh.cells[mesh.cells_of("y1")])
+    for k, gel in enumerate((low, high)):
+        np.testing.assert_allclose(final.cell_mu[owner == k], gel.chemical_potential,
+                                   atol=1e-12)
+        corners = np.setdiff1d(mesh.cells[owner == k][:, :4], interface)
+        np.testing.assert_allclose(final.chemical_potential[corners], gel.chemical_potential,
+                                   atol=1e-12)
+    # the nodes of the interface (written once): the mean of the two, weighted by the
+    # volume each gel brings
+    np.testing.assert_allclose(final.chemical_potential[interface],
+                               0.5 * (low.chemical_potential + high.chemical_potential),
+                               atol=1e-12)

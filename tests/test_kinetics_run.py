@@ -47,6 +47,9 @@ grow = 1.5
 [kinetics]
 equilibrium_reference = true
 
+[output]
+field = "mu"
+
 [solver]
 linear_solver = "superlu"
 """
@@ -174,6 +177,43 @@ def test_kinetic_run_writes_time_mu_and_concentration(reference):
     assert np.nanmax(np.abs(point[0]["mu"] - bath)) < 1e-4  # uniform at the start
     assert np.nanmin(mu) < bath - 1e-4  # cooled: the interior's mu has dropped
     assert np.all(conc[gel_nodes] > 1 - 1.5 ** -3 - 1e-9)  # it took up solvent
+
+
+def test_frames_and_plot_coloured_by_mu_and_the_solvent_content(reference, capsys):
+    """``[output] field = "mu"`` colours the frames by each gel cell's mean mu (NaN, 'no
+    value', on the polymer), written as cell data beside the nodal mu; ``hydrofold plot
+    --field`` redraws by mu or the solvent content; a temperature run refuses them."""
+    out, _ = reference
+    data = summary(out)
+    assert data["picture"]["field"] == "mu"
+    low, high = data["picture"]["value_range"]
+    bath = -0.0343
+    assert low < bath - 1e-4 and high == pytest.approx(bath, abs=1e-4)  # cooled: mu drops
+    with meshio.xdmf.TimeSeriesReader(str(out / "result.xdmf")) as reader:
+        points, cells = reader.read_points_cells()
+        _, point, cell = reader.read_data(reader.num_steps - 1)
+    mu_cell = cell["mu"][0]
+    structure = build_structure(config_from_dict({"structure": {
+        "builder": "layered_beam", "length": 4.0, "cells_along": 8, "clamp": "left"}}))
+    mesh = structure.mesh
+    gel = mesh.cells_of("gel")
+    polymer = np.setdiff1d(np.arange(mesh.n_cells), gel)
+    assert np.all(np.isnan(mu_cell[polymer])) and np.all(np.isfinite(mu_cell[gel]))
+    # each cell's mean of the (linear) corner field lies within its nodal values
+    nodal = point["mu"][mesh.cells[gel]]
+    assert np.all(mu_cell[gel] >= nodal.min(axis=1) - 1e-12)
+    assert np.all(mu_cell[gel] <= nodal.max(axis=1) + 1e-12)
+    content = cell["solvent_concentration"][0]
+    assert np.all(content[gel] > 1 - 1.5 ** -3) and np.all(np.isnan(content[polymer]))
+    for field in ("mu", "solvent_concentration"):
+        target = out / f"plot_{field}.png"
+        assert main(["plot", str(out), "--field", field, "--out", str(target)]) == 0
+        assert target.stat().st_size > 10_000
+    bad = config_from_dict({"structure": {"builder": "layered_beam"},
+                            "output": {"field": "mu"}})
+    with pytest.raises(RunFileError, match="output.field: 'mu' is a field of swelling "
+                                           "kinetics, only for a time schedule"):
+        schedule(bad, build_structure(bad))
 
 
 def interrupt_at(monkeypatch, index):

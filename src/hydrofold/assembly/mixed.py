@@ -19,6 +19,21 @@ over the monolithic numbering: displacement dofs, then mu nodes).
 
 Boundaries (:class:`SolventBoundary`): immersed facets hold mu at the bath's value (Dirichlet);
 all other gel facets are sealed (zero flux, natural).
+
+Gels of different bath mu (two ``lambda0``, or a ``lambda0`` per cell: each gel's ``mu`` is
+the one at which its own reference is stress free). mu is one continuous field, on the scale
+of the first gel cell's bath (:attr:`MixedGel.reference_mu`); each cell's energy takes the
+field plus its own bath's offset, ``mu_cell = mu + (mu_bath,cell - reference_mu)``, and the
+immersed nodes hold the field at the reference (plus the schedule's shift), so every gel's
+immersed surface is at its own bath's mu. A node shared by gels of different bath mu needs
+no rule of its own: the solvent crossing it sees one potential (the chemical potential is
+continuous across an interface, the condition of diffusion between two phases in contact),
+and the offset is a constant of each material (an affinity for the solvent: it adds
+``-s offset (v C)`` to the energy, which the step's functional shifts by a constant). At rest
+the field is uniform and every gel is at its own bath's mu: the equilibrium solver's state.
+Reporting (:meth:`MixedGel.nodal_mu`): a shared corner node shows the field plus the mean of
+its gels' offsets, weighted by the volume each brings. With one bath mu for all gels the
+offset is zero and the field is the mu itself.
 """
 
 from __future__ import annotations
@@ -278,8 +293,14 @@ class MixedGel:
         self._diffusivity = jnp.asarray(np.concatenate(diffusivity)[pad])
         self._entropic = np.concatenate([p["entropic"] for p in params])
         self._t_ref = np.concatenate([p["t_ref"] for p in params])
-        self._bath = np.zeros(self.n_mu)  # each mu node's bath mu: its gel's mu
-        self._bath[cell_mu.ravel()] = np.repeat(np.concatenate([p["mu"] for p in params]), nc)
+        # mu is one field on the scale of the first gel cell's bath (the reference); each
+        # cell's energy takes mu + (its own bath's mu - the reference): see the module
+        # docstring, "Gels of different bath mu"
+        bath_mu = np.concatenate([p["mu"] for p in params])
+        self.reference_mu = float(bath_mu[0])
+        self._offset = bath_mu - self.reference_mu  # (n_cells,)
+        self._offset_padded = jnp.asarray(self._offset[pad])
+        self._node_offset = self._corner_mean(self._offset, cell_mu, dV, Nm)
         self._nodal_interp = linear.shape_functions(element.nodes)  # (npe, nc)
 
         self.immersed = self._immersed_nodes(boundary)
@@ -323,18 +344,29 @@ class MixedGel:
         immersed[label[self.immersed]] = True
         return int(np.sum(~immersed))
 
+    @staticmethod
+    def _corner_mean(values: np.ndarray, cell_mu: np.ndarray, dV: np.ndarray,
+                     Nm: np.ndarray) -> np.ndarray:
+        """The cell values ``(n_cells,)`` projected on the corner nodes ``(n_mu,)`` (lumped:
+        weighted by each corner's share of each cell's volume)."""
+        share = np.einsum("cq,qa->ca", dV, Nm)
+        n_mu = int(cell_mu.max()) + 1
+        num = np.bincount(cell_mu.ravel(), (share * values[:, None]).ravel(), minlength=n_mu)
+        den = np.bincount(cell_mu.ravel(), share.ravel(), minlength=n_mu)
+        return num / den
+
     def bath(self, shift: float = 0.0) -> np.ndarray:
-        """The bath's mu at the immersed nodes ``(n_immersed,)``: each node's gel ``mu``
-        plus ``shift`` (kT)."""
-        return self._bath[self.immersed] + float(shift)
+        """The field's value at the immersed nodes ``(n_immersed,)``: the bath (the
+        reference mu plus ``shift``, kT), where every gel takes its own bath's mu."""
+        return np.full(self.immersed.size, self.reference_mu + float(shift))
 
     def cell_bath_mu(self) -> np.ndarray:
         """Each gel cell's material ``mu`` (its bath's chemical potential) ``(n_cells,)``."""
         return np.asarray(self._params["mu"])[:self.cells.size]
 
     def uniform_mu(self, shift: float = 0.0) -> np.ndarray:
-        """mu over all mu nodes in equilibrium with the bath ``(n_mu,)``."""
-        return self._bath + float(shift)
+        """The field over all mu nodes in equilibrium with the bath ``(n_mu,)``."""
+        return np.full(self.n_mu, self.reference_mu + float(shift))
 
     # ---------------------------------------------------------------- the unknowns
     def split(self, x: np.ndarray, mu_immersed: np.ndarray, load_factor: float = 1.0
@@ -352,8 +384,12 @@ class MixedGel:
         return np.concatenate([u_free, mu[self.free_mu]])
 
     def _cells_of(self, u: np.ndarray, mu: np.ndarray | None = None):
+        """Per cell: the nodal displacements and (with ``mu``, the field) each cell's own
+        mu at its corners, the field plus its bath's offset from the reference."""
         u_e = jnp.asarray(u.reshape(-1, self.dim)[self._conn])
-        return u_e if mu is None else (u_e, jnp.asarray(mu[self._cell_mu]))
+        if mu is None:
+            return u_e
+        return u_e, jnp.asarray(mu[self._cell_mu]) + self._offset_padded[:, None]
 
     # ---------------------------------------------------------------- per step
     def start(self, u: np.ndarray) -> StepStart:
@@ -442,11 +478,18 @@ class MixedGel:
 
     # ---------------------------------------------------------------- output
     def nodal_mu(self, mu: np.ndarray) -> np.ndarray:
-        """mu at every mesh node ``(n_nodes,)``: the corner values, interpolated linearly to
-        the other nodes of gel cells; NaN off the gel."""
+        """The gels' own mu (kT) at every mesh node ``(n_nodes,)`` from the field ``mu``
+        ``(n_mu,)``: the field plus each corner's bath offset (at a corner shared by gels of
+        different bath mu, the mean of their offsets weighted by the volume each brings),
+        interpolated linearly to the other nodes of gel cells; NaN off the gel."""
+        return self._interpolated(mu + self._node_offset)
+
+    def _interpolated(self, corner: np.ndarray) -> np.ndarray:
+        """Values at the corner nodes ``(n_mu,)`` on every mesh node, linear in each gel
+        cell; NaN off the gel."""
         out = np.full(self.mesh.n_nodes, np.nan)
         n = self.cells.size
-        out[self._conn[:n]] = mu[self._cell_mu[:n]] @ self._nodal_interp.T
+        out[self._conn[:n]] = corner[self._cell_mu[:n]] @ self._nodal_interp.T
         return out
 
     def nodal_content(self, u: np.ndarray) -> np.ndarray:
@@ -459,7 +502,7 @@ class MixedGel:
                                          self._Nm).ravel(), minlength=self.n_mu)
         den = np.bincount(idx, np.einsum("cq,qa->ca", self._dV_raw, self._Nm).ravel(),
                           minlength=self.n_mu)
-        return self.nodal_mu(num / den)
+        return self._interpolated(num / den)
 
     def totals(self, u: np.ndarray) -> tuple[float, float, float]:
         """(reference volume, current volume, solvent volume) of all gel cells."""
@@ -472,8 +515,15 @@ class MixedGel:
                 float(np.sum(content * self._dV_raw)))
 
     def mean_mu(self, mu: np.ndarray) -> np.ndarray:
-        """The mean of mu over each gel cell's reference volume ``(n_cells,)`` (for the
+        """The mean of each gel cell's own mu over its reference volume ``(n_cells,)`` from
+        the field ``mu`` ``(n_mu,)`` (the field plus the cell's bath offset; for the
         pressure term of the Cauchy stress, ``-s mu I``)."""
         n = self.cells.size
         values = np.einsum("qa,ca->cq", self._Nm, mu[self._cell_mu[:n]])
-        return np.sum(values * self._dV_raw, axis=1) / self._dV_raw.sum(axis=1)
+        return (np.sum(values * self._dV_raw, axis=1) / self._dV_raw.sum(axis=1)
+                + self._offset)
+
+    def mean_content(self, u: np.ndarray) -> np.ndarray:
+        """The mean solvent content ``v C`` over each gel cell's reference volume
+        ``(n_cells,)``."""
+        return np.sum(self.content(u) * self._dV_raw, axis=1) / self._dV_raw.sum(axis=1)

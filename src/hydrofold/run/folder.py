@@ -425,12 +425,10 @@ class RunFolder:
         u3 = np.zeros((mesh.n_nodes, 3))
         u3[:, :mesh.dim] = st.displacement
         point = {"displacement": u3}
-        kinetic = isinstance(st, KineticStepState) and self.kinetics is not None
-        if kinetic:
+        if isinstance(st, KineticStepState) and self.kinetics is not None:
             point.update(mu=st.chemical_potential, solvent_concentration=st.concentration)
         try:
-            fields = (self.kinetics.cell_fields(st) if kinetic else
-                      cell_fields(self.model, st.displacement, st.temperature, geometry))
+            fields = self._cell_fields(geometry, st)
         except Exception as exc:  # noqa: BLE001 (derived fields must not stop a run)
             self.warn(f"derived cell fields at step {index} failed: {exc}")
             fields = {}
@@ -438,6 +436,13 @@ class RunFolder:
         self.writer.write_step(self.time(st.record.value), point, fields,
                                {"temperature": st.temperature, "load_factor": st.load_factor,
                                 "index": index})
+
+    def _cell_fields(self, geometry, st: StepState) -> dict[str, np.ndarray]:
+        """The cell fields of ``st`` (of a time schedule's step: with the gel's own mu in
+        the stress, and ``mu`` and ``solvent_concentration``)."""
+        if isinstance(st, KineticStepState) and self.kinetics is not None:
+            return self.kinetics.cell_fields(st)
+        return cell_fields(self.model, st.displacement, st.temperature, geometry)
 
     def record_output(self, st: StepState) -> None:
         """Frame, measures and the summary entry of an output step in the series."""
@@ -498,8 +503,7 @@ class RunFolder:
         values = None
         if self.style.field != "material":
             try:
-                values = cell_fields(self.model, st.displacement, st.temperature,
-                                     geometry)[self.style.field]
+                values = self._cell_fields(geometry, st)[self.style.field]
             except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
                 log.info("cell fields of step %d failed: %s", st.record.index, exc)
                 return
@@ -629,9 +633,7 @@ class RunFolder:
             self.summary["final_measures"] = _measures(self.structure, last.displacement)
             if vtu and self.cfg.output.vtu:
                 write_vtu(out / "final.vtu", self.mesh, {"displacement": last.displacement},
-                          {"material": self.material_ids,
-                           **cell_fields(self.model, last.displacement, last.temperature,
-                                         geometry)})
+                          {"material": self.material_ids, **self._cell_fields(geometry, last)})
                 files["vtu"] = "final.vtu"
         if self.summary["frames"]:
             files["frames"] = "frames/"

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis.shapes import measure
-from ..assembly import cell_fields
+from ..assembly import KINETIC_FIELDS, cell_fields
 from ..assembly.mixed import SolventBoundary, kinetic_regions
 from ..errors import ConfigError
 from ..solvers import (ContinuationOptions, History, NewtonOptions, Schedule, TimeSchedule,
@@ -58,6 +58,10 @@ def is_time_schedule(cfg: RunConfig, structure: Structure | None) -> bool:
                                 "'time')")
         if cfg.kinetics is not None:
             raise cfg.error("kinetics", "only for a time schedule ([schedule] parameter = "
+                            "'time')")
+        if cfg.output.field in KINETIC_FIELDS:
+            raise cfg.error("output.field", f"{cfg.output.field!r} is a field of swelling "
+                            "kinetics, only for a time schedule ([schedule] parameter = "
                             "'time')")
     return time
 

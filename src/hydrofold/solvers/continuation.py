@@ -218,8 +218,8 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
                  options: ContinuationOptions = ContinuationOptions(),
                  on_attempt: Callable[[float, float], None] | None = None,
                  tangent: TangentFn | None = None,
-                 default_target: int = DEFAULT_TARGET_ITERATIONS
-                 ) -> Iterator[ContinuationStep]:
+                 default_target: int = DEFAULT_TARGET_ITERATIONS,
+                 landings: Sequence[float] = ()) -> Iterator[ContinuationStep]:
     """Follow the path from ``state`` to ``stop``, yielding every converged step.
 
     Parameters
@@ -238,6 +238,9 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
         iterations follow the contact and the hinges' diffusion, not the step size alone
         (measured on the sequential-folding smoke: 91 steps with the grow-after-easy rule,
         2452 aiming at 4 iterations).
+    landings : values the steps land on exactly without being outputs (the breakpoints of a
+        time schedule's histories: a quench at t > 0); like an output, a step shortened to
+        land on one does not shrink the nominal step.
 
     Raises ConvergenceError (with the step index and value) when the step size falls below
     the minimum; every step before has been yielded.
@@ -252,9 +255,12 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
     tangent_at: tuple[float, np.ndarray | None] | None = None  # (value, tangent) of the state
     aim = (default_target if options.target_iterations is None
            else options.target_iterations)
+    stops = sorted({float(v) for v in landings}, key=lambda v: direction * v)
     while outs:
         t, x = state.value, state.x
-        target = outs[0]
+        # the next output, or a landing before it
+        target = next((v for v in stops if 0.0 < direction * (v - t)
+                       and direction * (v - outs[0]) < 0.0), outs[0])
         t_new = t + direction * dt
         if direction * (t_new - target) >= -1e-9 * length:
             t_new = target
@@ -282,7 +288,7 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
                                        f"{dt_min:.3g}; last failure: {last_error}",
                                        step=state.index + 1, value=t_new)
             continue
-        is_output = t_new == target
+        is_output = t_new == outs[0]
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)

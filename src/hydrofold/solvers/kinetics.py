@@ -276,13 +276,20 @@ class KineticProblem:
         ``st``, with the gel's Cauchy stress at its own mu: the energy's mu term is the
         pressure ``sigma = -s mu I`` exactly (``docs/kinetics.md``), so the stress computed
         at the material's bath mu is shifted by ``-s (mu_cell - mu_bath) I`` with
-        ``mu_cell`` the cell's mean mu (von Mises is unchanged by a pressure)."""
+        ``mu_cell`` the cell's mean mu (von Mises is unchanged by a pressure). Also the
+        scalar fields of :data:`hydrofold.assembly.KINETIC_FIELDS`: ``mu``, each gel cell's
+        mean mu (kT), and ``solvent_concentration``, its mean content ``v C``; NaN off the
+        gel."""
         fields = cell_fields(self.model, st.displacement, st.temperature, self.geometry)
         gel = self.gel
         shift = gel.scale(st.temperature) * (st.cell_mu[gel.cells] - gel.cell_bath_mu())
         sigma = fields["cauchy_stress"].reshape(-1, 3, 3)
         sigma[gel.cells] -= shift[:, None, None] * np.eye(3)
         fields["cauchy_stress"] = sigma.reshape(-1, 9)
+        fields["mu"] = np.array(st.cell_mu, dtype=float)
+        content = np.full(self.mesh.n_cells, np.nan)
+        content[gel.cells] = gel.mean_content(np.asarray(st.displacement).ravel())
+        fields["solvent_concentration"] = content
         return fields
 
 
@@ -350,9 +357,24 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
         kstep = problem.begin_step(last.x, last.value, value, schedule)
         return problem.solve(kstep, guess, newton_options, last.force_scale, on_iteration)
 
-    for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
-                             on_attempt, default_target=0):
-        record(done.record, done.state)
+    # the steps land on every breakpoint of the histories; after a jump the step starts
+    # again from the initial step (the state stands before the jump, whose transient is the
+    # one a run starts with): the path goes on from a state whose step is reset, which a
+    # checkpoint holds, so a resumed run takes the same steps
+    jumps = set(schedule.jumps)
+    first_step = schedule.steps.sizes(abs(schedule.stop - schedule.start))[0]
+    while state.outputs:
+        for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
+                                 on_attempt, default_target=0,
+                                 landings=schedule.breakpoints):
+            state = done.state
+            if done.record.value in jumps and state.outputs:
+                state = replace(state, step=min(state.step, first_step))
+                record(done.record, state)
+                break
+            record(done.record, state)
+        else:
+            break
     result.wall_time_s = time.perf_counter() - t0
     return result
 

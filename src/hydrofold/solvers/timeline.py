@@ -79,6 +79,29 @@ class History:
     def values(self) -> tuple[float, ...]:
         return tuple(v for _, v in self.points)
 
+    @property
+    def times(self) -> tuple[float, ...]:
+        return tuple(t for t, _ in self.points)
+
+    def jumps(self) -> tuple[float, ...]:
+        """The times where the value jumps (two pairs at one time with different values)."""
+        pts = self.points
+        return tuple(pts[k][0] for k in range(1, len(pts))
+                     if pts[k][0] == pts[k - 1][0] and pts[k][1] != pts[k - 1][1])
+
+    def before(self, t: float) -> float:
+        """The left limit at ``t``: the value just before a jump at ``t`` (elsewhere the
+        value itself). A backward-Euler step that ends at ``t`` takes it: the value over the
+        step's open interval, so that a jump at ``t`` acts on the steps after ``t``."""
+        times = self.times
+        k = int(np.searchsorted(times, float(t), side="left"))
+        if k == 0:
+            return self.points[0][1]
+        if k == len(times):
+            return self.points[-1][1]
+        (t0, v0), (t1, v1) = self.points[k - 1], self.points[k]
+        return v0 + (v1 - v0) * (float(t) - t0) / (t1 - t0)
+
     def __call__(self, t: float) -> float:
         times = [p[0] for p in self.points]
         k = int(np.searchsorted(times, float(t), side="right"))
@@ -142,18 +165,40 @@ class TimeSchedule:
             max_step=s.max_step or 0.1 * span))
 
     def load(self, t: float) -> LoadState:
-        """The (temperature, load factor 1) at time ``t``."""
+        """The (temperature, load factor 1) of the state at time ``t``."""
         return LoadState(self.temperature_at(t), 1.0)
 
     def temperature_at(self, t: float) -> float:
-        """T(t) in K; at (or before) ``start`` the history's initial value: the state there
-        is the equilibrium the run starts from, before a jump at the start."""
-        return float(self.temperature.initial if t <= self.start else self.temperature(t))
+        """The temperature (K) of the state at time ``t``: the history's left limit there
+        (:meth:`History.before`), so that the step ending at a jump's time is solved before
+        the jump and the jump acts from that time on; at (or before) ``start`` the initial
+        value (the equilibrium the run starts from)."""
+        return float(self.temperature.initial if t <= self.start else
+                     self.temperature.before(t))
 
     def bath_at(self, t: float) -> float:
-        """The bath's mu shift at ``t`` (kT); the initial value at ``start`` (as
+        """The bath's mu shift (kT) of the state at ``t`` (the left limit, as
         :meth:`temperature_at`)."""
-        return float(self.bath.initial if t <= self.start else self.bath(t))
+        return float(self.bath.initial if t <= self.start else self.bath.before(t))
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The times strictly inside the schedule where the temperature or the bath history
+        has a pair (a kink or a jump): every step lands on them, as on the outputs, so that
+        a quench is applied when it happens rather than from the start of the step that
+        crosses it."""
+        times = {t for h in (self.temperature, self.bath) for t in h.times
+                 if self.start < t < self.stop}
+        return tuple(sorted(times))
+
+    @property
+    def jumps(self) -> tuple[float, ...]:
+        """The breakpoints where the temperature or the bath's mu jumps: after one the step
+        starts again from ``initial_step`` (the transient of a jump is the one a run starts
+        with)."""
+        times = {t for h in (self.temperature, self.bath) for t in h.jumps()
+                 if self.start < t < self.stop}
+        return tuple(sorted(times))
 
     def where(self, t: float) -> str:
         """A time in words: ``t = 0.25 (T = 296 K)``."""

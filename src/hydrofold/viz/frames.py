@@ -23,7 +23,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..assembly import FIELD_UNITS, SCALAR_FIELDS
+from ..assembly import FIELD_UNITS, KINETIC_FIELDS, SCALAR_FIELDS
 from ..errors import ConfigError
 from ..mesh.mesh import Mesh
 from ..solvers import History
@@ -34,12 +34,14 @@ from .plot3d import plot_deformed_3d
 __all__ = ["COLOUR_FIELDS", "FrameStyle", "Scene", "check_field", "draw_frame", "extent",
            "field_label", "frame_geometry", "save_frame", "value_range", "write_animation"]
 
-#: what a frame can be coloured by: ``"material"`` or a scalar field of
-#: :func:`hydrofold.assembly.cell_fields`
-COLOUR_FIELDS = ("material", *SCALAR_FIELDS)
+#: what a frame can be coloured by: ``"material"``, a scalar field of
+#: :func:`hydrofold.assembly.cell_fields` or, of a time schedule, the gel's chemical
+#: potential and solvent content (:data:`hydrofold.assembly.KINETIC_FIELDS`)
+COLOUR_FIELDS = ("material", *SCALAR_FIELDS, *KINETIC_FIELDS)
 
 _LABELS = {"von_mises": "von Mises stress", "swelling_ratio": "swelling ratio V/V_dry",
-           "polymer_fraction": "polymer fraction \u03c6", "volume_ratio": "volume ratio J = V/V0"}
+           "polymer_fraction": "polymer fraction \u03c6", "volume_ratio": "volume ratio J = V/V0",
+           "mu": "chemical potential \u03bc", "solvent_concentration": "solvent content v C"}
 
 
 def field_label(name: str) -> str:
@@ -94,7 +96,9 @@ class Scene:
             where = f"t = {value:.4g}"
             if self.temperature_history:
                 history = History(self.temperature_history)
-                T = history.initial if value <= history.points[0][0] else history(value)
+                # the state's temperature: before a jump at its time (TimeSchedule.load)
+                T = history.initial if value <= history.points[0][0] else \
+                    history.before(value)
                 where += f", T = {T:.4g} K"
         else:
             where = (f"T = {value:.4g} K" if self.parameter == "temperature"

@@ -26,7 +26,7 @@ from ..assembly import cell_fields
 from ..errors import ConfigError, check_range
 from ..io.xdmf import read_series_info, read_xdmf_series
 from ..mesh.mesh import Mesh
-from ..solvers import SimulationResult
+from ..solvers import KineticResult, SimulationResult
 from .frames import (COLOUR_FIELDS, FrameStyle, Scene, check_field, draw_frame, extent,
                      value_range, write_animation)
 
@@ -154,29 +154,35 @@ def _style_json(picture: Mapping[str, Any]) -> FrameStyle:
                       dpi=float(picture.get("dpi", 100)))
 
 
-def frames_of_simulation(result: SimulationResult, name: str = "",
+def frames_of_simulation(result: SimulationResult | KineticResult, name: str = "",
                          length_unit: str | None = "h",
                          labels: Mapping[str, str] | None = None,
                          steps: str = "outputs") -> ResultFrames:
-    """A :class:`ResultFrames` of a simulation result: its output steps (``steps =
-    "outputs"``) or every converged step (``"all"``), with the cell fields computed from the
-    model. ``labels``: region -> legend label (default: the region names)."""
+    """A :class:`ResultFrames` of a simulation result (or of swelling kinetics, whose frames
+    can also be coloured by ``mu`` and ``solvent_concentration``): its output steps (``steps
+    = "outputs"``) or every converged step (``"all"``), with the cell fields computed from
+    the model. ``labels``: region -> legend label (default: the region names)."""
     if steps not in ("outputs", "all"):
         raise ConfigError("steps", f"{steps!r} is not one of 'outputs', 'all'")
     chosen = result.outputs if steps == "outputs" and result.outputs else result.steps
     if not chosen:
         raise ConfigError("result", "the simulation result has no converged step")
-    model = result.potential.model
+    kinetic = isinstance(result, KineticResult)
+    model = result.problem.model if kinetic else result.potential.model
     regions = list(model.materials)
     labels = dict(labels or {})
     scene = Scene(model.mesh, model.material_of_cell(),
                   tuple(str(labels.get(r, r)) for r in regions),
                   tuple(m.kind for m in model.materials.values()), name,
-                  result.schedule.parameter, length_unit=length_unit)
-    geometry = result.potential.geometry
-    fields = tuple({k: v for k, v in cell_fields(model, st.displacement, st.temperature,
-                                                 geometry).items() if k in COLOUR_FIELDS}
-                   for st in chosen)
+                  result.schedule.parameter, length_unit=length_unit,
+                  temperature_history=tuple(result.schedule.temperature.points) if kinetic
+                  else ())
+    if kinetic:
+        computed = [result.problem.cell_fields(st) for st in chosen]
+    else:
+        computed = [cell_fields(model, st.displacement, st.temperature,
+                                result.potential.geometry) for st in chosen]
+    fields = tuple({k: v for k, v in f.items() if k in COLOUR_FIELDS} for f in computed)
     values = np.array([st.record.value for st in chosen], dtype=float)
     return ResultFrames(scene, FrameStyle(), np.abs(values - result.schedule.start), values,
                         tuple(np.asarray(st.displacement) for st in chosen), fields)
@@ -185,7 +191,7 @@ def frames_of_simulation(result: SimulationResult, name: str = "",
 def _frames(source) -> ResultFrames:
     if isinstance(source, ResultFrames):
         return source
-    if isinstance(source, SimulationResult):
+    if isinstance(source, (SimulationResult, KineticResult)):
         return frames_of_simulation(source)
     if isinstance(source, (str, os.PathLike)):
         return read_run_folder(source)
@@ -200,10 +206,12 @@ def plot_result(source: str | os.PathLike | SimulationResult | ResultFrames,
     """Draw written step ``step`` (negative: from the end) of a result coloured by ``field``.
 
     source : a run folder (``hydrofold run ... --out DIR``), a
-        :class:`~hydrofold.solvers.SimulationResult` or a :class:`ResultFrames`.
+        :class:`~hydrofold.solvers.SimulationResult` (or ``KineticResult``) or a
+        :class:`ResultFrames`.
     field : ``"material"`` or a scalar field of :func:`hydrofold.assembly.cell_fields`
-        (``von_mises``, ``swelling_ratio``, ``polymer_fraction``, ``volume_ratio``); None:
-        the field the run's frames were coloured by.
+        (``von_mises``, ``swelling_ratio``, ``polymer_fraction``, ``volume_ratio``) or, of a
+        time schedule, ``mu`` and ``solvent_concentration``; None: the field the run's frames
+        were coloured by.
     path : PNG (or any matplotlib format, by its suffix: ``.pdf``, ``.svg``) to write
         atomically; None: only draw.
     cmap : a matplotlib colour map (default: the run's).
