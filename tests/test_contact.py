@@ -9,6 +9,7 @@ import pytest
 
 from hydrofold.solvers import build_potential
 from hydrofold.contact import ContactTerm, contact_surface, make_contact_term
+from hydrofold.contact.barrier import STIFFNESS_KEY
 from hydrofold.contact.floor import (FloorPlane, floor_gradient, floor_hessian_blocks,
                                      floor_max_step, floor_value)
 from hydrofold.errors import ConfigError, ConvergenceError
@@ -268,19 +269,21 @@ def test_adaptive_stiffness_is_the_elastic_stiffness_halfway_into_the_barrier():
     u = active_state(mesh, -0.04)
     assert term.n_active(u) > 0
     g_unit = term.gradient(u) / term.stiffness
-    term.begin_solve(np.zeros(term.n_dofs), None, lambda: np.ones(term.n_dofs))
-    term.begin_solve(u, None, lambda: -7.0 * kappa0 * g_unit)
-    assert term.stiffness == kappa0
+    adapted = term.begin_solve(np.zeros(term.n_dofs), None, lambda: np.ones(term.n_dofs))
+    adapted = term.begin_solve(u, None, lambda: -7.0 * kappa0 * g_unit, adapted)
+    assert term.stiffness == kappa0 == adapted[STIFFNESS_KEY]
     resumed = make_contact_term(model)
     resumed.begin_solve(u, None, lambda: -1e6 * g_unit)
     assert resumed.stiffness == kappa0
     fixed = make_contact_term(block_model(mesh, dhat=0.02, stiffness=3.0))
-    fixed.begin_solve(u, None, lambda: -g_unit)
+    assert fixed.begin_solve(u, None, lambda: -g_unit) == {}  # nothing adapts
     assert fixed.stiffness == 3.0
 
 
 def test_adaptive_stiffness_doubles_while_the_gap_keeps_closing():
-    """ipctk.update_barrier_stiffness: below 1e-9 of the bounding-box diagonal and shrinking."""
+    """ipctk.update_barrier_stiffness: below 1e-9 of the bounding-box diagonal and shrinking,
+    judged from the numbers the caller hands back (the term keeps no history: a fresh term
+    handed the same numbers takes the same kappa)."""
     mesh = two_blocks(0.05, "quad")
     term = make_contact_term(block_model(mesh, dhat=0.02))
     kappa_min, eps = term.stiffness, 1e-9 * term.bbox_diagonal
@@ -291,15 +294,24 @@ def test_adaptive_stiffness_doubles_while_the_gap_keeps_closing():
         return u.ravel()
 
     zero = np.zeros(term.n_dofs)
-    term.begin_solve(zero, None, lambda: zero)
-    term.begin_solve(closed_to(0.5 * eps), None, lambda: zero)  # first time below: no doubling yet
+    a = term.begin_solve(zero, None, lambda: zero)
+    a = term.begin_solve(closed_to(0.5 * eps), None, lambda: zero, a)  # first time below
+    assert term.stiffness == kappa_min == a[STIFFNESS_KEY]
+    b = term.begin_solve(closed_to(0.25 * eps), None, lambda: zero, a)
+    assert term.stiffness == 2 * kappa_min == b[STIFFNESS_KEY]
+    fresh = make_contact_term(block_model(mesh, dhat=0.02))
+    assert fresh.begin_solve(closed_to(0.25 * eps), None, lambda: zero, a) == b
+    assert fresh.stiffness == 2 * kappa_min
+    term.adopt(None)  # a state that adapted nothing: the initial kappa
     assert term.stiffness == kappa_min
-    term.begin_solve(closed_to(0.25 * eps), None, lambda: zero)
+    term.adopt(b)
     assert term.stiffness == 2 * kappa_min
-    term.begin_solve(closed_to(0.25 * eps), None, lambda: zero)  # not shrinking: unchanged
+    c = term.begin_solve(closed_to(0.25 * eps), None, lambda: zero, b)  # not shrinking
     assert term.stiffness == 2 * kappa_min
-    term.begin_solve(closed_to(0.4 * eps), None, lambda: zero)  # opening: unchanged
+    term.begin_solve(closed_to(0.4 * eps), None, lambda: zero, c)  # opening: unchanged
     assert term.stiffness == 2 * kappa_min
+    term.begin_solve(closed_to(0.4 * eps), None, lambda: zero)  # no numbers: a path's start
+    assert term.stiffness == kappa_min
 
 
 # ------------------------------------------------------------------------- validation
@@ -402,9 +414,9 @@ def test_bilayer_rolls_past_a_full_turn_onto_itself():
     hessian, begin_solve, gradient_and_tangent = (term.hessian, term.begin_solve,
                                                   system.gradient_and_tangent)
 
-    def recording_begin_solve(u, load, force):
+    def recording_begin_solve(u, load, force, adapted=None):
         solve[0] += 1
-        begin_solve(u, load, force)
+        return begin_solve(u, load, force, adapted)
 
     def recording_hessian(u, load, projected=False, storage="upper"):  # at every iterate
         distances.append(term.min_distance(u, within=1.0))

@@ -18,8 +18,9 @@ import scipy.sparse.linalg as spla
 from hydrofold.analysis.shapes import (_stations, measure, roll_measures, section_rotations,
                                       shape_measures)
 from hydrofold.errors import ConvergenceError
-from hydrofold.solvers import (ContinuationOptions, NewtonOptions, Schedule, build_potential,
-                               newton, simulate)
+from hydrofold.contact.barrier import STIFFNESS_KEY
+from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
+                               build_potential, newton, simulate)
 from hydrofold.solvers.potential import TotalPotential
 from hydrofold.structures import BUILDERS
 from hydrofold.structures.structure import RollGeometry
@@ -246,22 +247,43 @@ def test_runfiles_strip_cooled_on_to_284_K():
     assert m["end_rotation_deg"] > 450.0
 
 
+def _doubling_potential(model):
+    """The potential of ``model`` whose barrier stiffness doubles while the gap is below 0.9
+    ``dhat`` and closing (ipctk's rule at a gap a path reaches; at its 1e-9 of the body the
+    stiffness does not change on this path)."""
+    pot = build_potential(model)
+    term = pot.term("contact")
+    term.doubling_gap = 0.9 * term.dhat / term.bbox_diagonal
+    return pot
+
+
 def test_a_path_resumed_in_contact_goes_on_as_the_uninterrupted_one():
-    """The barrier stiffness depends on nothing a checkpoint lacks: from the continuation
-    state of a step in contact, a fresh model follows the rest of the path bit for bit."""
+    """The barrier stiffness is part of the continuation state: from the state (a checkpoint,
+    through to_arrays / from_arrays) of a step in contact after kappa was raised, a fresh
+    model follows the rest of the path bit for bit; the same state without its adapted
+    numbers (a checkpoint of before) goes on with the initial kappa, another path."""
     st = BUILDERS["layered_beam"](length=30.0, cells_along=30, contact=True)
     sched = Schedule("temperature", 300.0, 294.0, steps=ContinuationOptions(initial_step=1.0))
-    pot = build_potential(st.model)
+    pot = _doubling_potential(st.model)
     whole = simulate(pot, sched, linear_solver="superlu")
     term = pot.term("contact")
-    in_contact = [s for s in whole.steps[1:-1]
-                  if term.n_active(pot.full_vector(s.continuation.x, 1.0)) > 0]
-    assert in_contact  # the resumed path starts with the barrier active
-    start = in_contact[0]
-    resumed = simulate(build_potential(st.model), sched, linear_solver="superlu",
-                       state=start.continuation)
+    kappa = [s.continuation.adapted[STIFFNESS_KEY] for s in whole.steps]
+    assert kappa[0] == term.initial_stiffness and kappa[-1] == 2 * kappa[0]
+    raised = next(k for k, v in enumerate(kappa) if v > kappa[0])
+    start = whole.steps[raised + 1]  # after the raise, in contact, before the end
+    assert term.n_active(pot.full_vector(start.continuation.x, 1.0)) > 0
+    assert start.record.value > 294.0
+    state = ContinuationState.from_arrays(start.continuation.to_arrays())
+    assert state.adapted == start.continuation.adapted
+    resumed = simulate(_doubling_potential(st.model), sched, linear_solver="superlu",
+                       state=state)
     assert resumed.steps[-1].temperature == whole.steps[-1].temperature == 294.0
+    assert [s.record.value for s in resumed.steps] == \
+        [s.record.value for s in whole.steps[raised + 2:]]
     assert np.array_equal(resumed.displacement, whole.displacement)
+    forgotten = simulate(_doubling_potential(st.model), sched, linear_solver="superlu",
+                         state=replace(state, adapted={}))
+    assert not np.array_equal(forgotten.displacement, whole.displacement)
 
 
 @pytest.mark.slow

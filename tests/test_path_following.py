@@ -68,7 +68,7 @@ def _truss(p0=P_MAX):
 
     return PathFunctions(residual_and_tangent, residual, lambda x, lam: -force,
                          lambda x, lam: parts(x)[0] - lam * float(force @ x),
-                         lambda x, lam, x1, lam1: 1.0, lambda x, lam: None, 2)
+                         lambda x, lam, x1, lam1: 1.0, lambda x, lam, adapted: None, 2)
 
 
 def test_von_mises_truss_snaps_through_along_its_closed_form():

@@ -13,7 +13,10 @@ rigid floor. Units: kappa * length^4 must be an energy (kT/v * length^dim), so k
 kT/v / length^(4 - dim). The energy is C2, zero beyond ``dhat`` and infinite at contact.
 
 Within one Newton solve the term is a fixed function of ``u``. Only :meth:`ContactTerm.
-begin_solve` (called by the driver before every solve) may change the barrier stiffness.
+begin_solve` (called by the driver before every solve) may change the barrier stiffness, and
+it does so from the numbers the caller hands it (the previous solve's kappa and minimum
+distance, kept in the continuation state): the term holds no history of its own, so a path
+resumed from a checkpoint has the barrier of the uninterrupted one.
 
 The term answers the energy-term protocol of the total potential
 (:mod:`hydrofold.solvers.potential`): ``value``, ``gradient``, ``hessian`` (exact or PSD
@@ -24,6 +27,7 @@ depend on the load (temperature, load factor), which its methods accept and igno
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 
 import ipctk
 import numpy as np
@@ -43,6 +47,12 @@ log = logging.getLogger(__name__)
 #: reproducible only with one thread. The term costs a few percent of an iteration
 #: (docs/contact.md), so nothing measurable is lost.
 IPC_THREADS = 1
+
+#: the adapted numbers of the barrier, as :meth:`ContactTerm.begin_solve` returns them and a
+#: continuation state keeps them: the stiffness of the solve and the squared minimum distance
+#: at its start (NaN: no pair within reach)
+STIFFNESS_KEY = "contact.stiffness"
+DISTANCE_KEY = "contact.min_distance_squared"
 
 
 class ContactTerm:
@@ -69,11 +79,17 @@ class ContactTerm:
     Attributes
     ----------
     name : ``"contact"`` (its name among the energy terms).
-    stiffness : the kappa in use.
+    adapts : True: :meth:`begin_solve` takes and returns the adapted numbers.
+    stiffness : the kappa of the solve in progress (set by :meth:`begin_solve`).
+    initial_stiffness : the kappa a path starts with (the fixed one, or the adaptive start).
     max_stiffness : upper bound of the adaptive kappa (100 times its starting value).
+    doubling_gap : kappa doubles while the minimum distance is below this fraction of the
+        bounding-box diagonal and shrinking (ipctk's ``dhat_epsilon_scale``, 1e-9: a gap
+        that a path in hydrofold has not been seen to reach, docs/contact.md).
     """
 
     name = "contact"
+    adapts = True
 
     def __init__(self, points: np.ndarray, surface: ContactSurface, dhat: float,
                  ccd_tolerance: float, ccd_max_iterations: int,
@@ -104,9 +120,12 @@ class ContactTerm:
                     ipctk.TightInclusionCCD(float(ccd_tolerance), int(ccd_max_iterations)))
         self.potential = ipctk.BarrierPotential(self.dhat, 1.0)  # kappa applied here
         self.bbox_diagonal = float(ipctk.world_bbox_diagonal_length(self.rest_vertices))
-        self.stiffness = float(stiffness) if stiffness is not None else self._minimum_stiffness()
-        self.max_stiffness = 100.0 * self.stiffness if stiffness is None else self.stiffness
-        self._previous_min_distance: float | None = None
+        self.initial_stiffness = (float(stiffness) if stiffness is not None
+                                  else self._minimum_stiffness())
+        self.stiffness = self.initial_stiffness
+        self.max_stiffness = (100.0 * self.initial_stiffness if stiffness is None
+                              else self.initial_stiffness)
+        self.doubling_gap = 1e-9
         self._cache_u: np.ndarray | None = None
         self._cache: tuple | None = None
 
@@ -257,18 +276,33 @@ class ContactTerm:
         _, _, d2g = _barrier_derivatives(np.array([0.5 * self.dhat]), self.dhat)
         return self.stiffness_scale / float(d2g[0])
 
-    def begin_solve(self, u: np.ndarray, load: LoadState | None, force) -> None:
+    def adopt(self, adapted: Mapping[str, float] | None) -> None:
+        """Evaluate with the kappa of ``adapted`` (a converged state's numbers, as
+        :meth:`begin_solve` returned them; None or without them: the initial kappa): what
+        the caller does before it uses the term at that state outside a solve (a predictor's
+        tangent, a stability analysis), and when a path is resumed from a checkpoint."""
+        self.stiffness = (self.initial_stiffness if self.fixed_stiffness or not adapted
+                          else float(adapted.get(STIFFNESS_KEY, self.initial_stiffness)))
+
+    def begin_solve(self, u: np.ndarray, load: LoadState | None, force,
+                    adapted: Mapping[str, float] | None = None) -> dict[str, float]:
         """Called once before every Newton solve, at its starting state ``u`` ``(n_dofs,)``;
         ``force()`` (the gradient of the rest of the potential there) is not needed: the
-        stiffness does not balance forces.
+        stiffness does not balance forces. ``adapted``: the numbers this method returned
+        for the last converged solve of the path (:data:`STIFFNESS_KEY`,
+        :data:`DISTANCE_KEY`; what a continuation state keeps), None at its start.
 
         1. Refuses a start whose surfaces intersect (a predictor that overshot through a
            contact): ConvergenceError, so that the continuation
            tries its next guess or cuts the step.
         2. With an adaptive stiffness: kappa starts at :meth:`_minimum_stiffness` and
-           ``ipctk.update_barrier_stiffness`` doubles it (up to 100 times that) when the
-           minimum distance was and still is below ``1e-9`` of the bounding-box diagonal
-           and keeps shrinking.
+           ``ipctk.update_barrier_stiffness`` doubles the handed kappa (up to 100 times
+           that) when the minimum distance was and still is below ``1e-9`` of the
+           bounding-box diagonal and keeps shrinking.
+
+        Returns this solve's numbers (``{}`` with a fixed stiffness): the caller keeps them
+        with the converged state and hands them back, so that a path resumed from its state
+        goes on with the uninterrupted path's kappa, also where it was raised.
 
         ipctk's balance of the elastic and barrier forces on the first solve
         (``initial_barrier_stiffness``) is not used: it made kappa depend on where a path
@@ -280,15 +314,20 @@ class ContactTerm:
             raise ConvergenceError("the starting state of the solve has surfaces passing "
                                    "through each other (predictor overshoot)")
         if self.fixed_stiffness:
-            return
+            self.stiffness = self.initial_stiffness
+            return {}
+        adapted = adapted or {}
+        kappa = float(adapted.get(STIFFNESS_KEY, self.initial_stiffness))
+        previous = float(adapted.get(DISTANCE_KEY, np.nan))
         d_min = self.min_distance(u)
-        d2 = d_min * d_min if np.isfinite(d_min) else np.inf
-        old = self.stiffness
-        if self._previous_min_distance is not None and np.isfinite(d2):
-            self.stiffness = float(ipctk.update_barrier_stiffness(
-                self._previous_min_distance, d2, self.max_stiffness, self.stiffness,
-                self.bbox_diagonal))
-        self._previous_min_distance = d2 if np.isfinite(d2) else None
-        if self.stiffness != old:
-            log.debug("barrier stiffness %.4g -> %.4g (min distance %.3g)", old,
-                      self.stiffness, d_min)
+        d2 = d_min * d_min if np.isfinite(d_min) else np.nan
+        if np.isfinite(previous) and np.isfinite(d2):
+            raised = float(ipctk.update_barrier_stiffness(
+                previous, d2, self.max_stiffness, kappa, self.bbox_diagonal,
+                self.doubling_gap))
+            if raised != kappa:
+                log.debug("barrier stiffness %.4g -> %.4g (min distance %.3g)", kappa,
+                          raised, d_min)
+            kappa = raised
+        self.stiffness = kappa
+        return {STIFFNESS_KEY: kappa, DISTANCE_KEY: d2}

@@ -33,7 +33,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -82,7 +82,9 @@ class PathFunctions:
     parameter_derivative : (x, lam) -> d r / d lam.
     energy : (x, lam) -> total energy (``inf`` where inadmissible).
     max_step : (x, lam, x1, lam1) -> the largest admissible fraction of the move (CCD).
-    begin_solve : (x, lam) -> None, before every corrected step.
+    begin_solve : (x, lam, adapted) -> the adapted numbers of the solve (or None), before
+        every corrected step; ``adapted`` are those of the converged point it starts from
+        (``ContinuationState.adapted``; the barrier stiffness).
     n : the number of free values.
     """
 
@@ -91,7 +93,8 @@ class PathFunctions:
     parameter_derivative: Callable[[np.ndarray, float], np.ndarray]
     energy: Callable[[np.ndarray, float], float]
     max_step: Callable[[np.ndarray, float, np.ndarray, float], float]
-    begin_solve: Callable[[np.ndarray, float], None]
+    begin_solve: Callable[[np.ndarray, float, Mapping[str, float]],
+                          "Mapping[str, float] | None"]
     n: int
 
 
@@ -337,7 +340,7 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
 
         error = ""
         try:
-            fns.begin_solve(x_pred, lam_pred)
+            adapted = fns.begin_solve(x_pred, lam_pred, state.adapted) or state.adapted
             x1, lam1, its, rn, r1, K1, reference = corrector.solve(
                 x_pred, lam_pred, a, float(t0[-1]), c_arc, reference, ds)
             fac.factor(K1)
@@ -358,7 +361,7 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
                 if lam1 != v:
                     th = (v - lam0) / (lam1 - lam0)
                     guess = x0 + th * (x1 - x0)
-                    fns.begin_solve(guess, v)
+                    adapted = fns.begin_solve(guess, v, adapted) or adapted
                     xv, _, its_v, rn, r1, Kv, reference = corrector.solve(
                         guess, v, None, 1.0, lambda xx, ll, v=v: ll - v, reference, ds)
                     dist = math.sqrt(_wdot(w, np.append(xv - guess, 0.0),
@@ -407,7 +410,7 @@ def arclength(fns: PathFunctions, state: ContinuationState, start: float, stop: 
         state = replace(state, value=float(lam1), x=x1, step=ds, index=state.index + 1,
                         previous_value=lam0, previous_x=x0, cuts=state.cuts + cuts,
                         tangent=t1, outputs=tuple(v for v in state.outputs if v != lam1),
-                        force_scale=reference)
+                        force_scale=reference, adapted=adapted)
         cuts = 0
         yield PathStep(record, state, stability, tuple(events))
         if is_output and lam1 == stop:

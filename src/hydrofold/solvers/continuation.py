@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field, replace
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -103,6 +103,9 @@ class ContinuationState:
     tangent : the unit tangent ``(n_free + 1,)`` (free values, then the parameter) of an
         arc-length path at ``x``, or None.
     arc_weight : the arc-length norm's weight of the state against the parameter, or None.
+    adapted : the numbers the energy terms adapted for the solve that converged to ``x``
+        (the barrier stiffness and the minimum distance it was judged by: ``EnergyTerm.
+        begin_solve``), handed to the next solve; empty where nothing adapts.
     """
 
     value: float
@@ -117,6 +120,7 @@ class ContinuationState:
     path: str = "plain"
     tangent: np.ndarray | None = field(default=None, repr=False)
     arc_weight: float | None = None
+    adapted: Mapping[str, float] = field(default_factory=dict)
 
     @classmethod
     def start(cls, x0: np.ndarray, start: float, stop: float, outputs: Sequence[float] = (),
@@ -139,8 +143,9 @@ class ContinuationState:
     # ------------------------------------------------------------------ serialisation
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The state as named arrays (``numpy.savez``); NaN and empty arrays stand for
-        None. The arc-length keys (``path``, ``tangent``, ``arc_weight``) are optional on
-        reading: a checkpoint written before them is a plain path's."""
+        None. The arc-length keys (``path``, ``tangent``, ``arc_weight``) and the adapted
+        numbers (``adapted_names``, ``adapted_values``) are optional on reading: a
+        checkpoint written before them is a plain path's, with nothing adapted."""
         none = np.nan
         return {"value": np.float64(self.value), "x": self.x, "step": np.float64(self.step),
                 "outputs": np.asarray(self.outputs, float), "index": np.int64(self.index),
@@ -153,7 +158,10 @@ class ContinuationState:
                 "path": np.array(self.path),
                 "tangent": (np.empty(0) if self.tangent is None else self.tangent),
                 "arc_weight": np.float64(none if self.arc_weight is None
-                                         else self.arc_weight)}
+                                         else self.arc_weight),
+                "adapted_names": np.array(sorted(self.adapted), dtype=str),
+                "adapted_values": np.array([self.adapted[k] for k in sorted(self.adapted)],
+                                           dtype=float)}
 
     @classmethod
     def from_arrays(cls, arrays) -> ContinuationState:
@@ -164,13 +172,16 @@ class ContinuationState:
         path = str(arrays["path"]) if "path" in keys else "plain"
         tangent = np.array(arrays["tangent"], dtype=float) if "tangent" in keys else None
         weight = float(arrays["arc_weight"]) if "arc_weight" in keys else math.nan
+        adapted = ({str(k): float(v) for k, v in zip(arrays["adapted_names"],
+                                                      arrays["adapted_values"])}
+                   if "adapted_names" in keys else {})
         return cls(float(arrays["value"]), np.array(arrays["x"], dtype=float),
                    float(arrays["step"]), tuple(float(v) for v in arrays["outputs"]),
                    int(arrays["index"]), None if math.isnan(prev) else prev,
                    None if math.isnan(prev) else np.array(arrays["previous_x"], dtype=float),
                    int(arrays["cuts"]), None if math.isnan(scale) else scale, path,
                    None if tangent is None or tangent.size == 0 else tangent,
-                   None if math.isnan(weight) else weight)
+                   None if math.isnan(weight) else weight, adapted)
 
 
 @dataclass(frozen=True)
@@ -310,6 +321,7 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
                             res.residual_norm, is_output, cuts)
         state = replace(state, value=t_new, x=res.x, step=dt, outputs=tuple(outs),
                         index=state.index + 1, previous_value=t, previous_x=x,
-                        cuts=state.cuts + cuts, force_scale=scale)
+                        cuts=state.cuts + cuts, force_scale=scale,
+                        adapted=state.adapted if res.adapted is None else res.adapted)
         cuts = 0
         yield ContinuationStep(record, state)

@@ -6,7 +6,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -139,8 +139,11 @@ class Solver:
         self.total_iterations = 0
 
     def solve(self, load: LoadState, x_guess: np.ndarray,
-              residual_reference: float | None = None) -> NewtonResult:
-        """Minimize the potential at ``load`` from the free values ``x_guess``."""
+              residual_reference: float | None = None,
+              adapted: Mapping[str, float] | None = None) -> NewtonResult:
+        """Minimize the potential at ``load`` from the free values ``x_guess``; ``adapted``:
+        the adapted numbers of the converged state the solve starts from (the barrier
+        stiffness; None at a path's start). The result carries this solve's (``adapted``)."""
         pot = self.potential
         storage = self.linear.storage
         free = pot.free_dofs
@@ -171,9 +174,11 @@ class Solver:
                 self.on_iteration(it, r)
 
         # e.g. adapt the barrier stiffness: only between solves, never inside one
-        pot.begin_solve(full(x_guess), load)
-        return newton(x_guess, energy, gradient, grad_tangent, self.linear.solve, self.options,
-                      max_step, residual_reference, count)
+        new = pot.begin_solve(full(x_guess), load, adapted)
+        res = newton(x_guess, energy, gradient, grad_tangent, self.linear.solve, self.options,
+                     max_step, residual_reference, count)
+        res.adapted = new
+        return res
 
     def residual_derivative(self, schedule: Schedule, value: float, x: np.ndarray,
                             h: float | None = None) -> np.ndarray:
@@ -221,8 +226,8 @@ class Solver:
             u0 = full(x, lam)
             return pot.max_step(u0, full(x1, lam1) - u0)
 
-        def begin_solve(x, lam):
-            pot.begin_solve(full(x, lam), schedule.load(lam))
+        def begin_solve(x, lam, adapted):
+            return pot.begin_solve(full(x, lam), schedule.load(lam), adapted)
 
         return PathFunctions(residual_and_tangent, residual,
                              lambda x, lam: self.residual_derivative(schedule, lam, x),
@@ -355,8 +360,9 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         except ConvergenceError as exc:
             raise ConvergenceError(f"initial state: {exc.reason}", step=0,
                                    value=schedule.start) from None
-        state = ContinuationState.start(first.x, schedule.start, schedule.stop,
-                                        schedule.outputs, schedule.steps)
+        state = replace(ContinuationState.start(first.x, schedule.start, schedule.stop,
+                                                schedule.outputs, schedule.steps),
+                        adapted=first.adapted or {})
         first_stability = (_stability_or_none(solver, schedule, state) if schedule.stability
                            else None)
         record(StepRecord(0, float(schedule.start), first.iterations, first.energy,
@@ -364,8 +370,13 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
     elif state.x.shape != (potential.n_free,):
         raise ConfigError("state", f"the continuation state has {state.x.size} unknowns; "
                           f"the model has {potential.n_free}")
+    else:  # resumed: the terms evaluate with the state's adapted numbers (barrier kappa)
+        potential.adopt(state.adapted)
 
     def step(value: float, last: ContinuationState, guess: np.ndarray) -> NewtonResult:
+        # the predictor below and the solve start from the last state's adapted numbers,
+        # not from those of a failed attempt
+        potential.adopt(last.adapted)
         load = schedule.load(value)
         s_old = schedule.load(last.value).load_factor
         extra = 0
@@ -375,7 +386,8 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         # one force scale for the whole path: the first step's initial residual. A step's own
         # initial residual would loosen the tolerance exactly where it is large (a contact
         # barrier switching on) and tighten it below round-off after a very good predictor.
-        res = solver.solve(load, guess, residual_reference=last.force_scale)
+        res = solver.solve(load, guess, residual_reference=last.force_scale,
+                           adapted=last.adapted)
         res.iterations += extra
         return res
 
@@ -415,6 +427,7 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
                 record(done.record, done.state, stab, events)
             state = None
         except ConvergenceError as exc:
+            potential.adopt(last.adapted)  # not a failed attempt's barrier
             if schedule.path == "plain" or not _at_limit_point(solver, schedule, last,
                                                                sizes[1], lowest):
                 raise

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
@@ -42,7 +42,7 @@ from ..model import LoadState, Model
 from .continuation import ContinuationState, StepRecord, continuation
 from .driver import StepState, solve_static
 from .newton import NewtonOptions, NewtonResult
-from .potential import EnergyTerm
+from .potential import EnergyTerm, adopt_terms, begin_terms
 from .saddle import SaddleFunctions, SymmetricIndefiniteSolver, saddle_newton
 from .timeline import TimeSchedule
 
@@ -229,21 +229,27 @@ class KineticProblem:
 
     def solve(self, step: KineticStep, guess: np.ndarray, options: NewtonOptions,
               residual_reference: float | None = None,
-              on_iteration: Callable[[int, float], None] | None = None) -> NewtonResult:
-        """Newton on the step from ``guess`` (monolithic)."""
+              on_iteration: Callable[[int, float], None] | None = None,
+              adapted: Mapping[str, float] | None = None) -> NewtonResult:
+        """Newton on the step from ``guess`` (monolithic); ``adapted``: the adapted numbers
+        (the barrier stiffness) of the converged state the step starts from, the result
+        carrying the solve's (as :meth:`hydrofold.solvers.Solver.solve`)."""
         n_u = self.n_free_u
         inner = (lambda uf: self.inner(uf, step)) if self.merit == "energy" else None
         f = SaddleFunctions(n_u, inner, lambda x: self.energy(x, step),
                             lambda x, projected: self.gradient_and_tangent(x, step, projected),
                             self.max_step if self.terms else None)
         x0 = np.array(guess, dtype=float)
+        new: dict[str, float] = {}
         if self.terms:  # the terms' hooks (the barrier stiffness), between solves only
             if inner is not None:
                 x0[n_u:] = inner(x0[:n_u])
             u, mu = self._full(x0, step)
-            for term in self.terms:
-                term.begin_solve(u, step.load, self._force_without(term, x0, step))
-        return saddle_newton(x0, f, self.solver, options, residual_reference, on_iteration)
+            new = begin_terms(self.terms, u, step.load, adapted,
+                              lambda term: self._force_without(term, x0, step))
+        res = saddle_newton(x0, f, self.solver, options, residual_reference, on_iteration)
+        res.adapted = new
+        return res
 
     def _force_without(self, skipped: EnergyTerm, x: np.ndarray, step: KineticStep):
         def force() -> np.ndarray:
@@ -345,8 +351,9 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
             raise ConvergenceError(f"initial equilibrium: {exc.reason}", step=0,
                                    value=schedule.start) from None
         x0 = gel.join(first.x, gel.uniform_mu(shift0))
-        state = ContinuationState.start(x0, schedule.start, schedule.stop, schedule.outputs,
-                                        schedule.steps)
+        state = replace(ContinuationState.start(x0, schedule.start, schedule.stop,
+                                                schedule.outputs, schedule.steps),
+                        adapted=first.adapted or {})
         record(StepRecord(0, float(schedule.start), first.iterations, first.energy,
                           first.residual_norm, True), state)
     elif state.x.shape != (problem.n_free,):
@@ -354,8 +361,10 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
                           f"the kinetic problem has {problem.n_free}")
 
     def step(value: float, last: ContinuationState, guess: np.ndarray) -> NewtonResult:
+        adopt_terms(problem.terms, last.adapted)
         kstep = problem.begin_step(last.x, last.value, value, schedule)
-        return problem.solve(kstep, guess, newton_options, last.force_scale, on_iteration)
+        return problem.solve(kstep, guess, newton_options, last.force_scale, on_iteration,
+                             last.adapted)
 
     # the steps land on every breakpoint of the histories; after a jump the step starts
     # again from the initial step (the state stands before the jump, whose transient is the

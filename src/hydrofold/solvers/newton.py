@@ -84,6 +84,9 @@ class NewtonResult:
     energy: float
     residual_history: list = field(default_factory=list)
     message: str = ""
+    #: the numbers the energy terms adapted for this solve (the barrier stiffness: see
+    #: ``EnergyTerm.begin_solve``), set by the caller that began it; None: not tracked
+    adapted: dict | None = None
 
 
 def newton(x0: np.ndarray,

@@ -9,6 +9,7 @@ follows. :func:`build_potential` builds the terms a model asks for.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
@@ -51,8 +52,14 @@ class EnergyTerm(Protocol):
     def begin_solve(self, u: np.ndarray, load: LoadState,
                     force: Callable[[], np.ndarray]) -> None:
         """Called before every Newton solve at its start ``u``; ``force()`` gives the
-        gradient of the rest of the potential there (evaluated on demand). A term may adapt
-        its own parameters here (the barrier stiffness), never inside a solve."""
+        gradient of the rest of the potential there (evaluated on demand).
+
+        A term that adapts a parameter between solves (the barrier stiffness) sets
+        ``adapts = True`` and takes a fourth argument, ``adapted``: the numbers it returned
+        for the last converged solve of the path (None at its start), and returns this
+        solve's (a dict of named floats, its name as their prefix). The caller keeps them in
+        the continuation state (:attr:`~hydrofold.solvers.ContinuationState.adapted`), so
+        the term holds no history a checkpoint would lack; never inside a solve."""
         ...
 
 
@@ -150,12 +157,19 @@ class TotalPotential:
             alpha = min(alpha, term.max_step(u, du))
         return alpha
 
-    def begin_solve(self, u: np.ndarray, load: LoadState | float) -> None:
+    def begin_solve(self, u: np.ndarray, load: LoadState | float,
+                    adapted: Mapping[str, float] | None = None) -> dict[str, float]:
         """Every term's hook before a Newton solve; a term's ``force()`` is the gradient of
-        the other terms at ``u`` (computed only if the term asks for it)."""
-        load = as_load(load)
-        for term in self.terms:
-            term.begin_solve(u, load, self._force_without(term, u, load))
+        the other terms at ``u`` (computed only if the term asks for it). ``adapted``: the
+        adapted numbers of the last converged solve (:meth:`EnergyTerm.begin_solve`);
+        returns this solve's, for the caller to keep with the state it converges to."""
+        return begin_terms(self.terms, u, as_load(load), adapted,
+                           lambda term: self._force_without(term, u, as_load(load)))
+
+    def adopt(self, adapted: Mapping[str, float] | None) -> None:
+        """Every adapting term evaluates with the numbers ``adapted`` of a converged state
+        (:func:`adopt_terms`)."""
+        adopt_terms(self.terms, adapted)
 
     def _force_without(self, skipped: EnergyTerm, u: np.ndarray,
                        load: LoadState) -> Callable[[], np.ndarray]:
@@ -179,6 +193,30 @@ class TotalPotential:
         out = np.zeros(self.n_dofs)
         out[self.dofs.prescribed] = g[self.dofs.prescribed]
         return out.reshape(-1, self.dim)
+
+
+def begin_terms(terms: Sequence[EnergyTerm], u: np.ndarray, load: LoadState,
+                adapted: Mapping[str, float] | None,
+                force_without: Callable[[EnergyTerm], Callable[[], np.ndarray]]
+                ) -> dict[str, float]:
+    """Call every term's ``begin_solve`` at ``u`` (a term that ``adapts`` with the adapted
+    numbers of the last converged solve) and gather the numbers of this one."""
+    out: dict[str, float] = {}
+    for term in terms:
+        if getattr(term, "adapts", False):
+            out.update(term.begin_solve(u, load, force_without(term), adapted) or {})
+        else:
+            term.begin_solve(u, load, force_without(term))
+    return out
+
+
+def adopt_terms(terms: Sequence[EnergyTerm], adapted: Mapping[str, float] | None) -> None:
+    """Set every term that ``adapts`` to the adapted numbers of a converged state (its
+    ``adopt``), before the terms are used there outside a solve (a predictor's tangent, the
+    stability) or a path is resumed from that state."""
+    for term in terms:
+        if getattr(term, "adapts", False):
+            term.adopt(adapted)
 
 
 def build_potential(model: Model, extra_terms: Sequence[EnergyTerm] = ()) -> TotalPotential:
