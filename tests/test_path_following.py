@@ -179,6 +179,47 @@ def test_auto_switches_to_arc_length_where_plain_continuation_fails():
         simulate(_gel_cube(), replace(sched, path="plain"), newton)
 
 
+def test_plain_continuation_reports_the_fold_it_snaps_over_between_outputs(monkeypatch):
+    """Heated past its volume phase transition by plain continuation (0.5 K steps, outputs at
+    305 and 310 K), the cube's Newton solve jumps from the swollen branch to the collapsed one
+    between 305.5 and 306 K: the step is reported as a limit point, bisected to the fold of
+    the closed form (305.805 K) within 1/64 of the step, with the last swollen state; the
+    smooth path before it reports none, and the detection leaves the path as it was."""
+    lo, hi = bistable_range(0.0)
+    res = _cube_path(path="plain")
+    assert res.steps[-1].record.value == 310.0 and res.outputs[1].record.value == 305.0
+    limits = res.limit_points
+    assert len(limits) == 1 and not res.bifurcations
+    fold = limits[0]
+    a, b = fold.between
+    assert a < hi < b and b - a == 0.5  # between two steps, no output there
+    assert fold.value == pytest.approx(hi, abs=0.5 / 64)
+    k = next(i for i, st in enumerate(res.steps) if fold in st.events)
+    assert res.steps[k].record.value == b and res.steps[k - 1].record.value == a
+    swollen = res.steps[k - 1].displacement[_corner(res)]
+    collapsed = res.steps[k].displacement[_corner(res)]
+    assert collapsed[0] < swollen[0] - 0.2  # it snapped: the cube shrank at once
+    # the state it keeps is the swollen branch's, between the step's start and the fold
+    assert _corner_stretch(res, fold.x) < 1.0 + swollen[0] + 1e-12
+    assert _corner_stretch(res, fold.x) > 1.0 + collapsed[0] + 0.2
+    quiet = _cube_path(path="plain", stop=305.5)  # up to the last swollen state
+    assert quiet.limit_points == []
+    monkeypatch.setattr("hydrofold.solvers.driver._trend", lambda *a, **k: None)
+    blind = _cube_path(path="plain")
+    assert blind.limit_points == []
+    assert [st.record.value for st in blind.steps] == [st.record.value for st in res.steps]
+    assert np.array_equal(blind.displacement, res.displacement)
+
+
+def _corner(res):
+    return res.potential.mesh.nodes_of("right")[0]
+
+
+def _corner_stretch(res, x):
+    u = res.potential.full_vector(x, 1.0).reshape(-1, 3)
+    return 1.0 + u[_corner(res), 0]
+
+
 def test_arc_length_state_round_trips_and_resumes_the_same_path():
     full = _cube_path(stop=306.0)
     kept = []

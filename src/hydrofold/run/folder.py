@@ -469,13 +469,19 @@ class RunFolder:
                              "; turn contact on ([contact] enabled = true)"))
 
     def record_event(self, kind: str, value: float, step: int,
-                     displacement: np.ndarray) -> None:
+                     displacement: np.ndarray,
+                     between: tuple[float, float] | None = None) -> None:
         """A limit point or bifurcation the path found (``summary.json`` ``limit_points`` /
         ``bifurcations``): the parameter there, the step after it, and the structure's
         measures at the interpolated displacement ``(n_nodes, dim)`` (its first number as
-        ``measure``)."""
+        ``measure``); a limit point plain continuation snapped over also the parameters of
+        the two converged steps around it (``between``: the shape after the snap is the
+        step's)."""
         entry: dict[str, Any] = {"value": float(value), "step": int(step),
                                  "where": self.schedule.where(float(value))}
+        if between is not None:
+            entry["between"] = [float(v) for v in between]
+            entry["snapped"] = True
         measures = _measures(self.structure, displacement)
         if measures:
             numbers = {k: v for k, v in measures.items() if isinstance(v, (int, float))

@@ -157,7 +157,7 @@ class _Run:
         for event in st.events:
             s = self.schedule.load(event.value).load_factor
             u = self.potential.full_vector(event.x, s).reshape(-1, self.mesh.dim)
-            self.folder.record_event(event.kind, event.value, event.step, u)
+            self.folder.record_event(event.kind, event.value, event.step, u, event.between)
         self.folder.checkpoint(st.continuation)
         self.last = st
         self.folder.record_step(self.geometry, st)

@@ -105,14 +105,18 @@ class PathEvent:
     kind : "limit point" or "bifurcation".
     value : the parameter there (a limit point: interpolated to the turn; a bifurcation: the
         point after the change).
-    x : the free values there (interpolated).
+    x : the free values there (interpolated; a limit point plain continuation snapped over:
+        the last state on the branch that ended).
     step : the index of the point after it.
+    between : the parameters of the two converged states around a limit point that plain
+        continuation stepped over (``solvers/snaps.py``), or None.
     """
 
     kind: str
     value: float
     x: np.ndarray
     step: int
+    between: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

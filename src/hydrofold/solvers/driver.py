@@ -18,6 +18,7 @@ from .continuation import (ContinuationOptions, ContinuationState, StepRecord,
 from .linear import NotPositiveDefinite, make_linear_solver
 from .newton import NewtonOptions, NewtonResult, newton
 from .potential import TotalPotential, build_potential
+from .snaps import TrendPoint, is_snap, locate_fold, released, trend_point
 from .stability import Stability, analyse
 
 #: the ways of following a schedule (``Schedule.path``)
@@ -407,19 +408,28 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
         # limit point's vanishing eigenvalue is judged
         lowest = (min(first_stability.eigenvalues) if first_stability is not None
                   and first_stability.eigenvalues else None)
+        # the energy trend of the last converged state: a step that loses energy against it
+        # snapped over a limit point between outputs (solvers/snaps.py)
+        trend = (_trend(potential, schedule, state) if schedule.stability else None)
         try:
             for done in continuation(step, state, schedule.start, schedule.stop,
                                      schedule.steps, on_attempt, tangent):
-                last = done.state
+                before, last = last, done.state
                 stab = None
                 if done.record.output and schedule.stability:
                     stab = _stability_or_none(solver, schedule, done.state)
                 events = ()
+                if schedule.stability:
+                    point = _trend(potential, schedule, done.state, done.record.energy)
+                    if trend is not None and point is not None and is_snap(trend, point):
+                        events = (_snap(solver, schedule, step, before, done, trend,
+                                        point),)
+                    trend = point
                 if stab is not None and stable_before is True and not stab.stable:
                     # plain continuation cannot pass a limit point: a loss of stability on
                     # its path is a bifurcation (a branch crossing this one)
-                    events = (PathEvent("bifurcation", done.record.value, done.state.x,
-                                        done.record.index),)
+                    events += (PathEvent("bifurcation", done.record.value, done.state.x,
+                                         done.record.index),)
                 if stab is not None:
                     stable_before = stab.stable
                     if lowest is None and stab.eigenvalues:
@@ -448,6 +458,63 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
             record(point.record, point.state, point.stability, point.events)
     result.wall_time_s = time.perf_counter() - t0
     return result
+
+
+def _trend(potential: TotalPotential, schedule: Schedule, state: ContinuationState,
+           energy: float | None = None) -> TrendPoint | None:
+    """The energy trend point (:mod:`hydrofold.solvers.snaps`) of the converged ``state``
+    (its ``energy`` if known), with the rate of the step that led to it."""
+    x = state.x
+
+    def energy_at(v: float) -> float:
+        load = schedule.load(v)
+        return potential.energy(potential.full_vector(x, load.load_factor), load)
+
+    rate = None
+    if state.previous_x is not None and state.previous_value != state.value:
+        rate = float(np.linalg.norm(x - state.previous_x)
+                     / abs(state.value - state.previous_value))
+    return trend_point(energy_at, state.value,
+                       energy_at(state.value) if energy is None else energy, rate)
+
+
+def _snap(solver: Solver, schedule: Schedule, step, before: ContinuationState,
+          done, a: TrendPoint, b: TrendPoint) -> PathEvent:
+    """The limit point the plain step from ``before`` to ``done`` stepped over (it snapped),
+    located by bisecting the step (:func:`~hydrofold.solvers.snaps.locate_fold`) with Newton
+    solves from the last state found on the branch (``step``: the continuation's solve; no
+    snap allowance, so a solve past the fold fails within ``max_iterations`` or snaps).
+    The event holds the last state found on the branch and the step's two parameters."""
+    potential = solver.potential
+    options, on_iteration = solver.options, solver.on_iteration
+    solver.options = replace(options, snap_iterations=0)
+    solver.on_iteration = None  # the search is not the path: no progress lines
+    states = {a.value: before}
+
+    def solve(value: float, start: TrendPoint):
+        last = states[start.value]
+        try:
+            res = step(value, last, last.x)
+        except ConvergenceError:
+            return None
+        got = replace(last, value=value, x=res.x, previous_value=last.value,
+                      previous_x=last.x, adapted=res.adapted or last.adapted)
+        point = _trend(potential, schedule, got, res.energy)
+        if point is not None:
+            states[value] = got
+        return None if point is None else (point, got)
+
+    try:
+        value, branch = locate_fold(a, b.value, solve)
+    finally:
+        solver.options, solver.on_iteration = options, on_iteration
+        potential.adopt(done.state.adapted)
+    log.info("plain continuation snapped over a limit point between %s and %s, at about %s "
+             "(%.3g of energy released against the trend; the step changed it by %.3g)",
+             schedule.where(before.value), schedule.where(done.record.value),
+             schedule.where(value), released(a, b), b.energy - a.energy)
+    return PathEvent("limit point", value, (branch or before).x, done.record.index,
+                     between=(before.value, done.record.value))
 
 
 def _stability_or_none(solver: Solver, schedule: Schedule,
