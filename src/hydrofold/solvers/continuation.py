@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field, replace
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -103,6 +103,9 @@ class ContinuationState:
     tangent : the unit tangent ``(n_free + 1,)`` (free values, then the parameter) of an
         arc-length path at ``x``, or None.
     arc_weight : the arc-length norm's weight of the state against the parameter, or None.
+    adapted : the numbers the energy terms adapted for the solve that converged to ``x``
+        (the barrier stiffness and the minimum distance it was judged by: ``EnergyTerm.
+        begin_solve``), handed to the next solve; empty where nothing adapts.
     """
 
     value: float
@@ -117,6 +120,7 @@ class ContinuationState:
     path: str = "plain"
     tangent: np.ndarray | None = field(default=None, repr=False)
     arc_weight: float | None = None
+    adapted: Mapping[str, float] = field(default_factory=dict)
 
     @classmethod
     def start(cls, x0: np.ndarray, start: float, stop: float, outputs: Sequence[float] = (),
@@ -139,8 +143,9 @@ class ContinuationState:
     # ------------------------------------------------------------------ serialisation
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The state as named arrays (``numpy.savez``); NaN and empty arrays stand for
-        None. The arc-length keys (``path``, ``tangent``, ``arc_weight``) are optional on
-        reading: a checkpoint written before them is a plain path's."""
+        None. The arc-length keys (``path``, ``tangent``, ``arc_weight``) and the adapted
+        numbers (``adapted_names``, ``adapted_values``) are optional on reading: a
+        checkpoint written before them is a plain path's, with nothing adapted."""
         none = np.nan
         return {"value": np.float64(self.value), "x": self.x, "step": np.float64(self.step),
                 "outputs": np.asarray(self.outputs, float), "index": np.int64(self.index),
@@ -153,7 +158,10 @@ class ContinuationState:
                 "path": np.array(self.path),
                 "tangent": (np.empty(0) if self.tangent is None else self.tangent),
                 "arc_weight": np.float64(none if self.arc_weight is None
-                                         else self.arc_weight)}
+                                         else self.arc_weight),
+                "adapted_names": np.array(sorted(self.adapted), dtype=str),
+                "adapted_values": np.array([self.adapted[k] for k in sorted(self.adapted)],
+                                           dtype=float)}
 
     @classmethod
     def from_arrays(cls, arrays) -> ContinuationState:
@@ -164,13 +172,16 @@ class ContinuationState:
         path = str(arrays["path"]) if "path" in keys else "plain"
         tangent = np.array(arrays["tangent"], dtype=float) if "tangent" in keys else None
         weight = float(arrays["arc_weight"]) if "arc_weight" in keys else math.nan
+        adapted = ({str(k): float(v) for k, v in zip(arrays["adapted_names"],
+                                                      arrays["adapted_values"])}
+                   if "adapted_names" in keys else {})
         return cls(float(arrays["value"]), np.array(arrays["x"], dtype=float),
                    float(arrays["step"]), tuple(float(v) for v in arrays["outputs"]),
                    int(arrays["index"]), None if math.isnan(prev) else prev,
                    None if math.isnan(prev) else np.array(arrays["previous_x"], dtype=float),
                    int(arrays["cuts"]), None if math.isnan(scale) else scale, path,
                    None if tangent is None or tangent.size == 0 else tangent,
-                   None if math.isnan(weight) else weight)
+                   None if math.isnan(weight) else weight, adapted)
 
 
 @dataclass(frozen=True)
@@ -244,8 +255,8 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
                  options: ContinuationOptions = ContinuationOptions(),
                  on_attempt: Callable[[float, float], None] | None = None,
                  tangent: TangentFn | None = None,
-                 default_target: int = DEFAULT_TARGET_ITERATIONS
-                 ) -> Iterator[ContinuationStep]:
+                 default_target: int = DEFAULT_TARGET_ITERATIONS,
+                 landings: Sequence[float] = ()) -> Iterator[ContinuationStep]:
     """Follow the path from ``state`` to ``stop``, yielding every converged step.
 
     Parameters
@@ -264,6 +275,9 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
         iterations follow the contact and the hinges' diffusion, not the step size alone
         (measured on the sequential-folding smoke: 91 steps with the grow-after-easy rule,
         2452 aiming at 4 iterations).
+    landings : values the steps land on exactly without being outputs (the breakpoints of a
+        time schedule's histories: a quench at t > 0); like an output, a step shortened to
+        land on one does not shrink the nominal step.
 
     Raises ConvergenceError (with the step index and value) when the step size falls below
     the minimum; every step before has been yielded.
@@ -278,9 +292,12 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
     tangent_at: tuple[float, np.ndarray | None] | None = None  # (value, tangent) of the state
     aim = (default_target if options.target_iterations is None
            else options.target_iterations)
+    stops = sorted({float(v) for v in landings}, key=lambda v: direction * v)
     while outs:
         t, x = state.value, state.x
-        target = outs[0]
+        # the next output, or a landing before it
+        target = next((v for v in stops if 0.0 < direction * (v - t)
+                       and direction * (v - outs[0]) < 0.0), outs[0])
         t_new = t + direction * dt
         if direction * (t_new - target) >= -1e-9 * length:
             t_new = target
@@ -308,7 +325,7 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
                                        f"{dt_min:.3g}; last failure: {last_error}",
                                        step=state.index + 1, value=t_new)
             continue
-        is_output = t_new == target
+        is_output = t_new == outs[0]
         if is_output:
             outs.pop(0)
         # dt is the nominal step (a step shortened to land on an output does not shrink it)
@@ -320,6 +337,7 @@ def continuation(solve: SolveFn, state: ContinuationState, start: float, stop: f
                             res.residual_norm, is_output, cuts)
         state = replace(state, value=t_new, x=res.x, step=dt, outputs=tuple(outs),
                         index=state.index + 1, previous_value=t, previous_x=x,
-                        cuts=state.cuts + cuts, force_scale=scale)
+                        cuts=state.cuts + cuts, force_scale=scale,
+                        adapted=state.adapted if res.adapted is None else res.adapted)
         cuts = 0
         yield ContinuationStep(record, state)
