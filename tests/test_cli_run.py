@@ -369,11 +369,20 @@ def test_a_folder_named_like_an_example_does_not_shadow_it(tmp_path, monkeypatch
 
 
 def test_info(capsys):
-    assert main(["info", "--json"]) == 0
+    assert main(["info", "--json", "--devices"]) == 0
     facts = json.loads(capsys.readouterr().out)
     assert facts["jax_backend"] in ("cpu", "gpu", "cuda", "tpu") and facts["jax_x64"]
     assert facts["linear_solver_auto"] in ("pardiso", "superlu")
     assert isinstance(facts["pyvista"], bool) and facts["numba"]
+
+
+def test_info_without_devices_asks_no_one(capsys):
+    """Plain ``info`` answers from the packages' metadata: no JAX backend in it."""
+    assert main(["info", "--json"]) == 0
+    facts = json.loads(capsys.readouterr().out)
+    assert facts["jax_backend"] is None and facts["jax"] and facts["numba"]
+    assert main(["info"]) == 0
+    assert "hydrofold info --devices" in capsys.readouterr().out
 
 
 def test_continuation_resumed_from_its_state_takes_the_same_steps():

@@ -43,12 +43,15 @@ def write(tmp_path, text, name="run.toml"):
 
 
 def cli_error(capsys, argv):
-    """Run the CLI; assert exit 2 and one line on stderr without a traceback; return it."""
+    """Run the CLI; assert exit 2 and one line on stderr without a traceback; return it.
+    The notice that user code runs (before a user module's own error) is its only
+    companion."""
     rc = main(argv)
     err = capsys.readouterr().err
     assert rc == 2, err
     assert "Traceback" not in err
-    lines = err.strip().splitlines()
+    lines = [line for line in err.strip().splitlines()
+             if "warning: running user code from " not in line]
     assert len(lines) == 1, err
     return lines[0]
 

@@ -1,7 +1,10 @@
 """The ``hydrofold`` command line: a thin layer over the Python API.
 
 Each subcommand lives in a module of :mod:`hydrofold.commands` that defines
-``register(subparsers)``; the parser sets ``func(args) -> int``. Errors in the input
+``register(subparsers)``; the parser sets ``func(args) -> int``. Only the module of the command
+that runs is imported (:data:`hydrofold.commands.COMMANDS` lists them all for ``--help``), so
+that the help, ``info``, ``examples``, ``plot`` and every input error answer without waiting
+for JAX, numba and the solvers (``benchmarks/startup.py``). Errors in the input
 (:class:`~hydrofold.errors.ConfigError`) print one line and exit with status 2; a failed solve
 exits with status 1 after saying where and why. The library names its inputs by their run-file
 or argument names (``out_dir``, ``resume``, ``run_file``); :data:`FLAGS` says which command-line
@@ -11,15 +14,15 @@ argument each one is, so that an error names what the user typed.
 from __future__ import annotations
 
 import argparse
-import os
 import importlib
 import logging
-import pkgutil
+import os
 import sys
 
-from . import __version__, commands
+from . import __version__
+from .commands import COMMANDS
+from . import run as run_layer  # a lazy package: nothing of it is imported until used
 from .errors import ConfigError, ConvergenceError, HydrofoldError
-from .run import RunFileError
 
 #: Library field names of inputs that the command line takes as arguments.
 FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy",
@@ -33,17 +36,30 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``hydrofold`` parser with the arguments of ``command`` (None: of every command);
+    the other commands are listed with their help only, their modules not imported."""
     parser = _Parser(prog="hydrofold", description="Simulate and design self-folding "
                      "hydrogel/polymer structures.")
     parser.add_argument("--version", action="version", version=f"hydrofold {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{commands.__name__}.{info.name}")
-        if hasattr(module, "register"):
-            module.register(sub)
+    for name, text in COMMANDS.items():
+        if command is None or name == command:
+            # the named, checked exception to "no imports inside functions": a command's
+            # module (and what it imports) is loaded only when that command runs
+            importlib.import_module(f"{__package__}.commands.{name}").register(sub)
+        else:
+            sub.add_parser(name, help=text, add_help=False)
     return parser
+
+
+def command_of(argv: list[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is not an option), if any."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in COMMANDS else None
+    return None
 
 
 class _Console(logging.Formatter):
@@ -75,7 +91,9 @@ def _console_handler(command: str, verbose: bool) -> logging.Handler:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = command_of(argv)
+    parser = build_parser(command) if command else build_parser("")
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
@@ -96,7 +114,7 @@ def _dispatch(args) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
-        if isinstance(exc, RunFileError):
+        if isinstance(exc, run_layer.RunFileError):
             origin = FLAGS.get(exc.origin, exc.origin)
             text = f"{exc.source}: {exc.field}: {exc.message}" + (
                 f" (from {origin} {exc.override})" if exc.override else "")

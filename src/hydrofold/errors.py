@@ -6,6 +6,8 @@ range, so that the command line can print it on one line.
 
 from __future__ import annotations
 
+import difflib
+
 
 class HydrofoldError(Exception):
     """Base class of all hydrofold errors."""
@@ -72,3 +74,15 @@ def check_range(field: str, value: float, low: float | None = None, high: float 
         hb = "]" if (high is not None and high_inclusive) else ")"
         raise ConfigError(field, f"{v:g} is outside the allowed range {lb}{lo}, {hi}{hb}")
     return v
+
+
+def did_you_mean(word: str, choices, cutoff: float = 0.6) -> str:
+    """`` (did you mean 'x'?)`` for the choice closest to ``word`` (difflib's ratio at least
+    ``cutoff``), or an empty string."""
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=cutoff)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def listing(choices) -> str:
+    """The choices, sorted, comma separated (``(none)`` if there are none)."""
+    return ", ".join(sorted(str(c) for c in choices)) or "(none)"

@@ -1,16 +1,15 @@
 """Analyses of results: Timoshenko's bilayer formula, curvature of deformed strips, shape
 measures of the built structures."""
 
-from .curvature import (CircleFit, curvature_history, fit_circle, measure_curvature,
-                        result_curvature, strip_curvature)
-from .shapes import measure, min_surface_distance, shape_measures
-from .timoshenko import (GelBilayerChart, GelLinearization, bilayer_curvature,
-                         bilayer_strip_mesh, bilayer_strip_model, effective_layer,
-                         gel_bilayer_chart, gel_timoshenko_curvature, linearize_gel,
-                         timoshenko_curvature)
+from .._lazy import attach
 
-__all__ = ["CircleFit", "GelBilayerChart", "GelLinearization", "bilayer_curvature",
-           "bilayer_strip_mesh", "bilayer_strip_model", "curvature_history", "effective_layer",
-           "fit_circle", "gel_bilayer_chart", "gel_timoshenko_curvature", "linearize_gel",
-           "measure_curvature", "measure", "min_surface_distance", "result_curvature",
-           "shape_measures", "strip_curvature", "timoshenko_curvature"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "curvature": ["CircleFit", "curvature_history", "fit_circle", "measure_curvature",
+                "result_curvature", "strip_curvature"],
+    "shapes": ["measure", "min_surface_distance", "shape_measures"],
+    "measure_units": ["MEASURE_UNITS"],
+    "timoshenko": ["GelBilayerChart", "GelLinearization", "bilayer_curvature",
+                "bilayer_strip_mesh", "bilayer_strip_model", "effective_layer", "gel_bilayer_chart",
+                "gel_timoshenko_curvature", "linearize_gel", "timoshenko_curvature"],
+})

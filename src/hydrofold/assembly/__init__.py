@@ -1,9 +1,12 @@
 """Assembly: quadrature-point kernels (JAX derivatives, numba contraction), the sparse pattern,
 the elastic energy and gravity as energy terms, and the output fields per cell."""
 
-from .elastic import ElasticEnergy
-from .fields import FIELD_NAMES, FIELD_UNITS, SCALAR_FIELDS, cell_fields, von_mises
-from .gravity import ExternalForce, GravityPotential, nodal_body_force
+from .._lazy import attach
 
-__all__ = ["FIELD_NAMES", "FIELD_UNITS", "SCALAR_FIELDS", "ElasticEnergy", "ExternalForce",
-           "GravityPotential", "cell_fields", "nodal_body_force", "von_mises"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "elastic": ["ElasticEnergy"],
+    "field_names": ["FIELD_NAMES", "FIELD_UNITS", "SCALAR_FIELDS"],
+    "fields": ["cell_fields", "von_mises"],
+    "gravity": ["ExternalForce", "GravityPotential", "nodal_body_force"],
+})

@@ -37,18 +37,10 @@ from ..fem.kinematics import CellGeometry, cell_geometry, deformation_gradient
 from ..materials.base import broadcast_parameters
 from ..materials.gel import PNIPAMGel
 from ..model import Model
+from .field_names import FIELD_NAMES, FIELD_UNITS, SCALAR_FIELDS
 
 __all__ = ["FIELD_NAMES", "FIELD_UNITS", "SCALAR_FIELDS", "cauchy_stress_fn", "cell_fields",
            "von_mises"]
-
-#: keys of :func:`cell_fields`
-FIELD_NAMES = ("volume_ratio", "cauchy_stress", "von_mises", "swelling_ratio",
-               "polymer_fraction")
-#: the fields of :func:`cell_fields` with one number per cell (what a picture can colour by)
-SCALAR_FIELDS = ("von_mises", "swelling_ratio", "polymer_fraction", "volume_ratio")
-#: unit of each field ("" for a ratio): stresses in kT/v, the model's unit of stress
-FIELD_UNITS = {"volume_ratio": "", "cauchy_stress": "kT/v", "von_mises": "kT/v",
-               "swelling_ratio": "", "polymer_fraction": ""}
 
 
 def von_mises(sigma: np.ndarray) -> np.ndarray:

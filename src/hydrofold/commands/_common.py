@@ -2,20 +2,9 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..units import is_value_word
-
-
-def value_word(text: str) -> str:
-    """argparse type of a value word: a number, a quantity (``25degC``) or a unit (values
-    may come as ``25 degC``, two words, joined by :meth:`hydrofold.units.UnitSystem.values`)."""
-    if not is_value_word(text):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number, a quantity (25degC) or "
-                                         "a unit")
-    return text
 
 
 def plot_path(value: str | None, option: str = "--plot") -> Path | None:

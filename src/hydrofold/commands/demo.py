@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..run import examples
+from ..run.bundled import examples
 from .run import add_common_arguments, execute
+from . import COMMANDS
 
 DEMO_EXAMPLE = "heart"
 
@@ -13,7 +14,7 @@ DEMO_EXAMPLE = "heart"
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``demo`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "demo", help=f"run the {DEMO_EXAMPLE!r} example",
+        "demo", help=COMMANDS["demo"],
         description=f"Run the {DEMO_EXAMPLE!r} example (the same as hydrofold run "
                     f"{DEMO_EXAMPLE}): a bilayer beam that folds into a heart, with pictures "
                     "and ParaView files.")

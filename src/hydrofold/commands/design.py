@@ -10,15 +10,17 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..run import resolve_run_file
-from ..run.design import DesignProgress
-from ..run.design import design as run_design
+from .. import run as run_layer  # a lazy package: the optimiser is imported after the checks
+from ..run.bundled import resolve_run_file
+from ..run.config import load_config
+from ..run.design_config import design_section
+from . import COMMANDS
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``design`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "design", help="inverse design: optimise a run file's [design] by adjoint gradients",
+        "design", help=COMMANDS["design"],
         description="Optimise the [design] table of a run file (docs/design.md) and write "
                     "DIR/design.json, DIR/best.toml (a run file of the best design), "
                     "DIR/best/ (its run folder), DIR/history.png and DIR/checkpoint.npz. "
@@ -39,9 +41,13 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     path = resolve_run_file(args.file)
-    summary = run_design(path, args.out, resume=args.resume,
-                         check_gradient=args.check_gradient,
-                         progress=DesignProgress(quiet=args.quiet), smoke=args.smoke)
+    # the run file and its [design] first: an input error is reported before JAX and the
+    # solvers are imported (the design checks them again itself)
+    design_section(load_config(path))
+    design = run_layer.design
+    summary = design.design(path, args.out, resume=args.resume,
+                            check_gradient=args.check_gradient,
+                            progress=design.DesignProgress(quiet=args.quiet), smoke=args.smoke)
     data = summary.data
     if summary.exit_code == 0:
         if not args.quiet:

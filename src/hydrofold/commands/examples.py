@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import argparse
 
-from ..run import copy_examples, example_description, examples
+from ..run.bundled import copy_examples, example_description, examples
+from . import COMMANDS
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``examples`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "examples", help="list the bundled examples (or copy them)",
+        "examples", help=COMMANDS["examples"],
         description="List the bundled example run files (name and description); run one "
                     "with: hydrofold run NAME --out DIR. --copy DIR writes editable copies.")
     p.add_argument("names", nargs="*", metavar="NAME",

@@ -13,12 +13,13 @@ from pathlib import Path
 
 from ..viz import COLOUR_FIELDS, animate_result, plot_result, read_run_folder
 from ._common import plot_path
+from . import COMMANDS
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``plot`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "plot", help="redraw a finished run (another field, another step) without recomputing",
+        "plot", help=COMMANDS["plot"],
         description="Draw a written step of the run in DIR coloured by material or by a cell "
                     "field, on the view box and colour scale of the whole run (the same as "
                     "its frames). Nothing is recomputed. Fields: " + ", ".join(COLOUR_FIELDS))

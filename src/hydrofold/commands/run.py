@@ -3,6 +3,9 @@
 FILE_OR_EXAMPLE is a TOML run file (``docs/runfiles.md``) or the name of a bundled example
 (``hydrofold examples``). Exit status: 0 completed, 1 the solve failed (every converged step is
 kept and the summary says where and why), 2 bad input, 130 interrupted (``--resume`` goes on).
+
+The run file (and a resume's fingerprint) is checked before the runner, and with it JAX, numba
+and the solvers, is imported: an input error is reported at once.
 """
 
 from __future__ import annotations
@@ -11,8 +14,13 @@ import argparse
 import shlex
 import sys
 
-from ..run import ProgressReporter, parse_override, resolve_run_file
-from ..run import run as run_file
+from .. import run as run_layer  # a lazy package: the runner is imported when a run starts
+from ..run.config import load_config
+from ..run.fingerprint import check_resume
+from ..run.overrides import parse_override
+from ..run.bundled import resolve_run_file
+from ..run.progress import ProgressReporter
+from . import COMMANDS
 
 
 def add_common_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,7 +52,7 @@ def overrides_of(args) -> dict:
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``run`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "run", help="run a TOML run file or a bundled example",
+        "run", help=COMMANDS["run"],
         description="Follow a run file (TOML, see docs/runfiles.md) or a bundled example "
                     "and write DIR/result.xdmf, DIR/summary.json, DIR/frames/*.png, "
                     "DIR/folding.gif and DIR/hydrofold.log. Exit status: 0 completed, 1 solve "
@@ -58,10 +66,11 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def execute(source, args, again: str) -> int:
     """Run ``source`` (a path or a RunConfig) with the CLI arguments; report; exit code."""
-    overrides = overrides_of(args)
-    summary = run_file(source, args.out, resume=args.resume,
-                       progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke,
-                       overrides=overrides)
+    cfg = load_config(source, overrides_of(args))
+    if args.resume:
+        check_resume(args.out, cfg, args.smoke)  # refused before any user code is executed
+    summary = run_layer.run(cfg, args.out, resume=args.resume,
+                            progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke)
     # the run's warnings reached stderr once already, as they were logged (cli.py)
     if summary.status == "completed":
         if not args.quiet:

@@ -11,15 +11,19 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .. import run as run_layer  # a lazy package: the sweep's engine is imported after the checks
 from ..errors import ConfigError
-from ..run.sweep import CaseResult, sweep
+from ..run.bundled import resolve_run_file
+from ..run.config import load_config
+from ..run.sweep_spec import make_cases, parse_sweep
 from .run import add_set_argument, overrides_of
+from . import COMMANDS
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "sweep", help="run a design sweep ([sweep] table) on Dask",
+        "sweep", help=COMMANDS["sweep"],
         description="Run every case of the run file's [sweep] table (a grid or a Latin "
                     "hypercube over run-file keys) on a Dask cluster, each in DIR/cases/; "
                     "write DIR/sweep.csv (and sweep.parquet with pyarrow), DIR/map.png and "
@@ -45,7 +49,12 @@ def run(args) -> int:
         raise ConfigError("workers", f"{args.workers} is outside the allowed range: "
                           "integers >= 1")
 
-    def on_case(row: CaseResult, done: int, total: int) -> None:
+    # the run file and its [sweep] first: an input error is reported before Dask, JAX and
+    # the solvers are imported (the sweep checks every case's values again itself)
+    cfg = load_config(resolve_run_file(args.file), overrides_of(args))
+    make_cases(parse_sweep(cfg.sweep, cfg.source), args.smoke)
+
+    def on_case(row, done: int, total: int) -> None:
         if args.quiet:
             return
         what = "skipped (finished before)" if row.skipped else \
@@ -54,8 +63,9 @@ def run(args) -> int:
             what += f": {row.message}"
         print(f"[{done}/{total}] {row.name}: {what}", file=sys.stderr, flush=True)
 
-    result = sweep(args.file, args.out, scheduler=args.scheduler, workers=args.workers,
-                   smoke=args.smoke, overrides=overrides_of(args), on_case=on_case)
+    result = run_layer.sweep.sweep(args.file, args.out, scheduler=args.scheduler,
+                                   workers=args.workers, smoke=args.smoke,
+                                   overrides=overrides_of(args), on_case=on_case)
     files = ", ".join(result.files.values())
     failed = result.n_failed
     if not args.quiet:

@@ -20,7 +20,9 @@ from ..errors import ConfigError, check_range
 from ..materials import swelling
 from ..materials.flory_huggins import CAI_SUO_2011, GelCoefficients
 from ..units import UnitSystem
-from ._common import plot_path, value_word
+from ._common import plot_path
+from ._values import value_word
+from . import COMMANDS
 
 DEFAULT_RANGE = (270.0, 320.0)
 N_TABLE_POINTS = 11  # temperatures tabulated over --range when no --temperature is given
@@ -29,7 +31,7 @@ N_TABLE_POINTS = 11  # temperatures tabulated over --range when no --temperature
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``swell`` subcommand to an argparse subparsers object (``func=run``)."""
     p = subparsers.add_parser(
-        "swell", help="free-swelling equilibria of the PNIPAM gel",
+        "swell", help=COMMANDS["swell"],
         description="Free-swelling equilibria of the PNIPAM gel (Cai & Suo 2011) at fixed "
                     "chemical potential: every equilibrium stretch, its stability, the "
                     "bistable range and the Maxwell temperature.")

@@ -24,7 +24,9 @@ import numpy as np
 from ..analysis.timoshenko import gel_bilayer_chart, timoshenko_curvature
 from ..errors import ConfigError, check_range
 from ..units import UnitSystem
-from ._common import plot_path, value_word
+from ._common import plot_path
+from ._values import value_word
+from . import COMMANDS
 
 DEFAULT_PASSIVE_MODULI = (0.02, 0.05, 0.2, 1.0, 3.0)
 DEFAULT_TEMPERATURES = (299.5, 299.0, 298.0, 297.0, 296.0, 295.0, 294.0, 293.0, 292.0, 291.0,
@@ -34,7 +36,7 @@ DEFAULT_TEMPERATURES = (299.5, 299.0, 298.0, 297.0, 296.0, 295.0, 294.0, 293.0, 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``timoshenko`` subcommand to an argparse subparsers object (``func=run``)."""
     p = subparsers.add_parser(
-        "timoshenko", help="Timoshenko bilayer curvature; gel bilayer chart (FE vs formula)",
+        "timoshenko", help=COMMANDS["timoshenko"],
         description="Timoshenko's (1925) bilayer curvature 1/rho = 6 (e2 - e1) (1 + m)^2 / "
                     "(h [3 (1 + m)^2 + (1 + m n) (m^2 + 1/(m n))]), m = a1/a2, n = E1/E2; "
                     "with --gel, plane-strain FE gel/passive strips against the formula.")

@@ -10,10 +10,12 @@ mesh alike) and, optionally, against a rigid floor plane. See ``docs/contact.md`
 Importing this package imports ipctk.
 """
 
-from .barrier import ContactTerm
-from .factory import elastic_stiffness_scale, make_contact_term
-from .floor import FloorPlane
-from .surface import ContactSurface, contact_surface
+from .._lazy import attach
 
-__all__ = ["ContactSurface", "ContactTerm", "FloorPlane", "contact_surface",
-           "elastic_stiffness_scale", "make_contact_term"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "barrier": ["ContactTerm"],
+    "factory": ["elastic_stiffness_scale", "make_contact_term"],
+    "floor": ["FloorPlane"],
+    "surface": ["ContactSurface", "contact_surface"],
+})

@@ -1,11 +1,13 @@
 """Materials: energy densities W(F, T, params) as pure JAX functions."""
 
-from .base import MATERIAL_KINDS, Material, UserMaterial, broadcast_parameters, positive_jacobian
-from .eigenstrain import EigenstrainNeoHookean
-from .gel import PNIPAMGel
-from .invariants import IsotropicCondition, IsotropicEnergy, invariants
-from .neohookean import NeoHookean, lame_from_young, neo_hookean_energy
+from .._lazy import attach
 
-__all__ = ["MATERIAL_KINDS", "EigenstrainNeoHookean", "IsotropicCondition", "IsotropicEnergy",
-           "Material", "NeoHookean", "PNIPAMGel", "UserMaterial", "broadcast_parameters",
-           "invariants", "lame_from_young", "neo_hookean_energy", "positive_jacobian"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "base": ["MATERIAL_KINDS", "Material", "UserMaterial", "broadcast_parameters",
+                "positive_jacobian"],
+    "eigenstrain": ["EigenstrainNeoHookean"],
+    "gel": ["PNIPAMGel"],
+    "invariants": ["IsotropicCondition", "IsotropicEnergy", "invariants"],
+    "neohookean": ["NeoHookean", "lame_from_young", "neo_hookean_energy"],
+})

@@ -1,8 +1,10 @@
 """Meshes: the Mesh type, structured generators, file import, boundary extraction."""
 
-from .generators import box, grid, rectangle, with_box_boundary_regions
-from .io import read_mesh
-from .mesh import Mesh, boundary_facets
+from .._lazy import attach
 
-__all__ = ["Mesh", "boundary_facets", "box", "grid", "rectangle", "read_mesh",
-           "with_box_boundary_regions"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "generators": ["box", "grid", "rectangle", "with_box_boundary_regions"],
+    "io": ["read_mesh"],
+    "mesh": ["Mesh", "boundary_facets"],
+})

@@ -26,6 +26,7 @@ from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule, la
 from .config import (STEP_KEYS, ClampSection, GelSection, NeoHookeanSection, RunConfig,
                      did_you_mean, listing)
 from .timeplan import is_time_schedule, time_schedule
+from .usercode import user_energy
 
 __all__ = ["build_structure", "linear_solver", "newton_options", "schedule"]
 
@@ -40,7 +41,7 @@ def _material(cfg: RunConfig, region: str, sec):
             overrides = {k: v for k, v in sec.model_dump(exclude_unset=True).items()
                          if k != "type" and v is not None}
             return PNIPAMGel.pnipam(name=region, **overrides)
-        energy, admissible = cfg._user[region]
+        energy, admissible = user_energy(cfg, region, sec)
         return UserMaterial(energy, {k: arr(v) for k, v in sec.params.items()}, name=region,
                             admissible=admissible, density=sec.density, kind=sec.kind)
     except ConfigError as exc:

@@ -11,8 +11,7 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-from ..errors import ConfigError
-from .config import did_you_mean, listing
+from ..errors import ConfigError, did_you_mean, listing
 
 __all__ = ["copy_examples", "example_description", "examples", "resolve_run_file"]
 

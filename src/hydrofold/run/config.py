@@ -29,19 +29,18 @@ length). ``overrides`` (``hydrofold run --set KEY=VALUE``) are applied to the pa
 (:mod:`hydrofold.run.overrides`).
 
 :func:`load_config` reads and checks the file (types, ranges, unknown keys, builder name and
-parameters, files, user energies). Building the structure from it, the schedule, the Newton
-options and the linear solver are :mod:`hydrofold.run.build`'s. Every error is a
+parameters, files) without importing JAX or the solvers, so that an input error is reported at
+once; it executes no user code. Building the structure from it (loading a user module, once
+per process: :mod:`hydrofold.run.usercode`), the schedule, the Newton options and the linear
+solver are :mod:`hydrofold.run.build`'s. What a run's results depend on (the settings, every
+file the run file names, hydrofold's version) is :func:`fingerprint`'s. Every error is a
 :class:`RunFileError` (a :class:`~hydrofold.errors.ConfigError`) whose one-line message names
 the file, the field as a dotted path (``materials.centre.E``) and what is allowed.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
 import inspect
-import json
-import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Mapping, Union
@@ -50,20 +49,20 @@ from pydantic import (BeforeValidator, ConfigDict, Field, PrivateAttr, Validatio
                       ValidationInfo, model_validator)
 from pydantic_core import PydanticCustomError
 
-from .._jax import jnp
 from ..errors import ConfigError
-from ..structures import BUILDERS
+from ..structures.catalogue import BUILDERS, builder_signature
 from ..structures.dimensions import PARAMETER_KINDS
 from ..units import QuantityError, UnitSystem, is_quantity_text
-from ..viz import check_field
-from ..viz import colormap as _colormap
+from ..viz.frames import check_field
+from ..viz.plot2d import colormap as _colormap
+from .fingerprint import PATH_KEYS, STEP_KEYS, config_hash, fingerprint, named_files
 from .overrides import apply_overrides, override_of
 from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Number, Numbers,
                      Positive, Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean,
                      listing, unit_system)
 
 __all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
-           "did_you_mean", "listing", "load_config"]
+           "did_you_mean", "fingerprint", "listing", "load_config", "named_files"]
 
 
 class StructureSection(_Section):
@@ -277,7 +276,6 @@ class RunConfig(_Section):
 
     _source: str = PrivateAttr("<dict>")
     _base_dir: Path = PrivateAttr(Path("."))
-    _user: dict = PrivateAttr(default_factory=dict)  # region -> (energy, admissible)
     _overrides: dict = PrivateAttr(default_factory=dict)  # dotted key -> value as given
     _origin: str = PrivateAttr("overrides")
     _units: UnitSystem = PrivateAttr(default_factory=UnitSystem)
@@ -441,8 +439,10 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
             raise cfg.error("materials", "a [mesh] run needs a [materials.GROUP] table for "
                             "each physical group of cells")
     for region, mat in cfg.materials.items():
-        if isinstance(mat, UserSection):
-            cfg._user[region] = _load_user_energy(cfg, region, mat)
+        # the module is checked to exist here and executed when the structure is built
+        if isinstance(mat, UserSection) and not (cfg.base_dir / mat.module).is_file():
+            raise cfg.error(f"materials.{region}.module",
+                            f"no such file: {str(cfg.base_dir / mat.module)!r}")
     return cfg
 
 
@@ -453,7 +453,7 @@ def _check_builder(cfg: RunConfig) -> None:
         raise cfg.error("structure.builder", f"unknown builder {name!r}"
                         f"{did_you_mean(name, known)}; allowed: {listing(known)}",
                         "unknown_key")
-    sig = inspect.signature(known[name])
+    sig = builder_signature(name)  # read from the source: the builder is not imported
     params = cfg.structure.params()
     if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
         return
@@ -493,77 +493,3 @@ def _simple_kind(param: inspect.Parameter) -> str | None:
         if type(default).__name__ == name:
             return name
     return None
-
-
-def _load_user_energy(cfg: RunConfig, region: str, mat: UserSection):
-    field = f"materials.{region}"
-    file = cfg.base_dir / mat.module
-    if not file.is_file():
-        raise cfg.error(f"{field}.module", f"no such file: {str(file)!r}")
-    digest = hashlib.sha1(str(file.resolve()).encode()).hexdigest()[:12]
-    spec = importlib.util.spec_from_file_location(f"hydrofold_user_{digest}", file)
-    if spec is None or spec.loader is None:
-        raise cfg.error(f"{field}.module", f"cannot load {str(file)!r} as a Python module")
-    module = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(module)
-    except Exception as exc:  # noqa: BLE001 (any error in user code is an input error)
-        raise cfg.error(f"{field}.module", f"importing {str(file)!r} failed: "
-                        f"{type(exc).__name__}: {_first_line(exc)}") from None
-    functions = [n for n, v in vars(module).items() if callable(v) and not n.startswith("_")]
-
-    def get(key: str, name: str):
-        fn = getattr(module, name, None)
-        if not callable(fn):
-            raise cfg.error(f"{field}.{key}", f"{str(file)!r} has no function {name!r}"
-                            f"{did_you_mean(name, functions)}; functions: "
-                            f"{listing(functions)}")
-        return fn
-
-    energy = get("function", mat.function)
-    admissible = get("admissible", mat.admissible) if mat.admissible else None
-    # one evaluation at F = I so that a broken energy fails here, not in the solver
-    try:
-        params = {k: jnp.asarray(v if not isinstance(v, list) else v[0])
-                  for k, v in mat.params.items()}
-        value = float(energy(jnp.eye(3), 300.0, params))
-    except Exception as exc:  # noqa: BLE001
-        raise cfg.error(f"{field}.function", f"{mat.function}(F=I, T=300, params) failed: "
-                        f"{type(exc).__name__}: {_first_line(exc)}") from None
-    if not math.isfinite(value):
-        raise cfg.error(f"{field}.function", f"{mat.function}(F=I, T=300, params) = {value}; "
-                        "the energy must be finite at the reference")
-    return energy, admissible
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0] if text else ""
-
-
-#: The step-control keys of ``[schedule]`` (``ContinuationOptions``); ``--resume`` may change
-#: them, e.g. to get past a failed step.
-STEP_KEYS = ("initial_step", "min_step", "max_step", "grow", "cut", "easy_iterations",
-              "predictor", "target_iterations")
-#: How ``[schedule]`` follows its path (``Schedule.path``, ``Schedule.stability``): like the
-#: step control, ``--resume`` may change them (e.g. ``path = "arclength"`` to get past a limit
-#: point that stopped a plain run).
-PATH_KEYS = ("path", "stability")
-
-
-def config_hash(cfg: RunConfig) -> str:
-    """A fingerprint of the settings that define the results: everything but ``[output]``,
-    the Newton and linear-solver options and the step control (which ``--resume`` may
-    change, e.g. to get past a failed step)."""
-    data = cfg.model_dump(mode="json", exclude_unset=True)
-    data.pop("output", None)
-    data.pop("sweep", None)  # a case of a sweep is the run of its values, not of the sweep
-    if isinstance(data.get("units"), dict):
-        data["units"].pop("report", None)  # how numbers are reported, not what they are
-
-    data["solver"] = {k: v for k, v in data.get("solver", {}).items()
-                      if k == "volumetric_integration"}
-    data["schedule"] = {k: v for k, v in data.get("schedule", {}).items()
-                        if k not in STEP_KEYS + PATH_KEYS}
-    text = json.dumps(data, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]

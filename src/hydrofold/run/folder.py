@@ -42,8 +42,8 @@ from ..structures import Structure
 from ..viz import (RESULT_FILES, FrameStyle, Scene, draw_frame, extent, frame_geometry,
                    make_gif, plot_measures, plottable_measures, value_range,
                    write_animation)
-from .config import PATH_KEYS, STEP_KEYS, RunConfig, config_hash
-from .overrides import changed_keys
+from .config import RunConfig
+from .fingerprint import check_resume, config_hash, fingerprint
 from .report import summary_report, units_entry
 
 __all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "MEASURES_PLOT", "PATH_FILE", "SERIES",
@@ -137,26 +137,7 @@ def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
                 ) -> tuple[dict, ContinuationState | None]:
     """(summary, continuation state) of the run in ``out``; the state is None when nothing
     converged yet (start over) or the run has completed."""
-    if not (out / SUMMARY).is_file():
-        raise ConfigError("resume", f"nothing to resume in {str(out)!r}: no {SUMMARY}")
-    try:
-        summary = json.loads((out / SUMMARY).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ConfigError("resume", f"cannot read {out / SUMMARY}: {exc}") from None
-    if summary.get("config_hash") != config_hash(cfg) or \
-            bool(summary.get("smoke")) != bool(smoke):
-        before, now = summary.get("overrides") or {}, cfg.overrides
-        changed = [k for k in changed_keys(before, now) if not _may_change(k)]
-        if changed:
-            def shown(values, key):
-                return repr(values[key]) if key in values else "not set"
-            diff = "; ".join(f"{k}: {shown(before, k)} then, {shown(now, k)} now"
-                             for k in changed)
-            raise ConfigError("resume", f"{str(out)!r} holds a run with other overrides "
-                              f"({diff}); resume with the same overrides or use a new "
-                              "output folder")
-        raise ConfigError("resume", f"{str(out)!r} holds a run of different settings "
-                          f"({summary.get('run_file')}); use a new output folder")
+    summary = check_resume(out, cfg, smoke)
     if summary.get("status") == "completed" or not (out / CHECKPOINT).is_file():
         return summary, None
     with np.load(out / CHECKPOINT, allow_pickle=False) as ck:
@@ -166,16 +147,6 @@ def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
     if state.x.shape != (n_free,):
         raise ConfigError("resume", f"the checkpoint in {str(out)!r} does not fit the model")
     return summary, state
-
-
-def _may_change(key: str) -> bool:
-    """Keys a resume may change (they do not define the results): ``[output]``, the Newton
-    and linear-solver options, the step control, the report's units."""
-    top, _, rest = key.partition(".")
-    name = rest.split(".")[0].split("[")[0]
-    return (top == "output" or (top == "solver" and name != "volumetric_integration")
-            or (top == "schedule" and name in STEP_KEYS + PATH_KEYS)
-            or (top == "units" and name == "report"))
 
 
 # --------------------------------------------------------------------------- summary pieces
@@ -361,7 +332,8 @@ class RunFolder:
                 "run_file": self.cfg.source, "structure": self.structure.name,
                 "smoke": smoke, "config": self.cfg.model_dump(mode="json",
                                                               exclude_unset=True),
-                "config_hash": config_hash(self.cfg), "overrides": self.cfg.overrides,
+                "config_hash": config_hash(self.cfg), "fingerprint": fingerprint(self.cfg),
+                "overrides": self.cfg.overrides,
                 "units": units_entry(self.cfg, sched, mesh.dim),
                 "schedule": _schedule_summary(sched),
                 "wall_time_s": 0.0, "dim": mesh.dim, "cell_type": mesh.cell_type,

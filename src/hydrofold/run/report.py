@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.shapes import MEASURE_UNITS
+from ..analysis.measure_units import MEASURE_UNITS
 from ..materials import NeoHookean
 from ..materials.gel import PNIPAMGel
 from ..solvers import Schedule, TimeSchedule

@@ -40,6 +40,7 @@ from ..structures import Structure
 from .build import build_structure, linear_solver, newton_options, schedule
 from .config import RunConfig, load_config
 from .bundled import resolve_run_file
+from .fingerprint import check_resume
 from .folder import LOG_FILE, SUMMARY, RunFolder, RunSummary, clear_outputs, read_resume, run_log
 from .progress import ProgressReporter
 from .timeplan import equilibrium_reference, solvent_boundary
@@ -80,6 +81,8 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         cfg = config_or_path
     else:
         cfg = load_config(resolve_run_file(config_or_path), overrides)
+    if resume:  # the fingerprint first: a refused resume executes no user code
+        check_resume(out_dir, cfg, smoke)
     structure = build_structure(cfg, smoke=smoke)
     sched = schedule(cfg, structure)
     newton = newton_options(cfg)

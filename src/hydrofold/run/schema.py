@@ -7,7 +7,6 @@ sections from them.
 
 from __future__ import annotations
 
-import difflib
 import math
 from typing import Annotated, Any
 
@@ -15,7 +14,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, PlainValidator, Val
 from pydantic import model_validator
 from pydantic_core import PydanticCustomError
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean, listing
 from ..units import (KINDS, QuantityError, UnitSystem, check_unit, is_quantity_text, parse_quantity,
                      unit_text)
 
@@ -41,17 +40,6 @@ class RunFileError(ConfigError):
         self.kind = kind  # "unknown_key" for an unknown key or builder parameter
         tail = f" (from {origin}: {override})" if override else ""
         self.args = (f"{self.source}: {field}: {message}{tail}",)
-
-
-def did_you_mean(word: str, choices) -> str:
-    """`` (did you mean 'x'?)`` for the choice closest to ``word``, or an empty string."""
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def listing(choices) -> str:
-    """The choices, sorted, comma separated (``(none)`` if there are none)."""
-    return ", ".join(sorted(str(c) for c in choices)) or "(none)"
 
 
 # --------------------------------------------------------------------------- scalar types

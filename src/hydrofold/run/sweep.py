@@ -40,7 +40,8 @@ from ..errors import ConfigError
 from ..io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ..viz.sweep_map import plot_sweep_map
 from .bundled import resolve_run_file
-from .config import RunFileError, config_from_dict, config_hash, load_config
+from .config import RunFileError, config_from_dict, load_config
+from .fingerprint import what_changed
 from .folder import SUMMARY
 from .runner import run
 from .sweep_spec import Case, SweepSpec, flatten_measures, make_cases, parse_sweep
@@ -110,17 +111,24 @@ def run_case(data: Mapping[str, Any], source: str, base_dir: str,
             "wall_time_s": time.perf_counter() - t0}
 
 
-def _finished(folder: Path, cfg_hash: str, overrides: Mapping[str, Any], smoke: bool
-              ) -> dict | None:
-    """The summary of a completed run of these settings in ``folder``, or None."""
+def _finished(folder: Path, cfg, overrides: Mapping[str, Any], smoke: bool) -> dict | None:
+    """The summary of a completed run of these settings in ``folder``, or None; a completed
+    run of other settings (a changed user module, mesh or target file, another hydrofold)
+    is run again, and the console says why in one line."""
     try:
         summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    same = (summary.get("status") == "completed" and summary.get("config_hash") == cfg_hash
-            and bool(summary.get("smoke")) == bool(smoke)
-            and (summary.get("overrides") or {}) == dict(overrides))
-    return summary if same else None
+    if summary.get("status") != "completed":
+        return None
+    change = what_changed(summary, cfg, smoke)
+    if change is None and (summary.get("overrides") or {}) != dict(overrides):
+        change = "other overrides"
+    if change is not None:
+        log.warning("case %s ran before with other settings (%s): running it again",
+                    folder.name, change)
+        return None
+    return summary
 
 
 def _client(scheduler: str | None, workers: int | None):
@@ -185,7 +193,7 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
             rows[case.index] = CaseResult(case.index, case.name, case.inputs, "invalid",
                                           str(exc))
             continue
-        done = _finished(out / CASES / case.name, config_hash(cfg), case_overrides, smoke)
+        done = _finished(out / CASES / case.name, cfg, case_overrides, smoke)
         if done is not None:
             rows[case.index] = CaseResult(
                 case.index, case.name, case.inputs, "completed", done.get("message", ""),

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import qmc
+import scipy  # scipy.stats (0.5 s to import) is loaded by a Latin hypercube only
 
-from ..analysis.shapes import MEASURE_UNITS
+from ..analysis.measure_units import MEASURE_UNITS
 from ..errors import ConfigError
 from ..units import is_quantity_text, parse_quantity, registry, unit_text
 from .config import RunFileError
@@ -307,7 +307,7 @@ def make_cases(spec: SweepSpec, smoke: bool = False) -> list[Case]:
                   for i in range(mesh[0].size)]
     else:
         n = min(spec.samples, 2) if smoke else spec.samples
-        u = qmc.LatinHypercube(d=len(params), seed=spec.seed).random(n)
+        u = scipy.stats.qmc.LatinHypercube(d=len(params), seed=spec.seed).random(n)
         combos = []
         for row in u:
             combo = []

@@ -2,18 +2,17 @@
 search, continuation with an explicit state; swelling kinetics in time (``kinetics``,
 ``timeline``, ``saddle``)."""
 
-from .continuation import (ContinuationOptions, ContinuationState, ContinuationStep, StepRecord,
-                           continuation)
-from .driver import Schedule, SimulationResult, Solver, StepState, simulate, solve_static
-from .linear import SOLVERS, NotPositiveDefinite, make_linear_solver, pardiso_available
-from .newton import NewtonOptions, NewtonResult, newton
-from .potential import EnergyTerm, TotalPotential, build_potential
-from .kinetics import KineticProblem, KineticResult, KineticStepState, simulate_kinetics
-from .timeline import History, TimeSchedule
+from .._lazy import attach
 
-__all__ = ["ContinuationOptions", "ContinuationState", "ContinuationStep", "EnergyTerm",
-           "History", "KineticProblem", "KineticResult", "KineticStepState", "NewtonOptions",
-           "NewtonResult", "NotPositiveDefinite", "SOLVERS", "Schedule",
-           "SimulationResult", "Solver", "StepRecord", "StepState", "TimeSchedule",
-           "TotalPotential", "build_potential", "continuation", "make_linear_solver", "newton",
-           "pardiso_available", "simulate", "simulate_kinetics", "solve_static"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "continuation": ["ContinuationOptions", "ContinuationState", "ContinuationStep",
+                "StepRecord", "continuation"],
+    "driver": ["Schedule", "SimulationResult", "Solver", "StepState", "simulate",
+                "solve_static"],
+    "linear": ["SOLVERS", "NotPositiveDefinite", "make_linear_solver", "pardiso_available"],
+    "newton": ["NewtonOptions", "NewtonResult", "newton"],
+    "potential": ["EnergyTerm", "TotalPotential", "build_potential"],
+    "kinetics": ["KineticProblem", "KineticResult", "KineticStepState", "simulate_kinetics"],
+    "timeline": ["History", "TimeSchedule"],
+})

@@ -9,18 +9,16 @@ The drawing functions take arrays (:func:`plot_deformed_2d`, :func:`plot_deforme
 :func:`frames_of_simulation` turn a result into :class:`ResultFrames`.
 """
 
-from .animate import make_gif
-from .frames import (COLOUR_FIELDS, FrameStyle, Scene, check_field, draw_frame, extent,
-                     field_label, frame_geometry, value_range, write_animation)
-from .measures import plot_measures, plottable_measures
-from .plot2d import axes_box, colormap, material_colors, plot_deformed_2d
-from .plot3d import plot_deformed_3d
-from .result import (RESULT_FILES, ResultFrames, animate_result, frames_of_simulation,
-                     plot_result, read_run_folder)
+from .._lazy import attach
 
-__all__ = ["COLOUR_FIELDS", "RESULT_FILES", "FrameStyle", "ResultFrames", "Scene",
-           "animate_result", "axes_box", "check_field", "colormap", "draw_frame", "extent",
-           "field_label", "frame_geometry", "frames_of_simulation", "make_gif",
-           "material_colors", "plot_deformed_2d", "plot_deformed_3d", "plot_measures",
-           "plot_result", "plottable_measures", "read_run_folder", "value_range",
-           "write_animation"]
+# submodule -> its public names, imported on first use (hydrofold._lazy)
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "animate": ["make_gif"],
+    "frames": ["COLOUR_FIELDS", "FrameStyle", "Scene", "check_field", "draw_frame", "extent",
+                "field_label", "frame_geometry", "value_range", "write_animation"],
+    "measures": ["plot_measures", "plottable_measures"],
+    "plot2d": ["axes_box", "colormap", "material_colors", "plot_deformed_2d"],
+    "plot3d": ["plot_deformed_3d"],
+    "result": ["RESULT_FILES", "ResultFrames", "animate_result", "frames_of_simulation",
+                "plot_result", "read_run_folder"],
+})

@@ -24,9 +24,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..assembly import FIELD_UNITS, SCALAR_FIELDS
+from .. import solvers  # a lazy package: History is imported for a kinetics title only
 from ..errors import ConfigError
 from ..mesh.mesh import Mesh
-from ..solvers import History
 from .animate import make_gif
 from .plot2d import axes_box, plot_deformed_2d, save_figure
 from .plot3d import plot_deformed_3d
@@ -93,7 +93,7 @@ class Scene:
         if self.parameter == "time":
             where = f"t = {value:.4g}"
             if self.temperature_history:
-                history = History(self.temperature_history)
+                history = solvers.History(self.temperature_history)
                 T = history.initial if value <= history.points[0][0] else history(value)
                 where += f", T = {T:.4g} K"
         else:

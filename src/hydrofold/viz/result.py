@@ -22,11 +22,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..assembly import cell_fields
+from .. import assembly, solvers  # lazy packages: a run folder needs neither's code
 from ..errors import ConfigError, check_range
 from ..io.xdmf import read_series_info, read_xdmf_series
 from ..mesh.mesh import Mesh
-from ..solvers import SimulationResult
 from .frames import (COLOUR_FIELDS, FrameStyle, Scene, check_field, draw_frame, extent,
                      value_range, write_animation)
 
@@ -154,7 +153,7 @@ def _style_json(picture: Mapping[str, Any]) -> FrameStyle:
                       dpi=float(picture.get("dpi", 100)))
 
 
-def frames_of_simulation(result: SimulationResult, name: str = "",
+def frames_of_simulation(result: solvers.SimulationResult, name: str = "",
                          length_unit: str | None = "h",
                          labels: Mapping[str, str] | None = None,
                          steps: str = "outputs") -> ResultFrames:
@@ -174,8 +173,9 @@ def frames_of_simulation(result: SimulationResult, name: str = "",
                   tuple(m.kind for m in model.materials.values()), name,
                   result.schedule.parameter, length_unit=length_unit)
     geometry = result.potential.geometry
-    fields = tuple({k: v for k, v in cell_fields(model, st.displacement, st.temperature,
-                                                 geometry).items() if k in COLOUR_FIELDS}
+    fields = tuple({k: v for k, v in assembly.cell_fields(model, st.displacement,
+                                                          st.temperature, geometry).items()
+                    if k in COLOUR_FIELDS}
                    for st in chosen)
     values = np.array([st.record.value for st in chosen], dtype=float)
     return ResultFrames(scene, FrameStyle(), np.abs(values - result.schedule.start), values,
@@ -185,15 +185,15 @@ def frames_of_simulation(result: SimulationResult, name: str = "",
 def _frames(source) -> ResultFrames:
     if isinstance(source, ResultFrames):
         return source
-    if isinstance(source, SimulationResult):
-        return frames_of_simulation(source)
     if isinstance(source, (str, os.PathLike)):
         return read_run_folder(source)
+    if isinstance(source, solvers.SimulationResult):
+        return frames_of_simulation(source)
     raise ConfigError("source", f"expected a run folder, a SimulationResult or ResultFrames, "
                       f"got {type(source).__name__}")
 
 
-def plot_result(source: str | os.PathLike | SimulationResult | ResultFrames,
+def plot_result(source: str | os.PathLike | solvers.SimulationResult | ResultFrames,
                 field: str | None = None, step: int = -1,
                 path: str | os.PathLike | None = None, *, cmap: str | None = None,
                 title: str | None = None, dpi: float | None = None):
@@ -222,7 +222,7 @@ def plot_result(source: str | os.PathLike | SimulationResult | ResultFrames,
                       None if values is None else values[k], style)
 
 
-def animate_result(source: str | os.PathLike | SimulationResult | ResultFrames,
+def animate_result(source: str | os.PathLike | solvers.SimulationResult | ResultFrames,
                    path: str | os.PathLike, field: str | None = None, *,
                    cmap: str | None = None, duration_s: float = 3.0, fps: float = 10.0,
                    interpolate: bool = True) -> Path:
