@@ -77,9 +77,11 @@ def check_range(field: str, value: float, low: float | None = None, high: float 
 
 
 def did_you_mean(word: str, choices, cutoff: float = 0.6) -> str:
-    """`` (did you mean 'x'?)`` for the choice closest to ``word`` (difflib's ratio at least
-    ``cutoff``), or an empty string."""
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=cutoff)
+    """`` (did you mean 'x'?)`` for the choice equal to ``word`` but for its case, else the
+    choice closest to it (difflib's ratio at least ``cutoff``), or an empty string."""
+    choices = [str(c) for c in choices]
+    same = [c for c in choices if c.lower() == str(word).lower()]
+    close = same or difflib.get_close_matches(str(word), choices, n=1, cutoff=cutoff)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 

@@ -24,6 +24,7 @@ that suggests the Celsius value (``25 is not a temperature of liquid water in K;
 
 from __future__ import annotations
 
+import difflib
 import functools
 import math
 import re
@@ -35,9 +36,9 @@ import pint
 
 from .errors import ConfigError
 
-__all__ = ["BOLTZMANN_J_K", "DENSITY_UNIT_KG_M3", "KINDS", "LIQUID_WATER_K", "QuantityError",
-           "UnitSystem", "is_quantity_text", "is_value_word", "kelvin", "parse_quantity",
-           "unit_text"]
+__all__ = ["BOLTZMANN_J_K", "COMMON_UNITS", "DENSITY_UNIT_KG_M3", "KINDS", "LIQUID_WATER_K",
+           "QuantityError", "UnitSystem", "is_quantity_text", "is_value_word", "kelvin",
+           "parse_quantity", "unit_hint", "unit_text"]
 
 #: Boltzmann's constant in J/K (exact since the 2019 SI).
 BOLTZMANN_J_K = 1.380649e-23
@@ -66,6 +67,23 @@ KINDS: dict[str, tuple[str, str, str]] = {
     "dimensionless": ("", "a pure number", "0.3"),
 }
 
+#: kind -> the units a run file usually writes it in: the candidates of a did-you-mean for a
+#: unit pint does not know (``"degc"`` -> ``degC``, ``"Mpa"`` -> ``MPa``, ``"UM"`` -> ``um``)
+COMMON_UNITS: dict[str, tuple[str, ...]] = {
+    "temperature": ("K", "degC", "degF", "kelvin", "celsius"),
+    "temperature_difference": ("K", "mK", "degC", "delta_degC"),
+    "inverse_temperature": ("1/K", "1/degC"),
+    "stress": ("Pa", "kPa", "MPa", "GPa", "bar", "psi"),
+    "length": ("m", "cm", "mm", "um", "\u00b5m", "nm", "micron"),
+    "density": ("kg/m^3", "g/cm^3", "g/mL"),
+    "acceleration": ("m/s^2", "mm/s^2"),
+    "diffusivity": ("m^2/s", "cm^2/s", "mm^2/s", "um^2/s"),
+    "time": ("s", "ms", "min", "h", "hour", "day"),
+    "temperature_rate": ("K/s", "K/min", "K/h", "degC/min"),
+    "volume": ("m^3", "nm^3", "L"),
+    "energy": ("J", "eV", "zJ"),
+}
+
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _QUANTITY = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
 
@@ -85,6 +103,25 @@ def _dimensionality(kind: str):
     text = KINDS[kind][0]
     return registry().get_dimensionality(text) if text else \
         registry().Quantity(1.0).dimensionality
+
+
+def unit_hint(unit: str, kind: str | None = None) -> str:
+    """`` (did you mean 'MPa'?)`` for a unit that is a common unit of ``kind`` (None: of any
+    kind) but for its case or spaces (``Mpa``, ``degc``, ``deg C``), else the closest common
+    unit by difflib's ratio; an empty string when nothing is close."""
+    own = COMMON_UNITS.get(kind, ()) if kind else ()
+    every = tuple(dict.fromkeys(u for units in COMMON_UNITS.values() for u in units))
+    squeezed = str(unit).replace(" ", "").replace("\u03bc", "\u00b5").lower()
+    for pool in (own, every):
+        for candidate in pool:
+            if candidate.lower() == squeezed:
+                return f" (did you mean {candidate!r}?)"
+    for pool in (own, every):  # then by difflib's ratio, ignoring case
+        lower = {candidate.lower(): candidate for candidate in reversed(pool)}
+        close = difflib.get_close_matches(squeezed, list(lower), n=1, cutoff=0.6)
+        if close:
+            return f" (did you mean {lower[close[0]]!r}?)"
+    return ""
 
 
 def is_quantity_text(value: Any) -> bool:
@@ -134,13 +171,19 @@ def parse_quantity(text: str, kind: str | None, field: str = "value") -> pint.Qu
         unit = ureg.parse_units(unit_text or "dimensionless", as_delta=delta)
     except (pint.errors.PintError, AttributeError, TypeError, ValueError,
             SyntaxError) as exc:
-        raise QuantityError(field, f"{text!r}: unknown unit {unit_text!r} ({exc})") from None
+        hint = unit_hint(unit_text, kind)
+        raise QuantityError(field, f"{text!r}: unknown unit {unit_text!r}" + (
+            f"{hint}; expected {name} (e.g. {example})" if hint else f" ({exc})")) from None
     quantity = ureg.Quantity(magnitude, unit)
     if delta and not quantity._is_multiplicative:  # "0.5 degC" as a step: a difference
         quantity = ureg.Quantity(magnitude, ureg.parse_units(f"delta_{unit}"))
     if kind is not None and quantity.dimensionality != _dimensionality(kind):
         got = _kind_of(quantity.dimensionality)
-        raise QuantityError(field, f"{text!r} is {got}; expected {name} (e.g. {example})")
+        # "300 k" (Boltzmann's constant) or "25 deg C" (degree coulomb) for a temperature
+        own = unit_hint(unit_text, kind)
+        hint = own if own and own.split("'")[1] in COMMON_UNITS.get(kind, ()) else ""
+        raise QuantityError(field, f"{text!r} is {got}{hint}; expected {name} (e.g. "
+                            f"{example})")
     return quantity
 
 
@@ -347,7 +390,8 @@ def check_unit(text: str, kind: str, field: str) -> str:
         unit = registry().parse_units(str(text), as_delta=kind != "temperature")
     except (pint.errors.PintError, AttributeError, TypeError, ValueError,
             SyntaxError) as exc:
-        raise QuantityError(field, f"unknown unit {text!r} ({exc})") from None
+        hint = unit_hint(str(text), kind)
+        raise QuantityError(field, f"unknown unit {text!r}" + (hint or f" ({exc})")) from None
     if registry().Quantity(1.0, unit).dimensionality != _dimensionality(kind):
         raise QuantityError(field, f"{text!r} is not a unit of {KINDS[kind][1]}")
     return str(text)

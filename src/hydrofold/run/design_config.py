@@ -40,19 +40,49 @@
     variable = "stiffness"
     max = 0.5
 
-Every error is a :class:`~hydrofold.run.config.RunFileError` naming the field.
+Every dimensional value may be a quantity string, as in the rest of the run file: an
+objective's ``temperature = "11 degC"``, a variable's bounds ``lower = "0.5 MPa"`` (in the kind
+of what it designs: a modulus, a builder's length, ...), a per-cell field's ``between``
+(Young's moduli). Every error is a :class:`~hydrofold.run.config.RunFileError` naming the
+field.
 """
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, ValidationInfo, model_validator
+from pydantic_core import PydanticCustomError
 
-from .config import RunConfig, _from_validation
-from .schema import Integer, Number, Numbers, Positive, Real, _Section
+from ..structures.dimensions import PARAMETER_KINDS
+from ..units import QuantityError
+from .config import GelSection, NeoHookeanSection, RunConfig, _from_validation
+from .schema import (Conversion, In, Integer, Number, Numbers, Positive, Real, _Section,
+                     field_kinds)
 
-__all__ = ["DesignSection", "design_section"]
+__all__ = ["DesignSection", "design_section", "parameter_kind"]
+
+#: material field -> its kind, of the sections that have it (for a region the run file does
+#: not give a material table of its own: the builder's)
+_MATERIAL_KINDS = {**field_kinds(GelSection), **field_kinds(NeoHookeanSection)}
+
+
+def parameter_kind(cfg: RunConfig, parameter: str) -> str:
+    """The kind (:data:`hydrofold.units.KINDS`) of the run-file value ``parameter`` names
+    (``structure.hinge_width``: a length; ``materials.ends.E``: a stress); a pure number when
+    it has no unit."""
+    parts = parameter.split(".")
+    if parts[0] == "structure" and len(parts) > 1:
+        head = re.split(r"[\[.]", parameter[len("structure."):], maxsplit=1)[0]
+        kind = PARAMETER_KINDS.get(head, "dimensionless")
+        return "stress" if kind == "material" else kind
+    if parts[0] == "materials" and len(parts) == 3:
+        mat = cfg.materials.get(parts[1])
+        kinds = field_kinds(type(mat)) if isinstance(mat, (GelSection, NeoHookeanSection)) \
+            else _MATERIAL_KINDS
+        return kinds.get(parts[2], "dimensionless")
+    return "dimensionless"
 
 
 class VariableSection(_Section):
@@ -68,9 +98,33 @@ class VariableSection(_Section):
     penalty: Positive = 3.0
     filter_radius: Number(0.0, low_incl=True) = 0.0
 
+    @model_validator(mode="before")
+    @classmethod
+    def _quantities(cls, data, info: ValidationInfo):
+        """Bounds and initial values in the kind of what ``parameter`` names; a per-cell
+        field's ``between`` are Young's moduli, its ``initial`` a density (a pure number)."""
+        kind_of = (info.context or {}).get("kind_of")
+        if not isinstance(data, dict) or kind_of is None or \
+                not isinstance(data.get("parameter"), str):
+            return data
+        conversion = info.context["units"]
+        per_cell = data.get("per_cell") is True
+        kind = kind_of(data["parameter"])
+        out = dict(data)
+        for key in ("lower", "upper", "initial", "between"):
+            if key not in data:
+                continue
+            of = "stress" if key == "between" else "dimensionless" if per_cell else kind
+            try:
+                out[key] = conversion.value(data[key], of, key)
+            except QuantityError as exc:
+                raise PydanticCustomError("quantity", "{msg}",
+                                          {"msg": exc.message, "key": key}) from None
+        return out
+
 
 class _Term(_Section):
-    temperature: Positive
+    temperature: Annotated[Positive, In("temperature")]
     weight: Positive = 1.0
 
 
@@ -91,7 +145,7 @@ class CurveTerm(_Term):
 class TipPositionTerm(_Term):
     type: Literal["tip_position"]
     nodes: str
-    target: Numbers()
+    target: Annotated[Numbers(), In("length")]
 
 
 class TipRotationTerm(_Term):
@@ -144,10 +198,12 @@ def design_section(cfg: RunConfig) -> DesignSection:
     if raw is None:
         raise cfg.error("design", "the run file has no [design] table (see docs/design.md)")
     try:
-        section = DesignSection.model_validate(raw)
+        section = DesignSection.model_validate(raw, context={
+            "units": Conversion(cfg.unit_system),
+            "kind_of": lambda parameter: parameter_kind(cfg, parameter)})
     except ValidationError as exc:
-        err = _from_validation(exc, {"design": raw}, cfg.source)
-        field = err.field if err.field.startswith("design") else f"design.{err.field}"
+        err = _from_validation(exc, raw, cfg.source)  # located in the table itself
+        field = "design" if err.field == "(top level)" else f"design.{err.field}"
         raise cfg.error(field, err.message) from None
     if section.optimizer == "lbfgsb" and section.constraints:
         raise cfg.error("design.optimizer", "constraints need optimizer = 'mma' (L-BFGS-B "

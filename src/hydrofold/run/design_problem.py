@@ -38,7 +38,7 @@ from .._jax import jax, jnp
 from ..analysis.objectives import PreparedTerm
 from ..analysis.objectives import evaluate as evaluate_term
 from ..contact import make_contact_term
-from ..errors import ConfigError, ConvergenceError
+from ..errors import ConfigError, ConvergenceError, did_you_mean
 from ..fem.kinematics import cell_geometry
 from ..materials.design import design_fields, field_value, parameter_map, with_field
 from ..materials.neohookean import NeoHookean
@@ -179,11 +179,15 @@ class DesignProblem:
             if isinstance(v, (MaterialVariable, CellField)):
                 if v.region not in materials:
                     raise ConfigError(f"{where}.parameter", f"region {v.region!r} has no "
-                                      f"material of its own; regions: {', '.join(materials)}")
+                                      f"material of its own"
+                                      f"{did_you_mean(v.region, materials)}; regions: "
+                                      f"{', '.join(materials)}")
             if isinstance(v, MaterialVariable):
                 if v.field not in design_fields(materials[v.region]):
+                    fields = design_fields(materials[v.region])
                     raise ConfigError(f"{where}.parameter", f"{v.field!r} is not a design "
-                                      f"field of region {v.region!r}; its fields: "
+                                      f"field of region {v.region!r}"
+                                      f"{did_you_mean(v.field, fields)}; its fields: "
                                       f"{', '.join(design_fields(materials[v.region]))}")
             if isinstance(v, CellField) and not isinstance(materials[v.region], NeoHookean):
                 raise ConfigError(f"{where}.region", f"a cell field interpolates Young's "

@@ -8,7 +8,7 @@ sections from them.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any
+from typing import Annotated, Any, get_args
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, PlainValidator, ValidationInfo
 from pydantic import model_validator
@@ -19,7 +19,8 @@ from ..units import (KINDS, QuantityError, UnitSystem, check_unit, is_quantity_t
                      unit_text)
 
 __all__ = ["Conversion", "In", "Integer", "NonNegative", "Number", "Numbers", "Positive",
-           "Real", "RunFileError", "UnitsSection", "did_you_mean", "listing", "unit_system"]
+           "Real", "RunFileError", "UnitsSection", "did_you_mean", "field_kinds", "listing",
+           "unit_system"]
 
 
 class RunFileError(ConfigError):
@@ -184,7 +185,28 @@ def In(kind: str):  # noqa: N802 (a type annotation)
             return conversion.value(value, actual)
         except QuantityError as exc:
             raise PydanticCustomError("quantity", "{msg}", {"msg": exc.message}) from None
+    convert.kind = kind  # what field_kinds reads
     return BeforeValidator(convert)
+
+
+def field_kinds(section: type[BaseModel]) -> dict[str, str]:
+    """Field name -> the kind of :func:`In` its annotation carries (the fields that take a
+    quantity string), e.g. ``{"E": "stress", "density": "density"}``."""
+    def kind_in(annotation) -> str | None:
+        for arg in (*getattr(annotation, "__metadata__", ()), *get_args(annotation)):
+            found = getattr(getattr(arg, "func", None), "kind", None) or (
+                kind_in(arg) if get_args(arg) or hasattr(arg, "__metadata__") else None)
+            if found:
+                return found
+        return None
+    out = {}
+    for name, info in section.model_fields.items():
+        kind = kind_in(info.annotation) or next(
+            (getattr(m.func, "kind") for m in info.metadata
+             if hasattr(getattr(m, "func", None), "kind")), None)
+        if kind:
+            out[name] = kind
+    return out
 
 
 def InPairs(first: str, second: str):  # noqa: N802 (a type annotation)
