@@ -28,7 +28,7 @@ from .errors import ConfigError, ConvergenceError, HydrofoldError
 FLAGS = {"out_dir": "--out", "resume": "--resume", "run_file": "FILE", "copy": "--copy",
          "overrides": "--set", "scheduler": "--scheduler", "workers": "--workers",
          "folder": "DIR", "field": "--field", "step": "--step", "colormap": "--colormap",
-         "check_gradient": "--check-gradient", "dpi": "--dpi"}
+         "check_gradient": "--check-gradient", "dpi": "--dpi", "dashboard": "--dashboard"}
 
 
 class _Parser(argparse.ArgumentParser):

@@ -32,8 +32,13 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="a run file with a [sweep] table, or a bundled example (sweep-hinge)")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="a running Dask scheduler (tcp://host:8786); default: a local "
+                   help="a running Dask scheduler (tcp://host:8786, or tls://host:8786 with "
+                        "Dask's TLS configuration distributed.comm.tls.*); default: a local "
                         "cluster of worker processes")
+    p.add_argument("--dashboard", metavar="HOST:PORT", default=None,
+                   help="where the local cluster serves its dashboard (default "
+                        "127.0.0.1:0: this machine only, a free port; :8787 for every "
+                        "interface)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--smoke", action="store_true",
@@ -65,7 +70,8 @@ def run(args) -> int:
 
     result = run_layer.sweep.sweep(args.file, args.out, scheduler=args.scheduler,
                                    workers=args.workers, smoke=args.smoke,
-                                   overrides=overrides_of(args), on_case=on_case)
+                                   overrides=overrides_of(args), on_case=on_case,
+                                   dashboard=args.dashboard)
     files = ", ".join(result.files.values())
     failed = result.n_failed
     if not args.quiet:

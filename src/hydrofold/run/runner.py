@@ -82,7 +82,10 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
     else:
         cfg = load_config(resolve_run_file(config_or_path), overrides)
     if resume:  # the fingerprint first: a refused resume executes no user code
-        check_resume(out_dir, cfg, smoke)
+        earlier = check_resume(out_dir, cfg, smoke)
+        if earlier.get("status") == "completed":
+            return RunSummary.of("completed", "already completed; nothing to resume",
+                                 Path(out_dir), earlier)
     structure = build_structure(cfg, smoke=smoke)
     sched = schedule(cfg, structure)
     newton = newton_options(cfg)

@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean, listing
 from ..io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ..viz.sweep_map import plot_sweep_map
 from .bundled import resolve_run_file
@@ -131,32 +131,60 @@ def _finished(folder: Path, cfg, overrides: Mapping[str, Any], smoke: bool) -> d
     return summary
 
 
-def _client(scheduler: str | None, workers: int | None):
+#: Where a local cluster's dashboard listens unless asked otherwise: this machine only, on a
+#: free port (``dashboard = ":8787"`` serves every interface)
+DASHBOARD = "127.0.0.1:0"
+#: Dask's configuration keys that a ``tls://`` scheduler needs (set in Dask's config files or
+#: as ``DASK_DISTRIBUTED__COMM__TLS__CA_FILE`` and the like)
+TLS_KEYS = {"tls_ca_file": "distributed.comm.tls.ca-file",
+            "tls_client_cert": "distributed.comm.tls.client.cert"}
+
+
+def _client(scheduler: str | None, workers: int | None, dashboard: str | None = None):
     """A dask.distributed Client: of the cluster at ``scheduler``, or of a new LocalCluster
-    of ``workers`` processes (default: one per core) that keep this process's threads."""
+    of ``workers`` processes (default: one per core) that keep this process's threads and
+    serve their dashboard at ``dashboard`` (default :data:`DASHBOARD`: this machine only).
+    A ``tls://`` scheduler is reached with Dask's TLS configuration
+    (``distributed.comm.tls.*``, read by :class:`distributed.Security`)."""
     # distributed is the optional engine of sweeps: loaded only when a sweep runs
     import dask  # noqa: PLC0415 (optional dependency, the [sweep] extra)
-    from distributed import Client, LocalCluster  # noqa: PLC0415 (optional dependency)
+    from distributed import Client, LocalCluster, Security  # noqa: PLC0415 (optional)
+    from distributed.comm.registry import backends  # noqa: PLC0415 (optional dependency)
 
     if scheduler is not None:
+        scheme = scheduler.split("://")[0] if "://" in scheduler else "tcp"
+        if scheme not in backends:
+            raise ConfigError("scheduler", f"{scheduler!r}: unknown protocol {scheme!r}"
+                              f"{did_you_mean(scheme, backends)}; allowed: "
+                              f"{listing(backends)}")
+        security = None  # tcp: Dask's own default (and its security loader, if configured)
+        if scheme == "tls":
+            security = Security()  # from Dask's configuration: distributed.comm.tls.*
+            missing = [key for attr, key in TLS_KEYS.items() if not getattr(security, attr)]
+            if missing:
+                raise ConfigError("scheduler", f"{scheduler!r} is a TLS address: set "
+                                  f"{' and '.join(missing)} in Dask's configuration")
         try:
-            return Client(scheduler, timeout="30s"), None
+            return Client(scheduler, timeout="30s", security=security), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError("scheduler", f"cannot connect to {scheduler!r}: {exc}") from None
     n = workers or os.cpu_count() or 1
     environ = {"MALLOC_TRIM_THRESHOLD_": 65536}
     environ.update({k: os.environ[k] for k in _THREAD_VARIABLES if k in os.environ})
     with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-        # quiet (the CLI prints one line per case) and on a free port for its dashboard
+        # quiet (the CLI prints one line per case), the scheduler and the dashboard on this
+        # machine only unless asked otherwise
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+                               host="127.0.0.1", dashboard_address=dashboard or DASHBOARD,
+                               silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
 def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = None,
           workers: int | None = None, smoke: bool = False,
           overrides: Mapping[str, Any] | None = None,
-          on_case: Callable[[CaseResult, int, int], None] | None = None) -> SweepResult:
+          on_case: Callable[[CaseResult, int, int], None] | None = None,
+          dashboard: str | None = None) -> SweepResult:
     """Run the ``[sweep]`` of ``run_file`` (a path or a bundled example) into ``out_dir``.
 
     scheduler : the address of a running Dask scheduler (None: a LocalCluster).
@@ -165,6 +193,11 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
     overrides : run-file keys set for every case (``hydrofold sweep --set``).
     on_case : called as ``on_case(result, n_done, n_cases)`` after each case (skipped ones
         first).
+    dashboard : where the LocalCluster serves its dashboard (default :data:`DASHBOARD`,
+        127.0.0.1 on a free port).
+
+    Every worker process that runs a case executes the run file's user module (read from
+    the run file's folder, once per process): the workers run the user's code too.
 
     Raises :class:`~hydrofold.errors.ConfigError` for a bad file or ``[sweep]`` table (one
     line, before anything runs); failed cases are rows of the result, not errors.
@@ -214,17 +247,17 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
             on_case(row, sum(1 for r in rows.values() if r.index <= row.index), total)
     if pending:
         _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
-                     scheduler, workers)
+                     scheduler, workers, dashboard)
     result = SweepResult(out, spec, tuple(rows[i] for i in sorted(rows)), {})
     return SweepResult(out, spec, result.cases, _write_tables(result, base.source))
 
 
 def _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
-                 scheduler, workers) -> None:
+                 scheduler, workers, dashboard=None) -> None:
     """Submit the cases to Dask and record each as it finishes."""
     from distributed import as_completed  # noqa: PLC0415 (optional dependency)
 
-    client, cluster = _client(scheduler, workers)
+    client, cluster = _client(scheduler, workers, dashboard)
     try:
         futures = {}
         for case, case_overrides in pending:
