@@ -30,9 +30,10 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pint
+if TYPE_CHECKING:
+    import pint
 
 from .errors import ConfigError
 
@@ -94,8 +95,28 @@ class QuantityError(ConfigError):
 
 @functools.cache
 def registry() -> pint.UnitRegistry:
-    """The one unit registry (built on first use: it costs about 0.2 s)."""
-    return pint.UnitRegistry()
+    """The one unit registry, built on first use from pint's definitions as cached on disk by
+    pint itself (``cache_folder=":auto:"``, the user's cache folder: 0.05-0.1 s instead of
+    0.2-1.5 s to parse them again); without the cache where it cannot be written."""
+    pint = _pint()
+    try:
+        return pint.UnitRegistry(cache_folder=":auto:")
+    except OSError:
+        return pint.UnitRegistry()
+
+
+@functools.cache
+def _pint():
+    # pint takes 0.3-0.8 s to import (it imports dask and numpy when they are installed): a
+    # run file without quantity strings, or a command line error, never needs it
+    import pint  # noqa: PLC0415 (a heavy dependency, imported when a quantity is read)
+
+    return pint
+
+
+def _unit_errors() -> tuple[type[BaseException], ...]:
+    """What pint raises for a unit it cannot read."""
+    return (_pint().errors.PintError, AttributeError, TypeError, ValueError, SyntaxError)
 
 
 @functools.cache
@@ -151,7 +172,7 @@ def is_value_word(text: str) -> bool:
     try:
         registry().parse_units(str(text))
         return True
-    except (pint.errors.PintError, AttributeError, TypeError, ValueError, SyntaxError):
+    except _unit_errors():
         return False
 
 
@@ -169,8 +190,7 @@ def parse_quantity(text: str, kind: str | None, field: str = "value") -> pint.Qu
     delta = kind in ("temperature_difference", "inverse_temperature", "temperature_rate")
     try:
         unit = ureg.parse_units(unit_text or "dimensionless", as_delta=delta)
-    except (pint.errors.PintError, AttributeError, TypeError, ValueError,
-            SyntaxError) as exc:
+    except _unit_errors() as exc:
         hint = unit_hint(unit_text, kind)
         raise QuantityError(field, f"{text!r}: unknown unit {unit_text!r}" + (
             f"{hint}; expected {name} (e.g. {example})" if hint else f" ({exc})")) from None
@@ -388,8 +408,7 @@ def check_unit(text: str, kind: str, field: str) -> str:
     """``text`` if it is a unit of ``kind`` (``"degC"`` for a temperature); else raise."""
     try:
         unit = registry().parse_units(str(text), as_delta=kind != "temperature")
-    except (pint.errors.PintError, AttributeError, TypeError, ValueError,
-            SyntaxError) as exc:
+    except _unit_errors() as exc:
         hint = unit_hint(str(text), kind)
         raise QuantityError(field, f"unknown unit {text!r}" + (hint or f" ({exc})")) from None
     if registry().Quantity(1.0, unit).dimensionality != _dimensionality(kind):

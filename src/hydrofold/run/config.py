@@ -49,12 +49,11 @@ from pydantic import (BeforeValidator, ConfigDict, Field, PrivateAttr, Validatio
                       ValidationInfo, model_validator)
 from pydantic_core import PydanticCustomError
 
+from .. import viz  # a lazy package: its field and colour-map checks run when the keys are set
 from ..errors import ConfigError
 from ..structures.catalogue import BUILDERS, builder_signature
 from ..structures.dimensions import PARAMETER_KINDS
 from ..units import QuantityError, UnitSystem, is_quantity_text
-from ..viz.frames import check_field
-from ..viz.plot2d import colormap as _colormap
 from .fingerprint import PATH_KEYS, STEP_KEYS, config_hash, fingerprint, named_files
 from .overrides import apply_overrides, override_of
 from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Number, Numbers,
@@ -244,8 +243,8 @@ class OutputSection(_Section):
     gif: bool = True
     vtu: bool = False
     view: Numbers(length=2) = [25.0, -60.0]
-    field: Checked(check_field) = "material"
-    colormap: Checked(_colormap) = "viridis"
+    field: Checked(lambda name: viz.check_field(name)) = "material"
+    colormap: Checked(lambda name: viz.colormap(name)) = "viridis"
     gif_duration: Number(0.0, 60.0, high_incl=True) = 3.0
     fps: Number(0.0, 50.0, high_incl=True) = 10.0
     interpolate: bool = False
