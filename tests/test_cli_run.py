@@ -455,3 +455,50 @@ def test_surfaces_passing_through_each_other_are_reported(capsys, tmp_path, monk
     warnings = summary(out)["warnings"]
     assert any("pass through each other" in w and "contact" in w for w in warnings)
     assert "warning: surfaces pass through each other" in err
+
+
+def test_intersection_with_contact_on_fails_the_run_check(capsys, tmp_path, monkeypatch,
+                                                          reference):
+    """With contact on, surfaces through each other mean the barrier failed: the results
+    are written, the summary lists the failed check and the command exits 3 (not 0)."""
+    from hydrofold.run import folder
+
+    monkeypatch.setattr(folder, "measure",
+                        lambda structure, u: {"structure": "x", "intersecting": True,
+                                              "min_surface_distance": 0.0})
+    out = tmp_path / "out"
+    text = RUN + "\n[contact]\nenabled = true\n"
+    code = main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3
+    data = summary(out)
+    assert data["status"] == "completed" and (out / "result.xdmf").is_file()
+    failed = data["checks_failed"]
+    assert [c["check"] for c in failed] == ["intersection"] * len(failed) and len(failed) == 3
+    assert failed[0]["where"] == "T = 300 K"
+    assert "self-checks failed (intersection" in data["message"]
+    assert "error:" in err and "checks_failed" in err and "Traceback" not in err
+
+
+def test_a_stability_not_computed_fails_the_run_check(capsys, tmp_path, monkeypatch,
+                                                      reference):
+    """Stability asked for at every output and the eigen solver gives no answer: exit 3 and
+    the outputs named in checks_failed; without the fault the same run exits 0 with none."""
+    from hydrofold.solvers import driver
+
+    def no_answer(self, *args, **kwargs):
+        raise RuntimeError("ARPACK error -9999: could not build an Arnoldi factorization")
+
+    out = tmp_path / "ok"
+    text = RUN.replace("initial_step = 0.25", "initial_step = 0.25\nstability = true")
+    assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 0
+    assert summary(out)["checks_failed"] == []
+    monkeypatch.setattr(driver.Solver, "stability", no_answer)
+    out = tmp_path / "out"
+    code = main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"])
+    capsys.readouterr()
+    data = summary(out)
+    assert code == 3 and data["status"] == "completed"
+    assert {c["check"] for c in data["checks_failed"]} == {"stability"}
+    outputs = [s["value"] for s in data["steps"] if s["output"]]
+    assert [c["where"] for c in data["checks_failed"]] == [f"T = {v:g} K" for v in outputs]

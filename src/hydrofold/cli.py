@@ -6,9 +6,11 @@ that runs is imported (:data:`hydrofold.commands.COMMANDS` lists them all for ``
 that the help, ``info``, ``examples``, ``plot`` and every input error answer without waiting
 for JAX, numba and the solvers (``benchmarks/startup.py``). Errors in the input
 (:class:`~hydrofold.errors.ConfigError`) print one line and exit with status 2; a failed solve
-exits with status 1 after saying where and why. The library names its inputs by their run-file
-or argument names (``out_dir``, ``resume``, ``run_file``); :data:`FLAGS` says which command-line
-argument each one is, so that an error names what the user typed.
+exits with status 1 after saying where and why; a run whose results are written but one of its
+self-checks failed (summary.json ``checks_failed``; a gradient check of ``design``) with 3.
+The library names its inputs by their run-file or argument names (``out_dir``, ``resume``,
+``run_file``); :data:`FLAGS` says which command-line argument each one is, so that an error
+names what the user typed.
 """
 
 from __future__ import annotations

@@ -73,8 +73,11 @@ def execute(source, args, again: str) -> int:
                             progress=ProgressReporter(quiet=args.quiet), smoke=args.smoke)
     # the run's warnings reached stderr once already, as they were logged (cli.py)
     if summary.status == "completed":
-        if not args.quiet:
-            files = ", ".join(summary.data.get("files", {}).values())
+        files = ", ".join(summary.data.get("files", {}).values())
+        if summary.checks_failed:  # results written, but not what the run promised
+            print(f"hydrofold {args.command}: error: {summary.message}; results in "
+                  f"{summary.out_dir} ({files})", file=sys.stderr)
+        elif not args.quiet:
             print(f"{summary.message}; results in {summary.out_dir} ({files})")
         return summary.exit_code
     if args.smoke:

@@ -46,9 +46,9 @@ from .config import RunConfig
 from .fingerprint import check_resume, config_hash, fingerprint
 from .report import summary_report, units_entry
 
-__all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "MEASURES_PLOT", "PATH_FILE", "SERIES",
-           "SUMMARY", "RunFolder", "RunSummary", "clear_outputs", "material_type", "read_resume",
-           "run_log"]
+__all__ = ["CHECKPOINT", "CHECK_FAILED", "EXIT_CODES", "LOG_FILE", "MEASURES_PLOT",
+           "PATH_FILE", "SERIES", "SUMMARY", "RunFolder", "RunSummary", "clear_outputs",
+           "material_type", "read_resume", "run_log"]
 
 # the run's records, wherever they are written from, come from the runner's logger
 log = logging.getLogger("hydrofold.run.runner")
@@ -60,6 +60,10 @@ SERIES = "result"
 PATH_FILE = "animation.npz"
 MEASURES_PLOT = "measures.png"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
+#: exit status of a run that completed while one of its self-checks failed or could not be
+#: made (an intersection with contact on, a stability not computed, a reference not solved):
+#: its results are written, but they are not what the run promised
+CHECK_FAILED = 3
 _OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, PATH_FILE, "folding.gif", "final.vtu",
               MEASURES_PLOT)
 #: hydrofold.viz redraws a run folder from these files (its RESULT_FILES names them too)
@@ -81,7 +85,15 @@ class RunSummary:
     data: Mapping[str, Any]
 
     @property
+    def checks_failed(self) -> list:
+        """The self-checks that failed (``summary.json`` ``checks_failed``): each a dict
+        of ``check``, ``where`` and ``reason``."""
+        return list(self.data.get("checks_failed", []))
+
+    @property
     def exit_code(self) -> int:
+        if self.status == "completed" and self.checks_failed:
+            return CHECK_FAILED
         return EXIT_CODES.get(self.status, 1)
 
     @classmethod
@@ -328,7 +340,8 @@ class RunFolder:
                               "kind": mat.kind, "parameters": _jsonable_parameters(mat)}
                      for i, ((region, mat), label) in
                      enumerate(zip(self.model.materials.items(), self.labels))}
-        return {"status": "running", "message": "", "hydrofold_version": __version__,
+        return {"status": "running", "message": "", "checks_failed": [],
+                "hydrofold_version": __version__,
                 "run_file": self.cfg.source, "structure": self.structure.name,
                 "smoke": smoke, "config": self.cfg.model_dump(mode="json",
                                                               exclude_unset=True),
@@ -351,6 +364,13 @@ class RunFolder:
     def warn(self, text: str) -> None:
         log.warning("%s", text)
         self.summary.setdefault("warnings", []).append(text)
+
+    def fail_check(self, check: str, where: str, reason: str) -> None:
+        """A self-check of the run failed or could not be made: a warning now, an entry of
+        ``checks_failed`` in the summary and exit status :data:`CHECK_FAILED` at the end."""
+        self.warn(f"{check} check failed at {where}: {reason}")
+        self.summary.setdefault("checks_failed", []).append(
+            {"check": check, "where": where, "reason": reason})
 
     # ------------------------------------------------------------- series
     def open_series(self) -> None:
@@ -436,9 +456,13 @@ class RunFolder:
                                              **measures})
             if measures.get("intersecting"):
                 contact = self.model.contact is not None and self.model.contact.enabled
-                self.warn(f"surfaces pass through each other at {self.schedule.where(value)}"
-                          + ("" if contact else
-                             "; turn contact on ([contact] enabled = true)"))
+                if contact:  # the barrier exists to prevent exactly this
+                    self.fail_check("intersection", self.schedule.where(value),
+                                    "surfaces pass through each other with contact on")
+                else:
+                    self.warn(f"surfaces pass through each other at "
+                              f"{self.schedule.where(value)}; turn contact on "
+                              f"([contact] enabled = true)")
 
     def record_event(self, kind: str, value: float, step: int,
                      displacement: np.ndarray,

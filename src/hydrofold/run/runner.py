@@ -157,6 +157,10 @@ class _Run:
                          solvent_volume=st.solvent_volume)
         if st.stability is not None:
             entry.update(st.stability.as_dict())
+        elif rec.output and getattr(self.schedule, "stability", False):
+            # asked for at every output, and the eigen solver gave no answer (logged)
+            self.folder.fail_check("stability", self.schedule.where(rec.value),
+                                   "the lowest eigenvalues of the tangent were not computed")
         if st.continuation.path != "plain":
             entry["path"] = st.continuation.path
         self.summary["steps"].append(entry)
@@ -224,6 +228,11 @@ class _Run:
                 self._equilibrium_reference()
             self.folder.finish(self.geometry, self.last, gif=self.cfg.output.gif)
             message = f"completed {len(self.summary['steps'])} steps"
+            failed = self.summary.get("checks_failed", [])
+            if failed:
+                names = sorted({c["check"] for c in failed})
+                message += (f"; {len(failed)} self-check{'s' if len(failed) > 1 else ''} "
+                            f"failed ({', '.join(names)}; summary.json checks_failed)")
         except ConvergenceError as exc:
             status = "failed"
             place = [f"step {exc.step}"] if exc.step is not None else []
@@ -259,7 +268,8 @@ class _Run:
             entries = equilibrium_reference(self.structure, self.schedule, self.summary,
                                             self.newton, self.solver_name)
         except (ConfigError, ConvergenceError) as exc:
-            self.folder.warn(f"equilibrium reference skipped: {exc}")
+            self.folder.fail_check("equilibrium reference", "the output temperatures",
+                                   str(exc))
             return
         self.summary["equilibrium_measures"] = entries
         self.folder.write_summary()

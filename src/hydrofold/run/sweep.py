@@ -62,7 +62,8 @@ _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS
 @dataclass(frozen=True)
 class CaseResult:
     """One row of the table: the case, its ``status`` (``completed``, ``failed``,
-    ``interrupted``; ``invalid``: its values were refused before it ran), one-line
+    ``interrupted``; ``check failed``: it completed but a self-check of the run failed;
+    ``invalid``: its values were refused before it ran), one-line
     ``message``, ``measures`` (flattened final measures), ``wall_time_s`` and ``skipped``
     (a finished run found in its folder)."""
 
@@ -99,7 +100,10 @@ def run_case(data: Mapping[str, Any], source: str, base_dir: str,
     try:
         cfg = config_from_dict(data, source, base_dir, overrides, origin="sweep.parameters")
         summary = run(cfg, folder, smoke=smoke)
-        return {"status": summary.status, "message": summary.message,
+        # results written but a self-check failed: not a completed case (counted as failed,
+        # redone by a re-run)
+        status = "check failed" if summary.checks_failed else summary.status
+        return {"status": status, "message": summary.message,
                 "final_measures": summary.data.get("final_measures"),
                 "wall_time_s": float(summary.wall_time_s)}
     except ConfigError as exc:
