@@ -11,15 +11,19 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .. import run as run_layer  # a lazy package: the sweep's engine is imported after the checks
 from ..errors import ConfigError
-from ..run.sweep import CaseResult, sweep
+from ..run.bundled import resolve_run_file
+from ..run.config import load_config
+from ..run.sweep_spec import make_cases, parse_sweep
 from .run import add_set_argument, overrides_of
+from . import COMMANDS
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand (``func=run``)."""
     p = subparsers.add_parser(
-        "sweep", help="run a design sweep ([sweep] table) on Dask",
+        "sweep", help=COMMANDS["sweep"],
         description="Run every case of the run file's [sweep] table (a grid or a Latin "
                     "hypercube over run-file keys) on a Dask cluster, each in DIR/cases/; "
                     "write DIR/sweep.csv (and sweep.parquet with pyarrow), DIR/map.png and "
@@ -28,8 +32,13 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="a run file with a [sweep] table, or a bundled example (sweep-hinge)")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="a running Dask scheduler (tcp://host:8786); default: a local "
+                   help="a running Dask scheduler (tcp://host:8786, or tls://host:8786 with "
+                        "Dask's TLS configuration distributed.comm.tls.*); default: a local "
                         "cluster of worker processes")
+    p.add_argument("--dashboard", metavar="HOST:PORT", default=None,
+                   help="where the local cluster serves its dashboard (default "
+                        "127.0.0.1:0: this machine only, a free port; :8787 for every "
+                        "interface)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--smoke", action="store_true",
@@ -45,7 +54,12 @@ def run(args) -> int:
         raise ConfigError("workers", f"{args.workers} is outside the allowed range: "
                           "integers >= 1")
 
-    def on_case(row: CaseResult, done: int, total: int) -> None:
+    # the run file and its [sweep] first: an input error is reported before Dask, JAX and
+    # the solvers are imported (the sweep checks every case's values again itself)
+    cfg = load_config(resolve_run_file(args.file), overrides_of(args))
+    make_cases(parse_sweep(cfg.sweep, cfg.source), args.smoke)
+
+    def on_case(row, done: int, total: int) -> None:
         if args.quiet:
             return
         what = "skipped (finished before)" if row.skipped else \
@@ -54,8 +68,10 @@ def run(args) -> int:
             what += f": {row.message}"
         print(f"[{done}/{total}] {row.name}: {what}", file=sys.stderr, flush=True)
 
-    result = sweep(args.file, args.out, scheduler=args.scheduler, workers=args.workers,
-                   smoke=args.smoke, overrides=overrides_of(args), on_case=on_case)
+    result = run_layer.sweep.sweep(args.file, args.out, scheduler=args.scheduler,
+                                   workers=args.workers, smoke=args.smoke,
+                                   overrides=overrides_of(args), on_case=on_case,
+                                   dashboard=args.dashboard)
     files = ", ".join(result.files.values())
     if result.interrupted:
         finished = sum(c.status != "interrupted" for c in result.cases)

@@ -42,13 +42,13 @@ from ..structures import Structure
 from ..viz import (RESULT_FILES, FrameStyle, Scene, draw_frame, extent, frame_geometry,
                    make_gif, plot_measures, plottable_measures, value_range,
                    write_animation)
-from .config import PATH_KEYS, STEP_KEYS, RunConfig, config_hash
-from .overrides import changed_keys
+from .config import RunConfig
+from .fingerprint import check_resume, config_hash, fingerprint
 from .report import summary_report, units_entry
 
-__all__ = ["CHECKPOINT", "EXIT_CODES", "LOG_FILE", "MEASURES_PLOT", "PATH_FILE", "SERIES",
-           "SUMMARY", "RunFolder", "RunSummary", "clear_outputs", "material_type", "read_resume",
-           "run_log"]
+__all__ = ["CHECKPOINT", "CHECK_FAILED", "EXIT_CODES", "LOG_FILE", "MEASURES_PLOT",
+           "PATH_FILE", "SERIES", "SUMMARY", "RunFolder", "RunSummary", "clear_outputs",
+           "material_type", "read_resume", "run_log"]
 
 # the run's records, wherever they are written from, come from the runner's logger
 log = logging.getLogger("hydrofold.run.runner")
@@ -60,6 +60,10 @@ SERIES = "result"
 PATH_FILE = "animation.npz"
 MEASURES_PLOT = "measures.png"
 EXIT_CODES = {"completed": 0, "failed": 1, "interrupted": 130}
+#: exit status of a run that completed while one of its self-checks failed or could not be
+#: made (an intersection with contact on, a stability not computed, a reference not solved):
+#: its results are written, but they are not what the run promised
+CHECK_FAILED = 3
 _OWN_FILES = (SUMMARY, CHECKPOINT, LOG_FILE, PATH_FILE, "folding.gif", "final.vtu",
               MEASURES_PLOT)
 #: hydrofold.viz redraws a run folder from these files (its RESULT_FILES names them too)
@@ -81,7 +85,15 @@ class RunSummary:
     data: Mapping[str, Any]
 
     @property
+    def checks_failed(self) -> list:
+        """The self-checks that failed (``summary.json`` ``checks_failed``): each a dict
+        of ``check``, ``where`` and ``reason``."""
+        return list(self.data.get("checks_failed", []))
+
+    @property
     def exit_code(self) -> int:
+        if self.status == "completed" and self.checks_failed:
+            return CHECK_FAILED
         return EXIT_CODES.get(self.status, 1)
 
     @classmethod
@@ -137,26 +149,7 @@ def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
                 ) -> tuple[dict, ContinuationState | None]:
     """(summary, continuation state) of the run in ``out``; the state is None when nothing
     converged yet (start over) or the run has completed."""
-    if not (out / SUMMARY).is_file():
-        raise ConfigError("resume", f"nothing to resume in {str(out)!r}: no {SUMMARY}")
-    try:
-        summary = json.loads((out / SUMMARY).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ConfigError("resume", f"cannot read {out / SUMMARY}: {exc}") from None
-    if summary.get("config_hash") != config_hash(cfg) or \
-            bool(summary.get("smoke")) != bool(smoke):
-        before, now = summary.get("overrides") or {}, cfg.overrides
-        changed = [k for k in changed_keys(before, now) if not _may_change(k)]
-        if changed:
-            def shown(values, key):
-                return repr(values[key]) if key in values else "not set"
-            diff = "; ".join(f"{k}: {shown(before, k)} then, {shown(now, k)} now"
-                             for k in changed)
-            raise ConfigError("resume", f"{str(out)!r} holds a run with other overrides "
-                              f"({diff}); resume with the same overrides or use a new "
-                              "output folder")
-        raise ConfigError("resume", f"{str(out)!r} holds a run of different settings "
-                          f"({summary.get('run_file')}); use a new output folder")
+    summary = check_resume(out, cfg, smoke)
     if summary.get("status") == "completed" or not (out / CHECKPOINT).is_file():
         return summary, None
     with np.load(out / CHECKPOINT, allow_pickle=False) as ck:
@@ -166,16 +159,6 @@ def read_resume(out: Path, cfg: RunConfig, n_free: int, smoke: bool
     if state.x.shape != (n_free,):
         raise ConfigError("resume", f"the checkpoint in {str(out)!r} does not fit the model")
     return summary, state
-
-
-def _may_change(key: str) -> bool:
-    """Keys a resume may change (they do not define the results): ``[output]``, the Newton
-    and linear-solver options, the step control, the report's units."""
-    top, _, rest = key.partition(".")
-    name = rest.split(".")[0].split("[")[0]
-    return (top == "output" or (top == "solver" and name != "volumetric_integration")
-            or (top == "schedule" and name in STEP_KEYS + PATH_KEYS)
-            or (top == "units" and name == "report"))
 
 
 # --------------------------------------------------------------------------- summary pieces
@@ -357,11 +340,13 @@ class RunFolder:
                               "kind": mat.kind, "parameters": _jsonable_parameters(mat)}
                      for i, ((region, mat), label) in
                      enumerate(zip(self.model.materials.items(), self.labels))}
-        return {"status": "running", "message": "", "hydrofold_version": __version__,
+        return {"status": "running", "message": "", "checks_failed": [],
+                "hydrofold_version": __version__,
                 "run_file": self.cfg.source, "structure": self.structure.name,
                 "smoke": smoke, "config": self.cfg.model_dump(mode="json",
                                                               exclude_unset=True),
-                "config_hash": config_hash(self.cfg), "overrides": self.cfg.overrides,
+                "config_hash": config_hash(self.cfg), "fingerprint": fingerprint(self.cfg),
+                "overrides": self.cfg.overrides,
                 "units": units_entry(self.cfg, sched, mesh.dim),
                 "schedule": _schedule_summary(sched),
                 "wall_time_s": 0.0, "dim": mesh.dim, "cell_type": mesh.cell_type,
@@ -379,6 +364,13 @@ class RunFolder:
     def warn(self, text: str) -> None:
         log.warning("%s", text)
         self.summary.setdefault("warnings", []).append(text)
+
+    def fail_check(self, check: str, where: str, reason: str) -> None:
+        """A self-check of the run failed or could not be made: a warning now, an entry of
+        ``checks_failed`` in the summary and exit status :data:`CHECK_FAILED` at the end."""
+        self.warn(f"{check} check failed at {where}: {reason}")
+        self.summary.setdefault("checks_failed", []).append(
+            {"check": check, "where": where, "reason": reason})
 
     # ------------------------------------------------------------- series
     def open_series(self) -> None:
@@ -425,12 +417,10 @@ class RunFolder:
         u3 = np.zeros((mesh.n_nodes, 3))
         u3[:, :mesh.dim] = st.displacement
         point = {"displacement": u3}
-        kinetic = isinstance(st, KineticStepState) and self.kinetics is not None
-        if kinetic:
+        if isinstance(st, KineticStepState) and self.kinetics is not None:
             point.update(mu=st.chemical_potential, solvent_concentration=st.concentration)
         try:
-            fields = (self.kinetics.cell_fields(st) if kinetic else
-                      cell_fields(self.model, st.displacement, st.temperature, geometry))
+            fields = self._cell_fields(geometry, st)
         except Exception as exc:  # noqa: BLE001 (derived fields must not stop a run)
             self.warn(f"derived cell fields at step {index} failed: {exc}")
             fields = {}
@@ -438,6 +428,13 @@ class RunFolder:
         self.writer.write_step(self.time(st.record.value), point, fields,
                                {"temperature": st.temperature, "load_factor": st.load_factor,
                                 "index": index})
+
+    def _cell_fields(self, geometry, st: StepState) -> dict[str, np.ndarray]:
+        """The cell fields of ``st`` (of a time schedule's step: with the gel's own mu in
+        the stress, and ``mu`` and ``solvent_concentration``)."""
+        if isinstance(st, KineticStepState) and self.kinetics is not None:
+            return self.kinetics.cell_fields(st)
+        return cell_fields(self.model, st.displacement, st.temperature, geometry)
 
     def record_output(self, st: StepState) -> None:
         """Frame, measures and the summary entry of an output step in the series."""
@@ -459,18 +456,28 @@ class RunFolder:
                                              **measures})
             if measures.get("intersecting"):
                 contact = self.model.contact is not None and self.model.contact.enabled
-                self.warn(f"surfaces pass through each other at {self.schedule.where(value)}"
-                          + ("" if contact else
-                             "; turn contact on ([contact] enabled = true)"))
+                if contact:  # the barrier exists to prevent exactly this
+                    self.fail_check("intersection", self.schedule.where(value),
+                                    "surfaces pass through each other with contact on")
+                else:
+                    self.warn(f"surfaces pass through each other at "
+                              f"{self.schedule.where(value)}; turn contact on "
+                              f"([contact] enabled = true)")
 
     def record_event(self, kind: str, value: float, step: int,
-                     displacement: np.ndarray) -> None:
+                     displacement: np.ndarray,
+                     between: tuple[float, float] | None = None) -> None:
         """A limit point or bifurcation the path found (``summary.json`` ``limit_points`` /
         ``bifurcations``): the parameter there, the step after it, and the structure's
         measures at the interpolated displacement ``(n_nodes, dim)`` (its first number as
-        ``measure``)."""
+        ``measure``); a limit point plain continuation snapped over also the parameters of
+        the two converged steps around it (``between``: the shape after the snap is the
+        step's)."""
         entry: dict[str, Any] = {"value": float(value), "step": int(step),
                                  "where": self.schedule.where(float(value))}
+        if between is not None:
+            entry["between"] = [float(v) for v in between]
+            entry["snapped"] = True
         measures = _measures(self.structure, displacement)
         if measures:
             numbers = {k: v for k, v in measures.items() if isinstance(v, (int, float))
@@ -498,8 +505,7 @@ class RunFolder:
         values = None
         if self.style.field != "material":
             try:
-                values = cell_fields(self.model, st.displacement, st.temperature,
-                                     geometry)[self.style.field]
+                values = self._cell_fields(geometry, st)[self.style.field]
             except Exception as exc:  # noqa: BLE001 (a picture must not stop a run)
                 log.info("cell fields of step %d failed: %s", st.record.index, exc)
                 return
@@ -629,9 +635,7 @@ class RunFolder:
             self.summary["final_measures"] = _measures(self.structure, last.displacement)
             if vtu and self.cfg.output.vtu:
                 write_vtu(out / "final.vtu", self.mesh, {"displacement": last.displacement},
-                          {"material": self.material_ids,
-                           **cell_fields(self.model, last.displacement, last.temperature,
-                                         geometry)})
+                          {"material": self.material_ids, **self._cell_fields(geometry, last)})
                 files["vtu"] = "final.vtu"
         if self.summary["frames"]:
             files["frames"] = "frames/"

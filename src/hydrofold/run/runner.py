@@ -40,6 +40,7 @@ from ..structures import Structure
 from .build import build_structure, linear_solver, newton_options, schedule
 from .config import RunConfig, load_config
 from .bundled import resolve_run_file
+from .fingerprint import check_resume
 from .folder import LOG_FILE, SUMMARY, RunFolder, RunSummary, clear_outputs, read_resume, run_log
 from .progress import ProgressReporter
 from .timeplan import equilibrium_reference, solvent_boundary
@@ -80,6 +81,11 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         cfg = config_or_path
     else:
         cfg = load_config(resolve_run_file(config_or_path), overrides)
+    if resume:  # the fingerprint first: a refused resume executes no user code
+        earlier = check_resume(out_dir, cfg, smoke)
+        if earlier.get("status") == "completed":
+            return RunSummary.of("completed", "already completed; nothing to resume",
+                                 Path(out_dir), earlier)
     structure = build_structure(cfg, smoke=smoke)
     sched = schedule(cfg, structure)
     newton = newton_options(cfg)
@@ -151,13 +157,17 @@ class _Run:
                          solvent_volume=st.solvent_volume)
         if st.stability is not None:
             entry.update(st.stability.as_dict())
+        elif rec.output and getattr(self.schedule, "stability", False):
+            # asked for at every output, and the eigen solver gave no answer (logged)
+            self.folder.fail_check("stability", self.schedule.where(rec.value),
+                                   "the lowest eigenvalues of the tangent were not computed")
         if st.continuation.path != "plain":
             entry["path"] = st.continuation.path
         self.summary["steps"].append(entry)
         for event in st.events:
             s = self.schedule.load(event.value).load_factor
             u = self.potential.full_vector(event.x, s).reshape(-1, self.mesh.dim)
-            self.folder.record_event(event.kind, event.value, event.step, u)
+            self.folder.record_event(event.kind, event.value, event.step, u, event.between)
         self.folder.checkpoint(st.continuation)
         self.last = st
         self.folder.record_step(self.geometry, st)
@@ -218,6 +228,11 @@ class _Run:
                 self._equilibrium_reference()
             self.folder.finish(self.geometry, self.last, gif=self.cfg.output.gif)
             message = f"completed {len(self.summary['steps'])} steps"
+            failed = self.summary.get("checks_failed", [])
+            if failed:
+                names = sorted({c["check"] for c in failed})
+                message += (f"; {len(failed)} self-check{'s' if len(failed) > 1 else ''} "
+                            f"failed ({', '.join(names)}; summary.json checks_failed)")
         except ConvergenceError as exc:
             status = "failed"
             place = [f"step {exc.step}"] if exc.step is not None else []
@@ -253,7 +268,8 @@ class _Run:
             entries = equilibrium_reference(self.structure, self.schedule, self.summary,
                                             self.newton, self.solver_name)
         except (ConfigError, ConvergenceError) as exc:
-            self.folder.warn(f"equilibrium reference skipped: {exc}")
+            self.folder.fail_check("equilibrium reference", "the output temperatures",
+                                   str(exc))
             return
         self.summary["equilibrium_measures"] = entries
         self.folder.write_summary()

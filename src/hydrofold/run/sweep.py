@@ -36,11 +36,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean, listing
 from ..io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ..viz.sweep_map import plot_sweep_map
 from .bundled import resolve_run_file
-from .config import RunFileError, config_from_dict, config_hash, load_config
+from .config import RunFileError, config_from_dict, load_config
+from .fingerprint import what_changed
 from .folder import SUMMARY
 from .runner import run
 from .sweep_spec import Case, SweepSpec, flatten_measures, make_cases, parse_sweep
@@ -61,7 +62,8 @@ _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS
 @dataclass(frozen=True)
 class CaseResult:
     """One row of the table: the case, its ``status`` (``completed``, ``failed``,
-    ``interrupted``; ``invalid``: its values were refused before it ran), one-line
+    ``interrupted``; ``check failed``: it completed but a self-check of the run failed;
+    ``invalid``: its values were refused before it ran), one-line
     ``message``, ``measures`` (flattened final measures), ``wall_time_s`` and ``skipped``
     (a finished run found in its folder)."""
 
@@ -101,7 +103,10 @@ def run_case(data: Mapping[str, Any], source: str, base_dir: str,
     try:
         cfg = config_from_dict(data, source, base_dir, overrides, origin="sweep.parameters")
         summary = run(cfg, folder, smoke=smoke)
-        return {"status": summary.status, "message": summary.message,
+        # results written but a self-check failed: not a completed case (counted as failed,
+        # redone by a re-run)
+        status = "check failed" if summary.checks_failed else summary.status
+        return {"status": status, "message": summary.message,
                 "final_measures": summary.data.get("final_measures"),
                 "wall_time_s": float(summary.wall_time_s)}
     except ConfigError as exc:
@@ -113,45 +118,80 @@ def run_case(data: Mapping[str, Any], source: str, base_dir: str,
             "wall_time_s": time.perf_counter() - t0}
 
 
-def _finished(folder: Path, cfg_hash: str, overrides: Mapping[str, Any], smoke: bool
-              ) -> dict | None:
-    """The summary of a completed run of these settings in ``folder``, or None."""
+def _finished(folder: Path, cfg, overrides: Mapping[str, Any], smoke: bool) -> dict | None:
+    """The summary of a completed run of these settings in ``folder``, or None; a completed
+    run of other settings (a changed user module, mesh or target file, another hydrofold)
+    is run again, and the console says why in one line."""
     try:
         summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    same = (summary.get("status") == "completed" and summary.get("config_hash") == cfg_hash
-            and bool(summary.get("smoke")) == bool(smoke)
-            and (summary.get("overrides") or {}) == dict(overrides))
-    return summary if same else None
+    if summary.get("status") != "completed":
+        return None
+    change = what_changed(summary, cfg, smoke)
+    if change is None and (summary.get("overrides") or {}) != dict(overrides):
+        change = "other overrides"
+    if change is not None:
+        log.warning("case %s ran before with other settings (%s): running it again",
+                    folder.name, change)
+        return None
+    return summary
 
 
-def _client(scheduler: str | None, workers: int | None):
+#: Where a local cluster's dashboard listens unless asked otherwise: this machine only, on a
+#: free port (``dashboard = ":8787"`` serves every interface)
+DASHBOARD = "127.0.0.1:0"
+#: Dask's configuration keys that a ``tls://`` scheduler needs (set in Dask's config files or
+#: as ``DASK_DISTRIBUTED__COMM__TLS__CA_FILE`` and the like)
+TLS_KEYS = {"tls_ca_file": "distributed.comm.tls.ca-file",
+            "tls_client_cert": "distributed.comm.tls.client.cert"}
+
+
+def _client(scheduler: str | None, workers: int | None, dashboard: str | None = None):
     """A dask.distributed Client: of the cluster at ``scheduler``, or of a new LocalCluster
-    of ``workers`` processes (default: one per core) that keep this process's threads."""
+    of ``workers`` processes (default: one per core) that keep this process's threads and
+    serve their dashboard at ``dashboard`` (default :data:`DASHBOARD`: this machine only).
+    A ``tls://`` scheduler is reached with Dask's TLS configuration
+    (``distributed.comm.tls.*``, read by :class:`distributed.Security`)."""
     # distributed is the optional engine of sweeps: loaded only when a sweep runs
     import dask  # noqa: PLC0415 (optional dependency, the [sweep] extra)
-    from distributed import Client, LocalCluster  # noqa: PLC0415 (optional dependency)
+    from distributed import Client, LocalCluster, Security  # noqa: PLC0415 (optional)
+    from distributed.comm.registry import backends  # noqa: PLC0415 (optional dependency)
 
     if scheduler is not None:
+        scheme = scheduler.split("://")[0] if "://" in scheduler else "tcp"
+        if scheme not in backends:
+            raise ConfigError("scheduler", f"{scheduler!r}: unknown protocol {scheme!r}"
+                              f"{did_you_mean(scheme, backends)}; allowed: "
+                              f"{listing(backends)}")
+        security = None  # tcp: Dask's own default (and its security loader, if configured)
+        if scheme == "tls":
+            security = Security()  # from Dask's configuration: distributed.comm.tls.*
+            missing = [key for attr, key in TLS_KEYS.items() if not getattr(security, attr)]
+            if missing:
+                raise ConfigError("scheduler", f"{scheduler!r} is a TLS address: set "
+                                  f"{' and '.join(missing)} in Dask's configuration")
         try:
-            return Client(scheduler, timeout="30s"), None
+            return Client(scheduler, timeout="30s", security=security), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError("scheduler", f"cannot connect to {scheduler!r}: {exc}") from None
     n = workers or os.cpu_count() or 1
     environ = {"MALLOC_TRIM_THRESHOLD_": 65536}
     environ.update({k: os.environ[k] for k in _THREAD_VARIABLES if k in os.environ})
     with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-        # quiet (the CLI prints one line per case) and on a free port for its dashboard
+        # quiet (the CLI prints one line per case), the scheduler and the dashboard on this
+        # machine only unless asked otherwise
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+                               host="127.0.0.1", dashboard_address=dashboard or DASHBOARD,
+                               silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
 def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = None,
           workers: int | None = None, smoke: bool = False,
           overrides: Mapping[str, Any] | None = None,
-          on_case: Callable[[CaseResult, int, int], None] | None = None) -> SweepResult:
+          on_case: Callable[[CaseResult, int, int], None] | None = None,
+          dashboard: str | None = None) -> SweepResult:
     """Run the ``[sweep]`` of ``run_file`` (a path or a bundled example) into ``out_dir``.
 
     scheduler : the address of a running Dask scheduler (None: a LocalCluster).
@@ -160,6 +200,11 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
     overrides : run-file keys set for every case (``hydrofold sweep --set``).
     on_case : called as ``on_case(result, n_done, n_cases)`` after each case (skipped ones
         first).
+    dashboard : where the LocalCluster serves its dashboard (default :data:`DASHBOARD`,
+        127.0.0.1 on a free port).
+
+    Every worker process that runs a case executes the run file's user module (read from
+    the run file's folder, once per process): the workers run the user's code too.
 
     Raises :class:`~hydrofold.errors.ConfigError` for a bad file or ``[sweep]`` table (one
     line, before anything runs); failed cases are rows of the result, not errors.
@@ -188,7 +233,7 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
             rows[case.index] = CaseResult(case.index, case.name, case.inputs, "invalid",
                                           str(exc))
             continue
-        done = _finished(out / CASES / case.name, config_hash(cfg), case_overrides, smoke)
+        done = _finished(out / CASES / case.name, cfg, case_overrides, smoke)
         if done is not None:
             rows[case.index] = CaseResult(
                 case.index, case.name, case.inputs, "completed", done.get("message", ""),
@@ -211,7 +256,7 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
     if pending:
         try:
             _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total,
-                         on_case, scheduler, workers)
+                         on_case, scheduler, workers, dashboard)
         except KeyboardInterrupt:
             # the tables of what finished, so that the state on disk says where it stopped
             interrupted = True
@@ -225,11 +270,11 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
 
 
 def _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
-                 scheduler, workers) -> None:
+                 scheduler, workers, dashboard=None) -> None:
     """Submit the cases to Dask and record each as it finishes."""
     from distributed import as_completed  # noqa: PLC0415 (optional dependency)
 
-    client, cluster = _client(scheduler, workers)
+    client, cluster = _client(scheduler, workers, dashboard)
     try:
         futures = {}
         for case, case_overrides in pending:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
@@ -42,7 +42,7 @@ from ..model import LoadState, Model
 from .continuation import ContinuationState, StepRecord, continuation
 from .driver import StepState, solve_static
 from .newton import NewtonOptions, NewtonResult
-from .potential import EnergyTerm
+from .potential import EnergyTerm, adopt_terms, begin_terms
 from .saddle import SaddleFunctions, SymmetricIndefiniteSolver, saddle_newton
 from .timeline import TimeSchedule
 
@@ -229,21 +229,27 @@ class KineticProblem:
 
     def solve(self, step: KineticStep, guess: np.ndarray, options: NewtonOptions,
               residual_reference: float | None = None,
-              on_iteration: Callable[[int, float], None] | None = None) -> NewtonResult:
-        """Newton on the step from ``guess`` (monolithic)."""
+              on_iteration: Callable[[int, float], None] | None = None,
+              adapted: Mapping[str, float] | None = None) -> NewtonResult:
+        """Newton on the step from ``guess`` (monolithic); ``adapted``: the adapted numbers
+        (the barrier stiffness) of the converged state the step starts from, the result
+        carrying the solve's (as :meth:`hydrofold.solvers.Solver.solve`)."""
         n_u = self.n_free_u
         inner = (lambda uf: self.inner(uf, step)) if self.merit == "energy" else None
         f = SaddleFunctions(n_u, inner, lambda x: self.energy(x, step),
                             lambda x, projected: self.gradient_and_tangent(x, step, projected),
                             self.max_step if self.terms else None)
         x0 = np.array(guess, dtype=float)
+        new: dict[str, float] = {}
         if self.terms:  # the terms' hooks (the barrier stiffness), between solves only
             if inner is not None:
                 x0[n_u:] = inner(x0[:n_u])
             u, mu = self._full(x0, step)
-            for term in self.terms:
-                term.begin_solve(u, step.load, self._force_without(term, x0, step))
-        return saddle_newton(x0, f, self.solver, options, residual_reference, on_iteration)
+            new = begin_terms(self.terms, u, step.load, adapted,
+                              lambda term: self._force_without(term, x0, step))
+        res = saddle_newton(x0, f, self.solver, options, residual_reference, on_iteration)
+        res.adapted = new
+        return res
 
     def _force_without(self, skipped: EnergyTerm, x: np.ndarray, step: KineticStep):
         def force() -> np.ndarray:
@@ -276,13 +282,20 @@ class KineticProblem:
         ``st``, with the gel's Cauchy stress at its own mu: the energy's mu term is the
         pressure ``sigma = -s mu I`` exactly (``docs/kinetics.md``), so the stress computed
         at the material's bath mu is shifted by ``-s (mu_cell - mu_bath) I`` with
-        ``mu_cell`` the cell's mean mu (von Mises is unchanged by a pressure)."""
+        ``mu_cell`` the cell's mean mu (von Mises is unchanged by a pressure). Also the
+        scalar fields of :data:`hydrofold.assembly.KINETIC_FIELDS`: ``mu``, each gel cell's
+        mean mu (kT), and ``solvent_concentration``, its mean content ``v C``; NaN off the
+        gel."""
         fields = cell_fields(self.model, st.displacement, st.temperature, self.geometry)
         gel = self.gel
         shift = gel.scale(st.temperature) * (st.cell_mu[gel.cells] - gel.cell_bath_mu())
         sigma = fields["cauchy_stress"].reshape(-1, 3, 3)
         sigma[gel.cells] -= shift[:, None, None] * np.eye(3)
         fields["cauchy_stress"] = sigma.reshape(-1, 9)
+        fields["mu"] = np.array(st.cell_mu, dtype=float)
+        content = np.full(self.mesh.n_cells, np.nan)
+        content[gel.cells] = gel.mean_content(np.asarray(st.displacement).ravel())
+        fields["solvent_concentration"] = content
         return fields
 
 
@@ -338,8 +351,9 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
             raise ConvergenceError(f"initial equilibrium: {exc.reason}", step=0,
                                    value=schedule.start) from None
         x0 = gel.join(first.x, gel.uniform_mu(shift0))
-        state = ContinuationState.start(x0, schedule.start, schedule.stop, schedule.outputs,
-                                        schedule.steps)
+        state = replace(ContinuationState.start(x0, schedule.start, schedule.stop,
+                                                schedule.outputs, schedule.steps),
+                        adapted=first.adapted or {})
         record(StepRecord(0, float(schedule.start), first.iterations, first.energy,
                           first.residual_norm, True), state)
     elif state.x.shape != (problem.n_free,):
@@ -347,12 +361,29 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
                           f"the kinetic problem has {problem.n_free}")
 
     def step(value: float, last: ContinuationState, guess: np.ndarray) -> NewtonResult:
+        adopt_terms(problem.terms, last.adapted)
         kstep = problem.begin_step(last.x, last.value, value, schedule)
-        return problem.solve(kstep, guess, newton_options, last.force_scale, on_iteration)
+        return problem.solve(kstep, guess, newton_options, last.force_scale, on_iteration,
+                             last.adapted)
 
-    for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
-                             on_attempt, default_target=0):
-        record(done.record, done.state)
+    # the steps land on every breakpoint of the histories; after a jump the step starts
+    # again from the initial step (the state stands before the jump, whose transient is the
+    # one a run starts with): the path goes on from a state whose step is reset, which a
+    # checkpoint holds, so a resumed run takes the same steps
+    jumps = set(schedule.jumps)
+    first_step = schedule.steps.sizes(abs(schedule.stop - schedule.start))[0]
+    while state.outputs:
+        for done in continuation(step, state, schedule.start, schedule.stop, schedule.steps,
+                                 on_attempt, default_target=0,
+                                 landings=schedule.breakpoints):
+            state = done.state
+            if done.record.value in jumps and state.outputs:
+                state = replace(state, step=min(state.step, first_step))
+                record(done.record, state)
+                break
+            record(done.record, state)
+        else:
+            break
     result.wall_time_s = time.perf_counter() - t0
     return result
 

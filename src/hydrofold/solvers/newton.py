@@ -87,6 +87,9 @@ class NewtonResult:
     #: whether the potential is smooth around the solution (no contact pair within reach):
     #: the continuation's step control aims at an iteration count only there
     smooth: bool = True
+    #: the numbers the energy terms adapted for this solve (the barrier stiffness: see
+    #: ``EnergyTerm.begin_solve``), set by the caller that began it; None: not tracked
+    adapted: dict | None = None
 
 
 def newton(x0: np.ndarray,

@@ -3,11 +3,13 @@
 (:mod:`.build`), and the runner that optimises it into a design folder (:mod:`.runner`). The
 design itself (problem, variables, optimisers) is :mod:`hydrofold.design`."""
 
-from .build import best_run_file, design_problem, run_data
-from .config import DesignSection, design_section
-from .runner import (CHECKPOINT, DESIGN_JSON, EXIT_CODES, LOG_FILE, DesignProgress,
-                     DesignSummary, design)
+from ..._lazy import attach
 
-__all__ = ["CHECKPOINT", "DESIGN_JSON", "DesignProgress", "DesignSection", "DesignSummary",
-           "EXIT_CODES", "LOG_FILE", "best_run_file", "design", "design_problem",
-           "design_section", "run_data"]
+# submodule -> its public names, imported on first use (hydrofold._lazy): the [design] table
+# is validated (config) before JAX and the solvers (build, runner) are imported
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "build": ["best_run_file", "design_problem", "run_data"],
+    "config": ["DesignSection", "design_section"],
+    "runner": ["CHECKPOINT", "DESIGN_JSON", "EXIT_CODES", "LOG_FILE", "DesignProgress",
+               "DesignSummary", "design"],
+})
