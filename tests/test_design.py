@@ -2,8 +2,11 @@
 here, full size in the slow suite), the folder it writes, resume after an interrupt, bad
 input."""
 
+import dataclasses
 import json
 import math
+import textwrap
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,18 +14,31 @@ import tomli_w
 
 from hydrofold.cli import FLAGS, build_parser, main
 from hydrofold.run import build_structure, examples, load_config
-from hydrofold.run.design import CHECKPOINT, design
-from hydrofold.run.design_build import design_problem
-from hydrofold.run.design_config import design_section
-from hydrofold.run.design_problem import DesignProblem
+from hydrofold.analysis.objectives import FoldAngles
+from hydrofold.design import (NEAR_SINGULAR, DesignFailure, DesignProblem, Optimization,
+                              StructureVariable)
+from hydrofold.errors import ConfigError
+from hydrofold.run.runner import _Run
+from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem,
+                                  design_section)
+from hydrofold.solvers.stability import Stability
+from hydrofold.structures import BUILDERS
 
 DESIGNS = ["design-field", "design-heart", "design-hinges"]
 
 
 def check_folder(out, status=("completed", "max_iterations", "stopped")):
     data = json.loads((out / "design.json").read_text())
-    assert list(data) == ["status", "iterations", "objective", "variables", "gradient_check"]
+    assert list(data) == ["status", "iterations", "objective", "variables", "gradient_check",
+                          "evaluations", "failed_evaluations", "stability", "reproduced"]
     assert data["status"] in status
+    # the best design's run reproduces its objective; every differentiated state is stable
+    reproduced = data["reproduced"]
+    print("reproduced:", {k: reproduced[k] for k in ("objective", "design_objective",
+                                                     "difference", "tolerance")})
+    assert reproduced["agrees"], reproduced
+    assert data["stability"] and all(s["stable"] and s["eigenvalues"][0] > 0
+                                     for s in data["stability"].values())
     assert len(data["objective"]) == data["iterations"] + 1
     for name in ("best.toml", "history.png", "checkpoint.npz", "design.log"):
         assert (out / name).is_file(), name
@@ -131,6 +147,59 @@ def test_cli_design_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert "--resume" in capsys.readouterr().err
 
 
+def _hinge_design(tmp_path, lower: float, initial: float) -> str:
+    """A run file designing the width of the smoke-size hinge (at smoke size it has
+    round(8 + width) cells along: 10 at width 2.5, 11 just above)."""
+    data = {"structure": {"builder": "hinge", "hinge_width": initial},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"max_iterations": 2,
+                       "variables": [{"name": "width", "parameter": "structure.hinge_width",
+                                      "lower": lower, "upper": 3.0}],
+                       "objective": [{"type": "fold_angles", "temperature": 296.0,
+                                      "target": 40.0}]}}
+    path = tmp_path / f"hinge-{lower:g}.toml"
+    path.write_text(tomli_w.dumps(data))
+    return str(path)
+
+
+def test_check_gradient_that_cannot_difference_fails_the_command(tmp_path, capsys):
+    """The width at its lower bound 2.5, where every step up changes the mesh's cell count
+    and every step down leaves the bounds: no difference can be made. The command says why
+    on one line and exits 3 before optimising; design.json says so, with no NaN in it."""
+    out = tmp_path / "cannot"
+    code = main(["design", _hinge_design(tmp_path, 2.5, 2.5), "--out", str(out), "--smoke",
+                 "--check-gradient", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3 == EXIT_CODES["check_failed"]
+    assert len(err) == 1 and "gradient check cannot be made" in err[0], err
+    assert "changes the mesh" in err[0] and "outside the bounds" in err[0]
+    text = (out / "design.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    data = json.loads(text)
+    assert data["status"] == "check_failed" and data["iterations"] == 0
+    assert data["gradient_check"]["passed"] is False
+    assert not (out / "best.toml").exists()
+
+
+def test_a_failed_gradient_check_stops_the_design_with_exit_3(tmp_path, capsys, monkeypatch):
+    """A gradient 1 % off (as a wrong sensitivity would make it) fails the check: exit 3, the
+    errors in design.json, no optimisation."""
+    original = DesignProblem._gradient
+
+    def off(self, *args, **kwargs):
+        grad, stats, stability = original(self, *args, **kwargs)
+        return 1.01 * grad, stats, stability
+    monkeypatch.setattr(DesignProblem, "_gradient", off)
+    out = tmp_path / "off"
+    code = main(["design", _hinge_design(tmp_path, 2.0, 2.3), "--out", str(out), "--smoke",
+                 "--check-gradient", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3 and "gradient check failed: max relative error 9.90e-03" in err, err
+    check = json.loads((out / "design.json").read_text())["gradient_check"]
+    assert check["passed"] is False
+    assert min(check["relative_errors"]) == pytest.approx(0.01 / 1.01, rel=1e-3)
+
+
 def test_cli_design_help_lists_check_gradient(capsys):
     with pytest.raises(SystemExit) as exit_info:
         build_parser().parse_args(["design", "--help"])
@@ -164,3 +233,194 @@ def test_mma_keeps_a_volume_fraction_constraint(tmp_path):
     bad = {**data, "design": {**data["design"], "optimizer": "lbfgsb"}}
     with pytest.raises(Exception, match="mma"):
         design(config_from_dict(bad, "bad.toml", tmp_path), tmp_path / "bad", smoke=True)
+
+
+# --------------------------------------------------------------------------- trust
+def _hinge_problem(build=None, target=40.0, **kw):
+    """The smoke-size hinge's width in [2, 3], its fold at 296 K asked to be ``target`` deg
+    (it folds 34 deg at width 2.3, 42 deg at 3)."""
+    build = build or (lambda p: BUILDERS["hinge"](smoke=True, **p))
+    schedule = replace(BUILDERS["hinge"](smoke=True).schedule, stop=296.0, outputs=())
+    return DesignProblem(build, dict(hinge_width=2.3),
+                         [StructureVariable("width", "hinge_width", 2.0, 3.0)],
+                         [FoldAngles(target, 296.0)], schedule=schedule,
+                         linear_solver="superlu", **kw)
+
+
+def test_an_error_inside_an_evaluation_is_a_failed_evaluation():
+    """A builder that refuses in-bounds widths (here: between 2.6 and 3, where the best
+    width lies) fails the evaluations that ask for them: the optimiser steps back and ends
+    outside that band, with a better design than the start, not as bad input."""
+    def build(p):
+        if 2.6 < p["hinge_width"] < 2.999:
+            raise ConfigError("hinge_width", f"{p['hinge_width']:g} is too wide here")
+        return BUILDERS["hinge"](smoke=True, **p)
+    opt = Optimization(_hinge_problem(build))
+    status, _ = opt.run("lbfgsb", max_iterations=6)
+    failed = [e for e in opt.evaluations if e.forward == "failed"]
+    assert failed and all("too wide" in e.failure for e in failed)
+    assert all(e.objective > opt.start.objective for e in failed)
+    best = opt.best()
+    assert not 2.6 < opt.problem.values(best.z)["width"] < 2.999
+    assert best.objective < opt.start.objective and status in ("completed", "stopped",
+                                                                "max_iterations")
+
+
+def test_a_gradient_at_an_unstable_or_near_singular_state_is_a_failed_evaluation(
+        monkeypatch):
+    """The optimiser is never handed the gradient of a state whose exact tangent has a
+    negative eigenvalue, or whose lowest eigenvalue fell below NEAR_SINGULAR of the
+    start's: such an evaluation is failed (objective above every other, the last good
+    gradient), and its stability stays in the record."""
+    problem = _hinge_problem()
+    opt = Optimization(problem)
+    start = opt.evaluate(problem.z0)
+    lowest = start.stability[296.0].eigenvalues[0]
+    assert start.stability[296.0].stable and lowest > 0
+    original = DesignProblem.evaluate
+    cases = {0.4: Stability((-1e-3 * lowest, lowest), 1, False),
+             0.5: Stability((0.5 * NEAR_SINGULAR * lowest,), 0, True),
+             0.6: Stability((0.5 * lowest,), 0, True)}
+
+    def with_stability(self, z, *args, **kwargs):
+        ev = original(self, z, *args, **kwargs)
+        return dataclasses.replace(ev, stability={296.0: cases[round(float(z[0]), 6)]})
+    monkeypatch.setattr(DesignProblem, "evaluate", with_stability)
+    unstable, singular, fine = (opt.evaluate(np.array([z])) for z in (0.4, 0.5, 0.6))
+    assert unstable.forward == "failed" and "unstable (1 negative" in unstable.failure
+    assert singular.forward == "failed" and "near-singular" in singular.failure
+    assert fine.forward != "failed" and not fine.failure  # a softer state is no failure
+    for ev in (unstable, singular):
+        assert ev.objective > start.objective
+        np.testing.assert_array_equal(ev.gradient, start.gradient)
+        assert ev.stability[296.0] is cases[round(float(ev.z[0]), 6)]
+    assert opt.failures == 2
+
+
+def test_bounds_and_initial_are_checked_before_any_solve(tmp_path, capsys):
+    """A gel's lambda0 bound at 1 (the gel needs lambda0 > 1) and an initial value outside
+    the bounds are bad input, one line, exit 2, before a solve or a file."""
+    base = {"structure": {"builder": "layered_beam", "length": 8.0, "clamp": "left",
+                          "layers": [["gel", 0.5, "gel"], ["polymer", 0.5, 0.3]]},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"variables": [{"name": "l0", "parameter": "materials.gel.lambda0",
+                                      "lower": 1.0, "upper": 1.7}],
+                       "objective": [{"type": "tip_rotation", "temperature": 296.0,
+                                      "target": 5.0}]}}
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps(base))
+    assert main(["design", str(path), "--out", str(tmp_path / "o"), "--smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "design.variables.l0.lower" in err[0] and "lambda0" in err[0]
+    base["design"]["variables"][0].update(lower=1.3, initial=1.8)
+    path.write_text(tomli_w.dumps(base))
+    assert main(["design", str(path), "--out", str(tmp_path / "o"), "--smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "design.variables.l0.initial" in err[0] and "1.8" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_user_module_is_loaded_once_per_design(tmp_path):
+    """A design whose builder runs at every evaluation (a width that moves the mesh) with a
+    user material: the module is executed when the run file is read and when best.toml is,
+    not once per evaluation (each new copy of its functions would be compiled again)."""
+    log_file = tmp_path / "loads.txt"
+    (tmp_path / "polymer.py").write_text(textwrap.dedent("""\
+        import jax.numpy as jnp
+        with open(LOG, "a") as f:
+            f.write("loaded\\n")
+
+        def W(F, T, p):
+            J = jnp.linalg.det(F)
+            return 0.5 * p["mu"] * (jnp.sum(F * F) - 3 - 2 * jnp.log(J)) \\
+                + 0.5 * p["lam"] * jnp.log(J) ** 2
+        """).replace("LOG", repr(str(log_file))))
+    data = {"structure": {"builder": "hinge", "hinge_width": 2.3},
+            "materials": {"polymer": {"type": "user", "module": "polymer.py",
+                                      "function": "W",
+                                      "params": {"mu": 0.38, "lam": 0.58}}},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"max_iterations": 3,
+                       "variables": [{"name": "width", "parameter": "structure.hinge_width",
+                                      "lower": 2.0, "upper": 3.0}],
+                       "objective": [{"type": "fold_angles", "temperature": 296.0,
+                                      "target": 40.0}]}}
+    path = tmp_path / "user.toml"
+    path.write_text(tomli_w.dumps(data))
+    summary = design(path, tmp_path / "out", smoke=True)
+    assert summary.data["evaluations"] >= 3
+    assert len(log_file.read_text().splitlines()) <= 2
+
+
+# --------------------------------------------------------------------------- interrupts, smoke
+def test_ctrl_c_in_the_best_design_run_exits_130_and_resume_completes_it(tmp_path, capsys,
+                                                                           monkeypatch):
+    """Ctrl-C during the run of best.toml: exit 130, design.json and the message say
+    "interrupted" after the same iteration count; --resume continues best/ (no "replacing")
+    and completes the design. best.toml of the smoke design is smoke size by itself: `hydrofold
+    run best.toml` (no --smoke) folds as best/ did."""
+    data = {"structure": {"builder": "hinge", "hinge_width": 2.3},
+            "schedule": {"start": 300.0, "stop": 296.0},
+            "design": {"max_iterations": 1,
+                       "variables": [{"name": "width", "parameter": "structure.hinge_width",
+                                      "lower": 2.0, "upper": 3.0}],
+                       "objective": [{"type": "fold_angles", "temperature": 296.0,
+                                      "target": 40.0}]}}
+    path = tmp_path / "hinge.toml"
+    path.write_text(tomli_w.dumps(data))
+    out = tmp_path / "out"
+    original = _Run.on_step
+    interrupted = []
+
+    def ctrl_c(self, st):
+        original(self, st)
+        if self.out.name == "best" and st.record.index == 2 and not interrupted:
+            interrupted.append(st.record.value)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(_Run, "on_step", ctrl_c)
+    assert main(["design", str(path), "--out", str(out), "--smoke"]) == 130
+    err = capsys.readouterr().err
+    record = json.loads((out / "design.json").read_text())
+    assert interrupted and record["status"] == "interrupted"
+    assert f"after {record['iterations']} iterations" in err and "--resume" in err
+    assert "running the best design" in err and "step    2" in err  # its progress lines
+    assert json.loads((out / "best" / "summary.json").read_text())["status"] == "interrupted"
+
+    assert main(["design", str(path), "--out", str(out), "--smoke", "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "continuing the best design's run" in err and "replacing" not in err
+    assert "resuming" in (out / "best" / "hydrofold.log").read_text()
+    record, best = check_folder(out)
+    assert record["iterations"] == 1
+
+    first = (out / "best.toml").read_text().splitlines()[0]
+    assert "smoke size" in first and "--smoke" in first
+    assert load_config(out / "best.toml").structure.smoke
+    assert main(["run", str(out / "best.toml"), "--out", str(tmp_path / "again"),
+                 "--quiet"]) == 0
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert again["final_measures"]["fold_angle_deg"] == pytest.approx(
+        best["final_measures"]["fold_angle_deg"], rel=1e-8)
+
+
+def test_any_error_of_one_evaluation_fails_it_alone(monkeypatch):
+    """An error that is not the package's (a solver library's, a user function's) fails that
+    evaluation with its type in the reason; at the starting design it is a DesignFailure (the
+    design's status "failed", not bad input)."""
+    problem = _hinge_problem()
+    original = DesignProblem.evaluate
+
+    def flaky(self, z, *args, **kwargs):
+        if z[0] > 0.8:
+            raise RuntimeError("factor is exactly singular")
+        return original(self, z, *args, **kwargs)
+    monkeypatch.setattr(DesignProblem, "evaluate", flaky)
+    opt = Optimization(problem)
+    start = opt.evaluate(problem.z0)
+    bad = opt.evaluate(np.array([0.9]))
+    assert bad.forward == "failed" and bad.failure == "RuntimeError: factor is exactly singular"
+    assert bad.objective > start.objective
+    with pytest.raises(DesignFailure, match="starting design cannot be evaluated: "
+                       "RuntimeError"):
+        Optimization(problem).evaluate(np.array([0.9]))  # a first evaluation that raises

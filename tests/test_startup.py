@@ -131,8 +131,8 @@ def test_quick_answers_import_nothing_heavy(tmp_path, finished_run):
 
 
 # ------------------------------------------------------------------ the tables behind it
-PACKAGES = ("analysis", "assembly", "contact", "io", "materials", "mesh", "run", "solvers",
-            "structures", "viz")
+PACKAGES = ("analysis", "assembly", "contact", "io", "materials", "mesh", "run", "run.design",
+            "solvers", "structures", "viz")
 
 
 @pytest.mark.parametrize("name", PACKAGES)

@@ -9,7 +9,7 @@ import pytest
 from hydrofold.cli import main
 from hydrofold.errors import ConfigError
 from hydrofold.run import examples, load_config
-from hydrofold.run.design_config import design_section, parameter_kind
+from hydrofold.run.design.config import design_section, parameter_kind
 from hydrofold.run.sweep_spec import parse_sweep
 from hydrofold.units import QuantityError, UnitSystem, check_unit, parse_quantity
 

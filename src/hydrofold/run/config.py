@@ -66,10 +66,13 @@ __all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "config_from_d
 
 class StructureSection(_Section):
     """``builder`` plus the builder's keyword arguments (checked against its signature;
-    quantity strings converted by :data:`~hydrofold.structures.dimensions.PARAMETER_KINDS`)."""
+    quantity strings converted by :data:`~hydrofold.structures.dimensions.PARAMETER_KINDS`);
+    ``smoke = true``: the builder's smoke size, as ``--smoke`` asks for it (so that a run file
+    written from a smoke-size run, a design's ``best.toml``, reproduces it as a plain run)."""
 
     model_config = ConfigDict(extra="allow", strict=True, frozen=True)
     builder: str
+    smoke: bool = False
 
     @model_validator(mode="before")
     @classmethod
@@ -269,7 +272,7 @@ class RunConfig(_Section):
     output: OutputSection = OutputSection()
     units: UnitsSection | None = None
     sweep: dict[str, Any] | None = None  # checked by hydrofold.run.sweep_spec
-    # ``hydrofold design``'s table, validated by hydrofold.run.design_config (``hydrofold run``
+    # ``hydrofold design``'s table, validated by hydrofold.run.design.config (``hydrofold run``
     # runs the starting design and leaves it alone)
     design: dict[str, Any] | None = None
 

@@ -1,4 +1,4 @@
-"""The design problem of a run file: ``[design]`` -> a :class:`~hydrofold.run.design_problem.
+"""The design problem of a run file: ``[design]`` -> a :class:`~hydrofold.design.
 DesignProblem` (variables, objective terms with their targets, constraints), and the run file
 of a design (``best.toml``).
 
@@ -18,21 +18,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
-                                   TipPosition, TipRotation, spiral)
-from ..errors import ConfigError
-from ..materials import NeoHookean
-from ..materials.gel import PNIPAMGel
-from ..solvers import TimeSchedule, simulate
-from ..structures import BUILDERS, Structure
-from .build import build_structure, linear_solver, newton_options, schedule
-from .bundled import resolve_run_file
-from .config import RunConfig, RunFileError, config_from_dict, load_config
-from .design_config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm,
-                            NodesTerm, TipPositionTerm, TipRotationTerm, TotalVariationTerm)
-from .design_problem import DesignProblem
-from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
-                               VolumeFraction, get_path, set_path)
+from ...analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
+                                    TipPosition, TipRotation, spiral)
+from ...design import (CellField, DesignProblem, MaterialVariable, StructureVariable,
+                       TotalVariation, VolumeFraction, get_path, set_path)
+from ...errors import ConfigError
+from ...materials import NeoHookean
+from ...materials.gel import PNIPAMGel
+from ...solvers import TimeSchedule, simulate
+from ...structures import BUILDERS, Structure
+from ..build import build_structure, linear_solver, newton_options, schedule
+from ..bundled import resolve_run_file
+from ..config import RunConfig, RunFileError, StructureSection, load_config
+from .config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm, NodesTerm,
+                     TipPositionTerm, TipRotationTerm, TotalVariationTerm)
 
 log = logging.getLogger(__name__)
 
@@ -198,16 +197,19 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
 def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
                    ) -> DesignProblem:
     """The :class:`DesignProblem` of a run file with a validated ``[design]`` table."""
-    data = run_data(cfg)
-    data.pop("design", None)
     params = cfg.structure.params() if cfg.structure is not None else {}
+    # a file that asks for the smoke size itself (a smoke design's best.toml) is designed at it
+    smoke = smoke or (cfg.structure is not None and cfg.structure.smoke)
 
     def build(p: Mapping[str, Any]) -> Structure:
         if cfg.structure is None:
             return build_structure(cfg, smoke=smoke)
-        table = {"builder": cfg.structure.builder, **p}
-        return build_structure(config_from_dict({**data, "structure": table}, cfg.source,
-                                                cfg.base_dir), smoke=smoke)
+        # the file's configuration with other builder arguments: not validated again from
+        # the TOML, so that a user module it names is not executed again per design (its
+        # functions, and the kernels JAX compiled for them, stay the same)
+        section = StructureSection.model_validate({"builder": cfg.structure.builder,
+                                                   "smoke": cfg.structure.smoke, **p})
+        return build_structure(cfg.model_copy(update={"structure": section}), smoke=smoke)
 
     variables = _variables(cfg, section)
     base = build(params)

@@ -55,11 +55,11 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import Field, ValidationError, ValidationInfo, model_validator
 from pydantic_core import PydanticCustomError
 
-from ..structures.dimensions import PARAMETER_KINDS
-from ..units import QuantityError
-from .config import GelSection, NeoHookeanSection, RunConfig, _from_validation
-from .schema import (Conversion, In, Integer, Number, Numbers, Positive, Real, _Section,
-                     field_kinds)
+from ...structures.dimensions import PARAMETER_KINDS
+from ...units import QuantityError
+from ..config import GelSection, NeoHookeanSection, RunConfig, _from_validation
+from ..schema import (Conversion, In, Integer, Number, Numbers, Positive, Real, _Section,
+                      field_kinds)
 
 __all__ = ["DesignSection", "design_section", "parameter_kind"]
 

@@ -2,27 +2,40 @@
 temperatures -> objective and its gradient by the adjoint, and the finite-difference check.
 
 :class:`DesignProblem` takes a builder (``params -> Structure``), the builder's arguments, the
-variables (:mod:`hydrofold.run.design_variables`), the objective terms
+variables (:mod:`hydrofold.design.variables`), the objective terms
 (:mod:`hydrofold.analysis.objectives`), penalties and constraints. :meth:`DesignProblem.
-evaluate` at a scaled design vector ``z`` in [0, 1]:
+evaluate` at a scaled design vector ``z`` in [0, 1] and a warm start (the previous design's
+equilibria, a :class:`WarmStart` value the caller holds and passes on, as the continuation's
+state is):
 
 1. builds the structure (structure variables go to the builder; material variables and cell
    fields replace the regions' materials; the contact barrier's distance and stiffness are
    fixed at the starting design's values, so that the barrier depends on positions only);
 2. solves for the equilibria at the objective's temperatures: warm, by one Newton solve per
-   temperature from the previous design's solution, when the previous design had the same
-   unknowns and the new solution stays near it (the same branch: the largest nodal move below
-   ``max_jump`` of the structure's size, and Newton converged); otherwise by the temperature
-   path from the start of the schedule;
+   temperature from the warm start's solution, when the previous design had the same
+   unknowns and the new solution is on the branch the path gives (checked below); otherwise
+   by the temperature path from the start of the schedule;
 3. adds up the objective terms and, with ``gradient``, chains the adjoint's sensitivities
    (:class:`hydrofold.solvers.adjoint.Adjoint`) to the variables: material parameters
-   through the JAX parameter maps of :mod:`hydrofold.materials.design` (and the cell field's
-   filter and interpolation), reference coordinates through ``dX/dv`` of the builder, taken
-   as ``(X(v + h) - X(v - h)) / 2h`` (the structured builders are affine in their lengths at
-   fixed cell counts, which :meth:`coordinate_map` checks).
+   through the JAX parameter maps of :mod:`hydrofold.materials.design_fields` (and the cell
+   field's filter and interpolation), reference coordinates through ``dX/dv`` of the
+   builder, taken as ``(X(v + h) - X(v - h)) / 2h`` (the structured builders are affine in
+   their lengths at fixed cell counts, which :meth:`coordinate_map` checks);
+4. returns an :class:`Evaluation` whose ``warm`` is the warm start of the next design, and,
+   with the gradient, the stability of every differentiated state (the lowest eigenvalues of
+   its exact tangent and their inertia, :attr:`Evaluation.stability`).
 
-:meth:`DesignProblem.check_gradient` compares the adjoint gradient with central differences
-along random directions, the step chosen by a sweep.
+A warm start is taken for the path's branch when Newton converges, no node moves by more than
+``max_jump`` of the structure's size, neither from the warm start nor from the equilibria of
+the *last design that followed the path* (``WarmStart.reference``, carried along the chain
+of warm starts: a chain may drift, step by small step, onto a branch the path would not give,
+and a state within a tenth of the size of a path's state is taken for that state's branch),
+and the state is stable (its exact tangent positive definite: the path's plain continuation
+follows stable equilibria; Newton converges to unstable ones as readily). Otherwise the
+design follows the path, which becomes the next reference.
+
+:meth:`DesignProblem.check_gradient` compares the adjoint gradient with finite differences
+along random directions (:mod:`hydrofold.design.check`).
 """
 
 from __future__ import annotations
@@ -40,30 +53,32 @@ from ..analysis.objectives import evaluate as evaluate_term
 from ..contact import make_contact_term
 from ..errors import ConfigError, ConvergenceError, did_you_mean
 from ..fem.kinematics import cell_geometry
-from ..materials.design import design_fields, field_value, parameter_map, with_field
+from ..materials.design_fields import design_fields, field_value, parameter_map, with_field
 from ..materials.neohookean import NeoHookean
 from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_linear_solver,
                        simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
+from ..solvers.stability import Stability
 from ..structures import Structure, label_of
-from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
-                               VolumeFraction, density_filter, from_scaled, get_path,
-                               neighbour_pairs, scaled_jnp, set_path, to_scaled)
+from .check import DEFAULT_STEPS, TIGHT_NEWTON, GradientCheck, check_gradient
+from .variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
+                        VolumeFraction, density_filter, from_scaled, get_path, neighbour_pairs,
+                        scaled_jnp, set_path, to_scaled)
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DesignProblem", "Evaluation", "TIGHT_NEWTON", "WarmStart"]
-
-#: Newton settings of the gradient check: forward solves converged to round-off.
-TIGHT_NEWTON = NewtonOptions(rtol=1e-12, atol=1e-14, xtol=1e-14, max_iterations=60)
+__all__ = ["DesignProblem", "Evaluation", "WarmStart"]
 
 
 @dataclass(eq=False)
 class Evaluation:
     """One design evaluated: the scaled vector ``z``, the objective, its gradient in ``z``
     (None without one), the objective terms by name, the constraint values (``<= 0``) and
-    gradients, how the equilibria were found (``"warm"`` or ``"path"``), the states (free
-    unknowns per temperature) and wall times (s)."""
+    gradients, how the equilibria were found (``"warm"`` or ``"path"``; ``"failed"``: a
+    failed evaluation, ``failure`` says why), the states (free unknowns per temperature),
+    wall times (s), the warm start this design leaves for the next one (None where it was not
+    solved here, e.g. read from a checkpoint) and, with a gradient, the stability of the
+    exact tangent at each objective temperature (None where not computed)."""
 
     z: np.ndarray
     objective: float
@@ -76,17 +91,22 @@ class Evaluation:
     forward_s: float = 0.0
     adjoint_s: float = 0.0
     adjoint: AdjointStats | None = None
+    warm: WarmStart | None = None
+    stability: dict[float, Stability | None] = field(default_factory=dict)
+    failure: str = ""
 
 
-@dataclass(eq=False)
+@dataclass(frozen=True, eq=False)
 class WarmStart:
-    """The previous design's equilibria: free unknowns per temperature, and the path's
-    residual reference (the Newton tolerance's force scale)."""
+    """The previous design's equilibria (free unknowns per temperature), the path's residual
+    reference (the Newton tolerance's force scale) and ``reference``: the equilibria of the
+    last design that followed the path (the branch a warm start must stay on; None: no
+    check against it)."""
 
     n_free: int
-    states: dict[float, np.ndarray]
+    states: Mapping[float, np.ndarray]
     force_scale: float | None
-    extra: dict = field(default_factory=dict)
+    reference: Mapping[float, np.ndarray] | None = None
 
 
 def _jax_value(variable, z):
@@ -147,7 +167,6 @@ class DesignProblem:
                                                 float(v.filter_radius)).toarray()
                          for v in self.variables if isinstance(v, CellField)}
         self.z0 = self._initial(base)
-        self.warm: WarmStart | None = None
         self._prepared: list[PreparedTerm] | None = None
         self.prepared_terms(base)
 
@@ -196,9 +215,36 @@ class DesignProblem:
                 if not (v.lower < v.upper) or (v.log and v.lower <= 0.0):
                     raise ConfigError(f"{where}.lower", f"needs lower < upper (and > 0 on a "
                                       f"log scale), got {v.lower:g}, {v.upper:g}")
+                self._check_bounds(v, base, where)
+            elif isinstance(v, CellField):
+                rho = np.asarray(v.initial, dtype=float)
+                if not np.all((rho >= 0.0) & (rho <= 1.0)):
+                    raise ConfigError(f"{where}.initial", "a density lies in [0, 1], got "
+                                      f"{float(rho.min()):g} ... {float(rho.max()):g}")
             if isinstance(v, StructureVariable):
                 # checks that it moves X only
                 self.coordinate_map(v, set_path(self.params, v.key, self.initial_value(v, base)))
+
+    def _check_bounds(self, v, base: Structure, where: str) -> None:
+        """The starting value within the bounds, and the bounds themselves values the
+        material or the builder takes (a gel's lambda0 > 1, a positive modulus, a hinge that
+        fits), so that no value the optimiser may try is bad input."""
+        initial = self.initial_value(v, base)
+        if not v.lower <= initial <= v.upper:
+            raise ConfigError(f"{where}.initial", f"{initial:g} is outside the bounds "
+                              f"[{v.lower:g}, {v.upper:g}]")
+        who, what = ("material", v.field) if isinstance(v, MaterialVariable) else \
+            ("builder", v.key)
+        for key in ("lower", "upper"):
+            bound = float(getattr(v, key))
+            try:
+                if isinstance(v, MaterialVariable):
+                    with_field(base.model.materials[v.region], v.field, bound, v.name)
+                else:
+                    self.build(set_path(self.params, v.key, bound))
+            except ConfigError as exc:
+                raise ConfigError(f"{where}.{key}", f"{what} = {bound:g} is not a value the "
+                                  f"{who} takes: {exc.message}") from None
 
     def _size(self, v, base: Structure) -> int:
         return base.mesh.cells_of(v.region).size if isinstance(v, CellField) else 1
@@ -243,8 +289,11 @@ class DesignProblem:
         return params
 
     def structure(self, values: Mapping[str, Any], params: Mapping | None = None) -> Structure:
-        """The structure of the design ``values`` (see the module docstring, step 1)."""
-        built = self.build(self.structure_params(values) if params is None else params)
+        """The structure of the design ``values`` (see the module docstring, step 1); the
+        builder runs again only for other builder arguments (a design of materials alone
+        reuses the starting design's mesh, and a user module's functions with it)."""
+        params = self.structure_params(values) if params is None else params
+        built = self.base if params == self.params else self.build(params)
         materials = dict(built.model.materials)
         for v in self.variables:
             if isinstance(v, MaterialVariable):
@@ -322,10 +371,16 @@ class DesignProblem:
                     if jump > self.max_jump:
                         raise ConvergenceError(f"the warm start moved nodes by {jump:.3g} of "
                                                "the size (another branch?)")
+                    if warm.reference is not None:
+                        drift = np.max(np.abs(res.x - warm.reference[T])) / size
+                        if drift > self.max_jump:
+                            raise ConvergenceError(
+                                f"at {T:g} K the warm state is {drift:.3g} of the size from "
+                                "the last path evaluation's")
                     xs[T] = res.x
                     states[T] = EquilibriumState(potential.full_vector(res.x,
                                                                        load.load_factor), load)
-                return states, "warm", WarmStart(n_free, xs, warm.force_scale)
+                return states, "warm", WarmStart(n_free, xs, warm.force_scale, warm.reference)
             except ConvergenceError as exc:
                 log.info("warm start refused (%s); following the path", exc.reason)
         result = simulate(potential, self._path_schedule(), newton, self.linear_solver)
@@ -336,7 +391,7 @@ class DesignProblem:
             states[T] = EquilibriumState(st.displacement.reshape(-1),
                                          self.schedule.load(T))
         scale = result.steps[-1].continuation.force_scale
-        return states, "path", WarmStart(n_free, xs, scale)
+        return states, "path", WarmStart(n_free, xs, scale, dict(xs))
 
     # ------------------------------------------------------------------ evaluate
     def prepared_terms(self, structure: Structure) -> list[PreparedTerm]:
@@ -351,18 +406,17 @@ class DesignProblem:
         return self._prepared
 
     def evaluate(self, z: np.ndarray, gradient: bool = True, newton: NewtonOptions | None = None,
-                 warm: WarmStart | None = None, keep: bool = True) -> Evaluation:
-        """The objective (and gradient) at ``z``; ``warm`` (default: the last design's)
-        seeds the forward solves; ``keep`` makes this design the next one's warm start."""
+                 warm: WarmStart | None = None) -> Evaluation:
+        """The objective (and gradient) at ``z``; ``warm`` (an earlier evaluation's
+        ``warm``; None: follow the path) seeds the forward solves. The returned evaluation's
+        ``warm`` seeds the next design's."""
         z = np.asarray(z, dtype=float)
         t0 = time.perf_counter()
         values = self.values(z)
         structure = self.structure(values)
         potential = build_potential(structure.model)
         states, mode, new_warm = self.forward(structure, potential, newton or self.newton,
-                                              self.warm if warm is None else warm)
-        if keep:
-            self.warm = new_warm
+                                              warm)
         t1 = time.perf_counter()
         X = structure.mesh.points
         prepared = self.prepared_terms(structure)
@@ -385,12 +439,37 @@ class DesignProblem:
         cons, cons_grad = self._constraints(z, structure)
         grad = None
         stats = None
+        stability: dict[float, Stability | None] = {}
         if gradient:
-            grad, stats = self._gradient(z, values, structure, potential, states, dJdx, dJdX)
+            grad, stats, stability = self._gradient(z, values, structure, potential, states,
+                                                    dJdx, dJdX)
             grad += penalty_grad
+            unstable = [T for T, st in stability.items() if st is not None and not st.stable]
+            if mode == "warm" and unstable:
+                log.info("warm start refused (the state at %g K is unstable: another "
+                         "branch); following the path", unstable[0])
+                return self.evaluate(z, gradient, newton, warm=None)
         t2 = time.perf_counter()
         return Evaluation(z.copy(), total, grad, terms, cons, cons_grad, mode,
-                          dict(new_warm.states), t1 - t0, t2 - t1, stats)
+                          dict(new_warm.states), t1 - t0, t2 - t1, stats, new_warm, stability)
+
+    def objective_of(self, z: np.ndarray, structure: Structure,
+                     displacements: Mapping[float, np.ndarray]) -> tuple[float, dict]:
+        """The objective and its terms at the design ``z`` (its ``structure``) for given
+        displacements ``(n_nodes, dim)`` per objective temperature (a run's written states,
+        for instance): what :meth:`evaluate` adds up, without solving."""
+        X = structure.mesh.points
+        total, terms = 0.0, {}
+        for term in self.prepared_terms(structure):
+            x = X + np.asarray(displacements[term.temperature]).reshape(X.shape)
+            value = float(evaluate_term(term, x, X)[0])
+            total += value
+            key = f"{term.name}@{term.temperature:g}"
+            terms[key] = terms.get(key, 0.0) + value
+        penalty, _ = self._penalties(np.asarray(z, dtype=float), structure)
+        if self.penalties:
+            terms["penalty"] = penalty
+        return total + penalty, terms
 
     def _gradient(self, z, values, structure, potential, states, dJdx, dJdX):
         adjoint = Adjoint(potential, self.linear_solver)
@@ -426,7 +505,7 @@ class DesignProblem:
                     return pmap(jnp.full(n, _jax_value(v, s)))
                 _, vjp = jax.vjp(chain, jnp.asarray(float(z[a])))
                 grad[a] = float(vjp(cot)[0])
-        return grad, adjoint.stats
+        return grad, adjoint.stats, dict(zip(temps, sens.stability))
 
     # ------------------------------------------------------------------ penalties
     def _field(self, name: str) -> tuple[CellField, int, int]:
@@ -468,58 +547,13 @@ class DesignProblem:
 
     # ------------------------------------------------------------------ the check
     def check_gradient(self, z: np.ndarray | None = None, directions: int = 10, seed: int = 0,
-                       steps: Sequence[float] = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5,
-                                                 3e-6, 1e-6),
-                       newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6
-                       ) -> dict[str, Any]:
-        """The adjoint gradient at ``z`` (default the start) against central differences
-        ``(J(z + h d) - J(z - h d)) / 2h`` along ``directions`` random unit directions ``d``
-        (seeded), every forward solve converged with ``newton`` and warm-started from the
-        solution at ``z``. The step ``h`` is chosen by a sweep over ``steps`` along the first
-        direction: the step whose difference agrees best with the next smaller one (the
-        plateau between truncation and round-off; small steps matter where a contact pair
-        sits at the barrier's activation distance, whose third derivative jumps there, so
-        that the central difference converges only linearly). Returns a JSON-ready dict."""
-        z = self.z0 if z is None else np.asarray(z, dtype=float)
-        base = self.evaluate(z, gradient=True, newton=newton)
-        warm = self.warm
-        rng = np.random.default_rng(seed)
-        dirs = rng.standard_normal((directions, self.n))
-        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-
-        base_cells = self.structure(self.values(z)).mesh.cells
-
-        def objective(zz):
-            # a step that changes the cell counts (a mesh-moving variable near a rounding of
-            # the builder's divisions) leaves the objective's node set: no difference there
-            if any(isinstance(v, StructureVariable) for v in self.variables):
-                cells = self.structure(self.values(zz)).mesh.cells
-                if cells.shape != base_cells.shape or not np.array_equal(cells, base_cells):
-                    return np.nan
-            return self.evaluate(zz, gradient=False, newton=newton, warm=warm,
-                                 keep=False).objective
-
-        def fd(d, h):
-            return (objective(z + h * d) - objective(z - h * d)) / (2.0 * h)
-        sweep = [(float(h), fd(dirs[0], h)) for h in steps]
-        spread = [abs(sweep[i][1] - sweep[i + 1][1]) for i in range(len(sweep) - 1)]
-        spread = [np.inf if not np.isfinite(v) else v for v in spread]
-        h_best = sweep[int(np.argmin(spread))][0]
-        adjoint, finite, errors = [], [], []
-        for k, d in enumerate(dirs):
-            a = float(base.gradient @ d)
-            f = sweep[[s[0] for s in sweep].index(h_best)][1] if k == 0 else fd(d, h_best)
-            adjoint.append(a)
-            finite.append(f)
-            errors.append(abs(a - f) / max(abs(a), 1e-300))
-        self.warm = warm
-        return {"directions": int(directions), "step": h_best,
-                "sweep": [[h, f] for h, f in sweep], "adjoint": adjoint,
-                "finite_difference": finite, "relative_errors": errors,
-                "max_relative_error": float(max(errors)), "tolerance": float(tolerance),
-                "passed": bool(max(errors) <= tolerance),
-                "gradient_norm": float(np.linalg.norm(base.gradient)),
-                "objective": base.objective, "forward": base.forward}
+                       steps: Sequence[float] = DEFAULT_STEPS,
+                       newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6,
+                       warm: WarmStart | None = None) -> GradientCheck:
+        """The adjoint gradient at ``z`` (default the start) against finite differences
+        along ``directions`` random directions (:func:`hydrofold.design.check.
+        check_gradient`); raises GradientCheckError where the check cannot be made."""
+        return check_gradient(self, z, directions, seed, steps, newton, tolerance, warm)
 
 
 def _same_indices(a: PreparedTerm, b: PreparedTerm) -> bool:
