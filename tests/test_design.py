@@ -424,3 +424,24 @@ def test_any_error_of_one_evaluation_fails_it_alone(monkeypatch):
     with pytest.raises(DesignFailure, match="starting design cannot be evaluated: "
                        "RuntimeError"):
         Optimization(problem).evaluate(np.array([0.9]))  # a first evaluation that raises
+
+
+def test_a_best_run_that_does_not_reproduce_the_objective_is_a_failed_check():
+    """design.json's ``reproduced`` is a self-check: a best/ that disagrees (or whose run
+    failed) turns a completed design's exit status into 3; one that agrees leaves it 0."""
+    from pathlib import Path
+
+    from hydrofold.run.design.runner import DesignSummary
+
+    def summary(status, reproduced):
+        return DesignSummary(status, "", Path("."), {"reproduced": reproduced})
+
+    agrees = {"objective": 1e-3, "design_objective": 1e-3, "agrees": True}
+    differs = {**agrees, "objective": 2e-3, "agrees": False}
+    assert summary("completed", agrees).exit_code == 0
+    assert summary("max_iterations", agrees).exit_code == 0
+    assert summary("completed", differs).exit_code == 3
+    assert summary("max_iterations", differs).exit_code == 3
+    assert summary("completed", None).exit_code == 0  # no best run (nothing to compare)
+    assert summary("failed", differs).exit_code == 1
+    assert summary("interrupted", differs).exit_code == 130

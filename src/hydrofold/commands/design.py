@@ -3,7 +3,8 @@
 Progress is one line per iteration (iteration, objective, gradient norm, wall time). Exit
 status: 0 completed or stopped at the iteration cap (``DIR/design.json`` says which), 1 the
 design failed, 2 bad input, 3 the gradient check (``--check-gradient``) failed or could not be
-made, 130 interrupted (``--resume`` goes on).
+made, or ``best/`` does not reproduce the design's objective, 130 interrupted (``--resume``
+goes on).
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                     "DIR/design.json, DIR/best.toml (a run file of the best design), "
                     "DIR/best/ (its run folder), DIR/history.png and DIR/checkpoint.npz. "
                     "Exit status: 0 done, 1 failed, 2 bad input, 3 the gradient check failed or "
-                    "could not be made, 130 interrupted.")
+                    "could not be made or best/ does not reproduce the objective, 130 "
+                    "interrupted.")
     p.add_argument("file", metavar="FILE_OR_EXAMPLE",
                    help="a run file with a [design] table, or a bundled design example")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")

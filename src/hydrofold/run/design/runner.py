@@ -67,7 +67,8 @@ LOG_FILE = "design.log"
 #: the best design's run folder (of the run file ``best.toml``)
 BEST = "best"
 #: the exit status of ``hydrofold design`` per status of ``design.json``: 3 where
-#: ``--check-gradient`` failed or could not be made (the design stops before optimising)
+#: ``--check-gradient`` failed or could not be made (the design stops before optimising), and
+#: where ``best/`` does not reproduce the objective (``reproduced.agrees`` false)
 EXIT_CODES = {"completed": 0, "max_iterations": 0, "stopped": 0, "failed": 1,
               "check_failed": 3, "interrupted": 130}
 #: ``reproduced`` agrees when the objective of ``best/``'s run is within this fraction of the
@@ -87,7 +88,13 @@ class DesignSummary:
 
     @property
     def exit_code(self) -> int:
-        return EXIT_CODES.get(self.status, 1)
+        code = EXIT_CODES.get(self.status, 1)
+        reproduced = self.data.get("reproduced")
+        if code == 0 and reproduced is not None and not reproduced.get("agrees"):
+            # best/ did not give the optimiser's objective back (or its run failed): the
+            # design is written but not the one it claims, a failed self-check
+            return EXIT_CODES["check_failed"]
+        return code
 
 
 class DesignProgress:
