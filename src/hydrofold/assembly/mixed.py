@@ -35,7 +35,7 @@ from .._jax import jax, jnp
 from ..errors import ConfigError
 from ..fem.elements import LINEAR_OF, get_element
 from ..materials.base import broadcast_parameters
-from ..materials.gel import PNIPAMGel, gel_admissible
+from ..materials.gel import PNIPAMGel, gel_admissible, gel_energy
 from ..materials.solvent import entropic_scale, mobility, solvent_content, step_density
 from ..mesh.mesh import Mesh, boundary_facets
 from ..model import Model
@@ -105,13 +105,14 @@ def _facet_selection(mesh: Mesh, facets: np.ndarray, names, field: str) -> np.nd
 
 
 @lru_cache(maxsize=None)
-def _kernels(dim: int):
-    """Jitted functions of the mixed element in ``dim`` dimensions (shared by every mesh)."""
+def _kernels(dim: int, gel_w=gel_energy):
+    """Jitted functions of the mixed element in ``dim`` dimensions with the gel energy
+    ``gel_w`` (one per chi law; shared by every mesh)."""
     d2 = dim * dim
 
     def density(z, T, p, content_n, mobility_n, dt):
         F = embed(z[:d2].reshape(dim, dim), dim)
-        return step_density(F, z[d2], z[d2 + 1:], T, p, content_n, mobility_n, dt)
+        return step_density(F, z[d2], z[d2 + 1:], T, p, content_n, mobility_n, dt, gel_w)
 
     def ok(z, T, p):
         return gel_admissible(embed(z[:d2].reshape(dim, dim), dim), T, p)
@@ -119,7 +120,8 @@ def _kernels(dim: int):
     def state(Fq, p, diffusivity):
         F = embed(Fq, dim)
         T = p["t_ref"]  # the content does not depend on T (T_ref: s = 1 exactly)
-        return solvent_content(F, T, p), mobility(F, T, p, diffusivity, dim)
+        return (solvent_content(F, T, p, gel_w),
+                mobility(F, T, p, diffusivity, dim, gel_w))
 
     def cells(f, per_qp_axes, per_cell_axes):
         return jax.vmap(jax.vmap(f, in_axes=per_qp_axes), in_axes=per_cell_axes)
@@ -210,6 +212,11 @@ class MixedGel:
         if not regions:
             raise ConfigError("materials", "swelling kinetics needs at least one region of "
                               "the PNIPAM gel (type = 'gel')")
+        laws = {model.materials[r].chi for r in regions}
+        if len(laws) > 1:
+            raise ConfigError("materials", "the gels of a kinetic model share one chi law; "
+                              "got " + ", ".join(sorted(law.name for law in laws)))
+        self._energy = model.materials[regions[0]].energy_fn()
         owner = model.material_of_cell()
         names = list(model.materials)
         cells, params, diffusivity = [], [], []
@@ -359,8 +366,8 @@ class MixedGel:
     def start(self, u: np.ndarray) -> StepStart:
         """The content and mobility at the displacement ``u`` ``(n_dofs,)`` (the state at the
         start of a step)."""
-        content, mob = _kernels(self.dim).start(self._cells_of(u), self._dN, self._params,
-                                                self._diffusivity)
+        content, mob = _kernels(self.dim, self._energy).start(
+            self._cells_of(u), self._dN, self._params, self._diffusivity)
         return StepStart(content, mob)
 
     def scale(self, T: float) -> np.ndarray:
@@ -383,7 +390,7 @@ class MixedGel:
     def content(self, u: np.ndarray) -> np.ndarray:
         """The solvent content ``v C`` at the quadrature points of the gel cells
         ``(n_cells, n_qp)`` at the displacement ``u`` ``(n_dofs,)``."""
-        k = _kernels(self.dim)
+        k = _kernels(self.dim, self._energy)
         return np.asarray(k.content(self._cells_of(u), self._dN, self._params))[:self.cells.size]
 
     def content_load(self, u: np.ndarray, start: StepStart, T: float) -> np.ndarray:
@@ -399,9 +406,9 @@ class MixedGel:
               dt: float) -> float:
         """The step's functional over the gel cells (inf where inadmissible)."""
         u_e, mu_e = self._cells_of(u, mu)
-        w, ok = _kernels(self.dim).energy(u_e, mu_e, self._dN, self._Bm, self._dV, float(T),
-                                          self._params, start.content, start.mobility,
-                                          float(dt))
+        w, ok = _kernels(self.dim, self._energy).energy(
+            u_e, mu_e, self._dN, self._Bm, self._dV, float(T), self._params, start.content,
+            start.mobility, float(dt))
         n = self.cells.size
         if not bool(np.all(np.asarray(ok)[:n])):
             return np.inf
@@ -424,9 +431,9 @@ class MixedGel:
         ``projected``: each quadrature point's displacement block made positive
         semi-definite (the mu blocks stay exact)."""
         u_e, mu_e = self._cells_of(u, mu)
-        r_e, k_e = _kernels(self.dim).assemble(u_e, mu_e, self._dN, self._Bm, self._dV,
-                                               float(T), self._params, start.content,
-                                               start.mobility, float(dt), bool(projected))
+        r_e, k_e = _kernels(self.dim, self._energy).assemble(
+            u_e, mu_e, self._dN, self._Bm, self._dV, float(T), self._params, start.content,
+            start.mobility, float(dt), bool(projected))
         n = self.cells.size
         r_e = np.asarray(r_e)[:n]
         k_e = np.asarray(k_e)[:n].ravel()

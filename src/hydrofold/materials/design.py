@@ -16,7 +16,8 @@ solve uses); the two agree by construction (``tests/test_adjoint.py`` checks it)
 material                  design fields                  per cell
 ========================  =============================  ===================================
 ``NeoHookean``            ``E``                          yes
-``PNIPAMGel``             ``nv``, ``lambda0``            no (one value per region)
+``PNIPAMGel``             ``nv``, ``lambda0``, the chi   no (one value per region)
+                          law's parameters
 ``UserMaterial``          every key of its ``params``    yes
 ========================  =============================  ===================================
 """
@@ -32,7 +33,7 @@ import numpy as np
 from .._jax import jax, jnp
 from ..errors import ConfigError
 from .base import UserMaterial, broadcast_parameters
-from .flory_huggins import GelCoefficients, dry_free_energy
+from .flory_huggins import Coefficients, coefficients_from_parameters, dry_free_energy
 from .gel import PNIPAMGel
 from .neohookean import NeoHookean, lame_from_young
 
@@ -57,7 +58,7 @@ def _(material: NeoHookean) -> tuple[str, ...]:
 
 @design_fields.register
 def _(material: PNIPAMGel) -> tuple[str, ...]:
-    return ("nv", "lambda0")
+    return ("nv", "lambda0", *material.chi.parameters)
 
 
 @design_fields.register
@@ -82,6 +83,8 @@ def field_value(material, field: str, n_cells: int, name: str = "field") -> np.n
     _check_field(material, field, name)
     if isinstance(material, UserMaterial):
         value = material.params[field]
+    elif isinstance(material, PNIPAMGel) and field in material.chi.parameters:
+        value = material.chi_values[field]
     else:
         value = getattr(material, field)
     return np.broadcast_to(np.asarray(value, dtype=float), (n_cells,)).copy()
@@ -100,6 +103,8 @@ def with_field(material, field: str, values, name: str = "field"):
     value: Any = float(values) if values.ndim == 0 else values
     if isinstance(material, UserMaterial):
         return replace(material, params={**material.params, field: value})
+    if isinstance(material, PNIPAMGel):
+        return material.with_values(**{field: value})
     return replace(material, **{field: value})
 
 
@@ -135,7 +140,7 @@ def _(material: UserMaterial, field: str, n_cells: int) -> ParameterMap:
     return params
 
 
-def stress_free_mu_jax(lambda0, t_ref, coefficients: GelCoefficients):
+def stress_free_mu_jax(lambda0, t_ref, coefficients: Coefficients):
     """The chemical potential (kT) that makes the free-swollen reference (stretch ``lambda0``
     from dry) stress-free at ``t_ref``, in JAX: ``dWd/dJd`` at ``Jd = lambda0^3`` along free
     swelling at mu = 0, the formula of
@@ -157,7 +162,7 @@ def _(material: PNIPAMGel, field: str, n_cells: int) -> ParameterMap:
         values = jnp.asarray(values)
         out = {**fixed, field: values}
         if derived_mu:
-            coeffs = GelCoefficients.from_parameters(out)  # every leaf (n_cells,)
+            coeffs = coefficients_from_parameters(material.chi, out)  # leaves (n_cells,)
             out["mu"] = jax.vmap(stress_free_mu_jax, in_axes=(0, None, 0))(
                 out["lambda0"], t_ref, coeffs)
         return out

@@ -16,7 +16,10 @@ evaluates Wd at ``Fd = lambda0 F``) and the homogeneous swelling analysis
 Flory-Huggins form; the paper's printed equation (2), taken literally, differs from it by
 ``+chi`` (``docs/gel.md``, "Two corrections").
 
-The five numbers ``Nv, A0, B0, A1, B1`` travel together as one :class:`GelCoefficients`.
+The five numbers ``Nv, A0, B0, A1, B1`` travel together as one :class:`GelCoefficients`; a gel
+with another mixing law (:mod:`~hydrofold.materials.chi_laws`) carries ``Nv``, the law and its
+parameters as one :class:`LawCoefficients`. Both answer ``.nv``, ``.law``, ``.chi(T, phi)`` and
+``.chi_parameters``, so every function below takes either.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from typing import Any
 
 from .._jax import jax, jnp
 from ..errors import ConfigError, check_range
+from .chi_laws import CAI_SUO, ChiLaw
 
 _FIELDS = ("nv", "a0", "b0", "a1", "b1")
 
@@ -75,6 +79,18 @@ class GelCoefficients:
         :class:`~hydrofold.materials.gel.PNIPAMGel`."""
         return _unchecked(*(p[k] for k in _FIELDS))
 
+    #: The mixing law (:data:`~hydrofold.materials.chi_laws.CAI_SUO`).
+    law = CAI_SUO
+
+    @property
+    def chi_parameters(self) -> dict[str, float]:
+        """``{"a0", "b0", "a1", "b1"}`` -> values."""
+        return {k: getattr(self, k) for k in _FIELDS[1:]}
+
+    def chi(self, T, phi):
+        """``a0 + b0 T + (a1 + b1 T) phi`` (broadcasts; JAX or floats)."""
+        return self.a0 + self.b0 * T + (self.a1 + self.b1 * T) * phi
+
 
 def _unchecked(nv, a0, b0, a1, b1) -> GelCoefficients:
     """A GelCoefficients around any five leaves (tracers, arrays, JAX's placeholders while
@@ -96,12 +112,61 @@ jax.tree_util.register_pytree_node(
 CAI_SUO_2011 = GelCoefficients()
 
 
-def chi(T, phi, coefficients: GelCoefficients):
-    """The Flory-Huggins interaction parameter ``chi = a0 + b0 T + (a1 + b1 T) phi``
-    (dimensionless). ``T`` in K and the polymer fraction ``phi`` broadcast (numpy or JAX
-    arrays, or floats: plain arithmetic)."""
-    c = coefficients
-    return c.a0 + c.b0 * T + (c.a1 + c.b1 * T) * phi
+@dataclass(frozen=True)
+class LawCoefficients:
+    """The material constants of a gel with any mixing law: ``nv`` (Nv in kT/v, > 0), the
+    law (:class:`~hydrofold.materials.chi_laws.ChiLaw`) and its parameter values in the order
+    of ``law.parameters``. A JAX pytree (leaves ``nv`` and the values; the law is static), as
+    :class:`GelCoefficients` is. Build one with :func:`make_coefficients` (which validates)."""
+
+    law: ChiLaw
+    nv: float
+    values: tuple
+
+    @property
+    def chi_parameters(self) -> dict[str, Any]:
+        return dict(zip(self.law.parameters, self.values))
+
+    def chi(self, T, phi):
+        return self.law(T, phi, self.chi_parameters)
+
+
+jax.tree_util.register_pytree_node(
+    LawCoefficients,
+    lambda c: ((c.nv, *c.values), c.law),
+    lambda law, leaves: LawCoefficients(law, leaves[0], tuple(leaves[1:])))
+
+#: Either kind of gel coefficients.
+Coefficients = GelCoefficients | LawCoefficients
+
+
+def make_coefficients(law: ChiLaw, nv: float, chi_parameters: Mapping[str, float] | None = None,
+                 owner: str = "gel") -> Coefficients:
+    """Validated coefficients of ``law`` with ``nv`` (> 0) and the law's parameters (given
+    over its defaults): a :class:`GelCoefficients` for Cai & Suo's law (so that it computes
+    exactly as before), else a :class:`LawCoefficients`. Errors name ``owner.<field>``."""
+    nv = check_range(f"{owner}.nv", nv, 0.0, None)
+    if not math.isfinite(nv):
+        raise ConfigError(f"{owner}.nv", f"{nv} is not finite; allowed range (0, inf)")
+    values = law.values(chi_parameters, owner)
+    if law is CAI_SUO:
+        return GelCoefficients(nv, *values)
+    return LawCoefficients(law, float(nv), values)
+
+
+def coefficients_from_parameters(law: ChiLaw, p: Mapping[str, Any]) -> Coefficients:
+    """The coefficients held by a gel parameter dict (``nv`` and the law's names), as the
+    finite-element energy receives it (tracers: not validated)."""
+    if law is CAI_SUO:
+        return GelCoefficients.from_parameters(p)
+    return LawCoefficients(law, p["nv"], tuple(p[k] for k in law.parameters))
+
+
+def chi(T, phi, coefficients: Coefficients):
+    """The Flory-Huggins interaction parameter (dimensionless) of the coefficients' law:
+    ``a0 + b0 T + (a1 + b1 T) phi`` for Cai & Suo's. ``T`` in K and the polymer fraction
+    ``phi`` broadcast (numpy or JAX arrays, or floats)."""
+    return coefficients.chi(T, phi)
 
 
 def network_free_energy(I1d, Jd, nv):
@@ -110,7 +175,7 @@ def network_free_energy(I1d, Jd, nv):
     return 0.5 * nv * (I1d - 3.0 - 2.0 * jnp.log(Jd))
 
 
-def mixing_free_energy(Jd, T, coefficients: GelCoefficients):
+def mixing_free_energy(Jd, T, coefficients: Coefficients):
     """``(Jd - 1) ln(1 - phi) + chi(T, phi) (1 - phi)``, ``phi = 1/Jd`` (kT/v per dry volume):
     the mixing (Flory-Huggins) share of Wd, defined for ``Jd > 1`` (JAX). ``ln(1 - phi)`` is
     taken as ``log1p(-phi)``, exact to rounding as phi -> 0 (the swollen limit)."""
@@ -118,7 +183,7 @@ def mixing_free_energy(Jd, T, coefficients: GelCoefficients):
     return (Jd - 1.0) * jnp.log1p(-phi) + chi(T, phi, coefficients) * (1.0 - phi)
 
 
-def dry_free_energy(I1d, Jd, T, mu, coefficients: GelCoefficients):
+def dry_free_energy(I1d, Jd, T, mu, coefficients: Coefficients):
     """Wd (kT/v per dry volume) at fixed chemical potential ``mu`` (kT); see the module
     docstring. ``I1d``, ``Jd`` (> 1), ``T`` (K), ``mu`` broadcast (JAX). Not guarded: the
     caller keeps ``Jd > 1``."""

@@ -10,8 +10,10 @@ stretch ``lambda0`` from the dry network; ``docs/gel.md``)::
 with Wd the dry free energy of :func:`~hydrofold.materials.flory_huggins.dry_free_energy`::
 
     Wd = 1/2 Nv (I1d - 3 - 2 ln Jd) + (Jd - 1) ln(1 - 1/Jd) + chi(T, phi) (1 - 1/Jd) - mu (Jd - 1)
-    chi(T, phi) = A0 + B0 T + (A1 + B1 T) phi
+    chi(T, phi) = A0 + B0 T + (A1 + B1 T) phi        (Cai & Suo; the default)
 
+or any other mixing law of :mod:`~hydrofold.materials.chi_laws` (``chi = "tanh"``, a user's),
+each with its own energy function (:func:`law_energy`; Cai & Suo's is :data:`gel_energy`).
 ``mu`` (units kT) is the chemical potential of the solvent, held fixed; ``s(T)`` is the entropic
 factor (below). The mixing term is the Flory-Rehner form of Hong et al.; the paper's printed
 equation (2), taken literally, lacks ``+chi`` and gives wrong swelling for chi depending on phi
@@ -30,7 +32,8 @@ stresses and stiffness relative to the inert passive polymers by T/T_ref (about 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -38,7 +41,15 @@ import numpy as np
 from .._jax import jax, jnp
 from ..errors import ConfigError, check_range
 from . import swelling
-from .flory_huggins import CAI_SUO_2011, GelCoefficients, dry_free_energy
+from .chi_laws import CAI_SUO, ChiLaw, chi_law
+from .flory_huggins import (
+    CAI_SUO_2011,
+    Coefficients,
+    GelCoefficients,
+    coefficients_from_parameters,
+    dry_free_energy,
+    make_coefficients,
+)
 from .invariants import IsotropicCondition, IsotropicEnergy
 
 #: Default of :attr:`PNIPAMGel.entropic_factor`: ``False`` multiplies the energy by 1 at every
@@ -78,14 +89,40 @@ gel_energy = IsotropicEnergy(_gel)
 gel_admissible = IsotropicCondition(_gel_admissible)
 
 
-def _energy_about_state(F, stretch, T, p):
-    """W per unit volume of the state ``stretch * I`` (from the reference), as a function of the
-    deformation gradient ``F`` measured from that state."""
-    return gel_energy(F * stretch, T, p) / stretch**3
+@lru_cache(maxsize=None)
+def law_energy(law: ChiLaw) -> IsotropicEnergy:
+    """W(F, T, p) of the gel with the mixing law ``law``: :data:`gel_energy` for Cai & Suo's,
+    else the same energy with ``chi`` the law's (``p`` holds ``nv``, the law's parameters,
+    ``lambda0, mu, entropic, t_ref``). One object per law, so that cells of one law are
+    assembled together and compiled once."""
+    if law is CAI_SUO:
+        return gel_energy
+
+    def w(I1, I2, J, T, p):
+        lambda0 = p["lambda0"]
+        l0_cubed = lambda0**3
+        Jd = l0_cubed * J
+        ok = (J > 0.0) & (Jd > 1.0)
+        Jd = jnp.where(ok, Jd, l0_cubed)
+        Wd = dry_free_energy(lambda0**2 * I1, Jd, T, p["mu"],
+                             coefficients_from_parameters(law, p))
+        scale = 1.0 + p["entropic"] * (T / p["t_ref"] - 1.0)
+        return scale * Wd / l0_cubed
+
+    w.__qualname__ = f"gel_energy[{law.name}]"
+    return IsotropicEnergy(w)
 
 
-# d2W/dF2 about an isotropically stretched state; traced arguments, compiled once.
-_tangent_about_state = jax.jit(jax.hessian(_energy_about_state))
+@lru_cache(maxsize=None)
+def _tangent_about_state(law: ChiLaw):
+    """d2W/dF2 about an isotropically stretched state ``stretch * I`` (from the reference), W
+    per unit volume of that state as a function of F measured from it; traced arguments,
+    compiled once per law."""
+    energy = law_energy(law)
+
+    def about_state(F, stretch, T, p):
+        return energy(F * stretch, T, p) / stretch**3
+    return jax.jit(jax.hessian(about_state))
 
 
 @dataclass(frozen=True)
@@ -96,8 +133,13 @@ class PNIPAMGel:
     ----------
     nv : Nv, network shear modulus of the dry network in kT/v (> 0).
     lambda0 : isotropic swelling stretch of the reference from the dry network (> 1).
-    a0, b0, a1, b1 : chi(T, phi) = a0 + b0 T + (a1 + b1 T) phi (b0, b1 in 1/K). With ``nv``
-        they are the gel's :attr:`coefficients`.
+    a0, b0, a1, b1 : chi(T, phi) = a0 + b0 T + (a1 + b1 T) phi (b0, b1 in 1/K), the
+        parameters of Cai & Suo's law (the default ``chi``).
+    chi : the mixing law: a :class:`~hydrofold.materials.chi_laws.ChiLaw` or its name
+        (``"cai-suo"``, ``"tanh"``).
+    chi_parameters : the parameters of any other law by name (its defaults for those not
+        given); empty for Cai & Suo's, whose numbers are ``a0 ... b1``. With ``nv`` the law
+        and its parameters are the gel's :attr:`coefficients`.
     mu : chemical potential in kT; ``None`` derives it so that the reference is stress-free at
         ``reference_temperature`` (:meth:`stress_free_mu`).
     reference_temperature : T_ref in K (> 0).
@@ -123,14 +165,18 @@ class PNIPAMGel:
     name: str = "gel"
     density: float = 0.0
     diffusivity: float = 1.0
+    chi: ChiLaw = CAI_SUO
+    chi_parameters: Mapping[str, float] = field(default_factory=dict, hash=False)
     kind = "gel"
 
     def __post_init__(self):
+        self._check_law()
         lower = {"nv": 0.0, "lambda0": 1.0, "reference_temperature": 0.0, "density": 0.0,
                  "diffusivity": 0.0}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("name", "entropic_factor") or (f.name == "mu" and value is None):
+            if f.name in ("name", "entropic_factor", "chi", "chi_parameters") or (
+                    f.name == "mu" and value is None):
                 continue
             low = lower.get(f.name)
             field = f"{self.name}.{f.name}"
@@ -143,21 +189,74 @@ class PNIPAMGel:
             raise ConfigError(f"{self.name}.entropic_factor",
                               f"expected true or false, got {self.entropic_factor!r}")
 
+    def _check_law(self):
+        law = chi_law(self.chi, f"{self.name}.chi")
+        object.__setattr__(self, "chi", law)
+        given = dict(self.chi_parameters or {})
+        if law is CAI_SUO:
+            if given:
+                raise ConfigError(f"{self.name}.{next(iter(given))}", "not a parameter of the "
+                                  "'cai-suo' chi law; its parameters: a0, b0, a1, b1")
+        else:
+            for key in ("a0", "b0", "a1", "b1"):
+                if getattr(self, key) != CAI_SUO.defaults[key]:
+                    raise ConfigError(f"{self.name}.{key}", f"a parameter of the 'cai-suo' chi "
+                                      f"law; the {law.name!r} law takes "
+                                      f"{', '.join(law.parameters)}")
+            given = dict(zip(law.parameters, law.values(given, self.name)))
+        object.__setattr__(self, "chi_parameters", given)
+
     @classmethod
     def pnipam(cls, **overrides: Any) -> PNIPAMGel:
         """Cai & Suo (2011) PNIPAM as used by Guo et al. (2013): A0 = -12.947, B0 = 0.04496 /K,
         A1 = 17.92, B1 = -0.0569 /K, Nv = 0.01, lambda0 = 1.5, T_ref = 300 K, mu stress-free
-        at T_ref (-0.0343). Any field may be overridden by keyword."""
+        at T_ref (-0.0343). Any field may be overridden by keyword, and with ``chi`` another
+        law (``chi="tanh"``) whose parameters are keywords too (or ``chi_parameters``)."""
         base = cls(lambda0=swelling.LAMBDA0_DEFAULT,
                    reference_temperature=swelling.T_REF_DEFAULT, **asdict(CAI_SUO_2011))
-        return replace(base, **overrides) if overrides else base
+        if not overrides:
+            return base
+        overrides = dict(overrides)
+        law = chi_law(overrides.get("chi", CAI_SUO), f"{overrides.get('name', 'gel')}.chi")
+        own = {f.name for f in fields(cls)}
+        chi_values = dict(overrides.pop("chi_parameters", None) or {})
+        for key in [k for k in overrides if k not in own]:
+            if law is not CAI_SUO and key in law.parameters:
+                chi_values[key] = overrides.pop(key)
+            else:
+                allowed = sorted(own - {"chi_parameters"}) + (
+                    list(law.parameters) if law is not CAI_SUO else [])
+                raise ConfigError(f"{overrides.get('name', 'gel')}.{key}", "unknown gel "
+                                  f"parameter; allowed: {', '.join(allowed)}")
+        if law is not CAI_SUO:
+            overrides.update({k: CAI_SUO.defaults[k] for k in ("a0", "b0", "a1", "b1")
+                              if k not in overrides})
+        return replace(base, **overrides, chi_parameters=chi_values)
+
+    @property
+    def chi_values(self) -> dict[str, float]:
+        """The parameters of the gel's chi law by name (``a0 ... b1`` for Cai & Suo's)."""
+        if self.chi is CAI_SUO:
+            return {k: float(getattr(self, k)) for k in CAI_SUO.parameters}
+        return {k: float(self.chi_parameters[k]) for k in self.chi.parameters}
+
+    def with_values(self, **values: Any) -> PNIPAMGel:
+        """This gel with fields or chi-law parameters (by name) changed, validated again."""
+        chi = {k: values.pop(k) for k in list(values)
+               if self.chi is not CAI_SUO and k in self.chi.parameters}
+        if chi:
+            values["chi_parameters"] = {**self.chi_parameters, **chi}
+        return replace(self, **values)
 
     # ----------------------------------------------------------------------------------------
 
     @property
-    def coefficients(self) -> GelCoefficients:
-        """``GelCoefficients(nv, a0, b0, a1, b1)`` of this gel."""
-        return GelCoefficients(self.nv, self.a0, self.b0, self.a1, self.b1)
+    def coefficients(self) -> Coefficients:
+        """``GelCoefficients(nv, a0, b0, a1, b1)`` of this gel with Cai & Suo's law, else the
+        :class:`~hydrofold.materials.flory_huggins.LawCoefficients` of its law."""
+        if self.chi is CAI_SUO:
+            return GelCoefficients(self.nv, self.a0, self.b0, self.a1, self.b1)
+        return make_coefficients(self.chi, self.nv, self.chi_parameters, self.name)
 
     def stress_free_mu(self) -> float:
         """The mu (kT) for which the reference (stretch lambda0 from dry) is stress-free at
@@ -171,14 +270,17 @@ class PNIPAMGel:
         return self.stress_free_mu() if self.mu is None else float(self.mu)
 
     def parameters(self) -> Mapping[str, Any]:
-        p: dict[str, float] = asdict(self.coefficients)
+        if self.chi is CAI_SUO:
+            p: dict[str, float] = asdict(self.coefficients)
+        else:
+            p = {"nv": float(self.nv), **self.chi_values}
         p.update(lambda0=float(self.lambda0), mu=self.chemical_potential,
                  entropic=1.0 if self.entropic_factor else 0.0,
                  t_ref=float(self.reference_temperature))
         return p
 
     def energy_fn(self):
-        return gel_energy
+        return law_energy(self.chi)
 
     def admissible_fn(self):
         return gel_admissible
@@ -221,8 +323,8 @@ class PNIPAMGel:
             if not stable:
                 raise ConfigError("T", f"no stable free-swelling state at {T:g} K")
             stretch = min(stable, key=lambda s: abs(s - l0)) / l0
-        A = np.asarray(_tangent_about_state(jnp.eye(3), jnp.asarray(stretch), T,
-                                            self.parameters()))
+        A = np.asarray(_tangent_about_state(self.chi)(jnp.eye(3), jnp.asarray(stretch), T,
+                                                      self.parameters()))
         G = float(A[0, 1, 0, 1])
         lam = float(A[0, 0, 1, 1])
         K = lam + 2.0 * G / 3.0

@@ -37,32 +37,28 @@ def entropic_scale(T, p):
     return 1.0 + p["entropic"] * (T / p["t_ref"] - 1.0)
 
 
-def _energy_at_mu(mu, F, T, p):
-    return gel_energy(F, T, {**p, "mu": mu})
-
-
-_denergy_dmu = jax.grad(_energy_at_mu)
-
-
-def solvent_content(F, T, p):
+def solvent_content(F, T, p, energy=gel_energy):
     """``v C = -dW/dmu / s(T)``: the solvent volume per reference volume of the gel at the 3x3
     deformation gradient ``F`` from the reference (``det F - lambda0^-3`` where admissible;
-    at the energy's safe substitute ``1 - lambda0^-3`` outside). JAX, scalar."""
-    return -_denergy_dmu(p["mu"], F, T, p) / entropic_scale(T, p)
+    at the energy's safe substitute ``1 - lambda0^-3`` outside). ``energy``: the gel's W
+    (:func:`~hydrofold.materials.gel.law_energy` of its chi law). JAX, scalar."""
+    def at_mu(mu):
+        return energy(F, T, {**p, "mu": mu})
+    return -jax.grad(at_mu)(p["mu"]) / entropic_scale(T, p)
 
 
-def mobility(F, T, p, diffusivity, dim: int):
+def mobility(F, T, p, diffusivity, dim: int, energy=gel_energy):
     """``M = D (v C) (F^T F)^-1`` ``(dim, dim)``: the in-plane block (plane strain: F33 = 1, so
     the block of the inverse is the inverse of the block). JAX."""
     C_R = (F.T @ F)[:dim, :dim]
-    return diffusivity * solvent_content(F, T, p) * jnp.linalg.inv(C_R)
+    return diffusivity * solvent_content(F, T, p, energy) * jnp.linalg.inv(C_R)
 
 
-def step_density(F, mu, grad_mu, T, p, content_n, mobility_n, dt):
+def step_density(F, mu, grad_mu, T, p, content_n, mobility_n, dt, energy=gel_energy):
     """The incremental functional ``pi`` per reference volume (kT/v; module docstring) at
     ``F`` (3x3), the chemical potential ``mu`` (kT) and its reference gradient ``grad_mu``
     ``(dim,)``, with the content ``content_n`` and mobility ``mobility_n`` ``(dim, dim)`` of the
-    state at the step's start and the step ``dt``. JAX, scalar."""
+    state at the step's start and the step ``dt``; ``energy`` the gel's W. JAX, scalar."""
     s = entropic_scale(T, p)
     flux = grad_mu @ (mobility_n @ grad_mu)
-    return gel_energy(F, T, {**p, "mu": mu}) + s * (content_n * mu - 0.5 * dt * flux)
+    return energy(F, T, {**p, "mu": mu}) + s * (content_n * mu - 0.5 * dt * flux)

@@ -33,10 +33,16 @@ plane strain                ``s = lambda1 = lambda2``,   ``1/l0 - phi``
 tests' oracles; the code takes ``g`` and ``Nv e`` as ``d/dJd`` of Wd's mixing and network terms
 along the case's family of states, and every further derivative by JAX from Wd itself.
 
-The right-hand side is linear in T (chi is), ``g = g0(phi) + T g1(phi)``, so at fixed ``mu``
-the temperature of an equilibrium is an explicit function of ``phi``
+For Cai & Suo's law the right-hand side is linear in T (chi is), ``g = g0(phi) + T g1(phi)``,
+so at fixed ``mu`` the temperature of an equilibrium is an explicit function of ``phi``
 (:func:`equilibrium_temperature`); that is how the branches, the bistable range and the
-Maxwell temperature are found without missing any.
+Maxwell temperature are found without missing any. For any other mixing law
+(:mod:`~hydrofold.materials.chi_laws`) T(phi) is the root in T of ``mu_eq(phi, T) = mu``,
+searched in a window of temperatures (:mod:`~hydrofold.materials.implicit_temperature`; the
+law must make ``mu_eq`` rise with T there, as a gel that shrinks on heating does), and
+everything else follows as for the linear law. The coefficients are a
+:class:`~hydrofold.materials.flory_huggins.GelCoefficients` (Cai & Suo) or a
+:class:`~hydrofold.materials.flory_huggins.LawCoefficients` (any law).
 
 A state is *stable* (a minimum of the free energy along its free stretch) where
 ``d mu_eq / d s > 0``, i.e. ``d mu_eq / d phi < 0``.
@@ -53,10 +59,13 @@ from scipy.optimize import brentq
 
 from .._jax import jax
 from ..errors import ConfigError, check_range
+from . import implicit_temperature as implicit
 from ._kernel import NumpyKernel
 from .flory_huggins import (
     CAI_SUO_2011,
+    Coefficients,
     GelCoefficients,
+    LawCoefficients,
     dry_free_energy,
     mixing_free_energy,
     network_free_energy,
@@ -219,10 +228,10 @@ _FREE_ENERGY = NumpyKernel(lambda s, T, mu, c: dry_free_energy(3.0 * s * s, s**3
 # Validation, and the chemical potential
 
 
-def _coefficients(coefficients) -> GelCoefficients:
-    if not isinstance(coefficients, GelCoefficients):
-        raise ConfigError("coefficients", "expected a GelCoefficients, got "
-                          f"{type(coefficients).__name__}")
+def _coefficients(coefficients) -> Coefficients:
+    if not isinstance(coefficients, (GelCoefficients, LawCoefficients)):
+        raise ConfigError("coefficients", "expected a GelCoefficients or LawCoefficients, "
+                          f"got {type(coefficients).__name__}")
     return coefficients
 
 
@@ -259,14 +268,14 @@ def _stretch_of_phi(case: str, phi, fixed):
     return np.sqrt(1.0 / (fixed * phi))
 
 
-def mixing_chemical_potential(phi, T, coefficients: GelCoefficients = CAI_SUO_2011):
+def mixing_chemical_potential(phi, T, coefficients: Coefficients = CAI_SUO_2011):
     """g(phi, T) = ln(1 - phi) + phi + (chi0 - chi1) phi^2 + 2 chi1 phi^3 (kT): the mixing
     and chi terms of Wd differentiated with respect to Jd = 1/phi (by JAX). The polymer
     fraction ``phi`` in (0, 1) and ``T`` (K) broadcast; a float for scalars, else an array."""
     return _G(phi, T, _coefficients(coefficients))
 
 
-def chemical_potential(stretch_from_dry, T, coefficients: GelCoefficients = CAI_SUO_2011):
+def chemical_potential(stretch_from_dry, T, coefficients: Coefficients = CAI_SUO_2011):
     """The chemical potential (kT) in equilibrium with a freely swollen gel.
 
     ``mu = ln(1 - phi) + phi + (chi0 - chi1) phi^2 + 2 chi1 phi^3 + Nv (phi^(1/3) - phi)`` with
@@ -287,7 +296,7 @@ def chemical_potential(stretch_from_dry, T, coefficients: GelCoefficients = CAI_
 
 
 def stress_free_mu(lambda0: float = LAMBDA0_DEFAULT, T_ref: float = T_REF_DEFAULT,
-                   coefficients: GelCoefficients = CAI_SUO_2011) -> float:
+                   coefficients: Coefficients = CAI_SUO_2011) -> float:
     """The mu (kT) for which a gel freely swollen by ``lambda0`` at ``T_ref`` (K) is
     stress-free.
 
@@ -299,7 +308,7 @@ def stress_free_mu(lambda0: float = LAMBDA0_DEFAULT, T_ref: float = T_REF_DEFAUL
 
 
 def free_swelling_free_energy(stretch_from_dry, T, mu,
-                              coefficients: GelCoefficients = CAI_SUO_2011):
+                              coefficients: Coefficients = CAI_SUO_2011):
     """Wd at the isotropic stretch (kT/v per dry volume; fixed mu): the free energy whose
     stationary points are the free-swelling equilibria and whose lower minimum is the
     equilibrium (Maxwell) state. ``stretch_from_dry``, ``T`` (K) and ``mu`` (kT) broadcast;
@@ -323,7 +332,7 @@ def _sign_change_roots(f: Callable, x: np.ndarray, fx: np.ndarray) -> list[float
 
 
 def _equilibria(case: str, T: float, mu: float, fixed: float | None,
-                c: GelCoefficients) -> SwellingEquilibria:
+                c: Coefficients) -> SwellingEquilibria:
     """Solve ``g(phi, T) + Nv e(phi) = mu`` for every root in phi.
 
     Robust against missed branches: first the turning points of mu_eq(phi) (roots of its
@@ -368,7 +377,7 @@ def _equilibria(case: str, T: float, mu: float, fixed: float | None,
                               stable=stable, fixed_stretch=fixed, constraint_stress=stress)
 
 
-def free_swelling_stretches(T: float, mu: float, coefficients: GelCoefficients = CAI_SUO_2011
+def free_swelling_stretches(T: float, mu: float, coefficients: Coefficients = CAI_SUO_2011
                             ) -> SwellingEquilibria:
     """Every free (stress-free, isotropic) swelling equilibrium at temperature ``T`` (K) and
     chemical potential ``mu`` (kT).
@@ -384,7 +393,7 @@ def free_swelling_stretches(T: float, mu: float, coefficients: GelCoefficients =
 
 
 def constrained_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_DEFAULT,
-                                 coefficients: GelCoefficients = CAI_SUO_2011
+                                 coefficients: Coefficients = CAI_SUO_2011
                                  ) -> SwellingEquilibria:
     """A gel layer bonded to a rigid substrate: in-plane stretches fixed at ``lambda0`` (from
     dry; the as-prepared state), the thickness stretch ``lambda3`` free. ``T`` in K, ``mu``
@@ -415,7 +424,7 @@ def constrained_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_D
 
 
 def plane_strain_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_DEFAULT,
-                                  coefficients: GelCoefficients = CAI_SUO_2011
+                                  coefficients: Coefficients = CAI_SUO_2011
                                   ) -> SwellingEquilibria:
     """A plane-strain gel block: out-of-plane stretch held at ``lambda0`` from dry (F33 = 1 from
     the as-prepared reference), the two in-plane stretches equal (``lambda``) and free. ``T``
@@ -443,21 +452,29 @@ def plane_strain_swelling_stretch(T: float, mu: float, lambda0: float = LAMBDA0_
 
 
 def equilibrium_temperature(stretch_from_dry, mu: float,
-                            coefficients: GelCoefficients = CAI_SUO_2011):
+                            coefficients: Coefficients = CAI_SUO_2011):
     """The temperature (K) at which a free gel swollen by ``stretch_from_dry`` is in
-    equilibrium with ``mu`` (kT): ``T = (mu - g0(phi) - Nv e(phi)) / g1(phi)``, explicit
-    because mu_eq is linear in T (``g = g0 + T g1``). NaN where that is not a positive
-    temperature (``g1(phi) = 0`` at phi = (B0 - B1)/(-2 B1) ~ 0.895 for PNIPAM; beyond,
-    T < 0). A float for a scalar stretch, else an array of its shape."""
+    equilibrium with ``mu`` (kT). For Cai & Suo's law ``T = (mu - g0(phi) - Nv e(phi)) /
+    g1(phi)``, explicit because mu_eq is linear in T (``g = g0 + T g1``); NaN where that is
+    not a positive temperature (``g1(phi) = 0`` at phi = (B0 - B1)/(-2 B1) ~ 0.895 for PNIPAM;
+    beyond, T < 0). For any other law the root in T (NaN where there is none in the window
+    of :mod:`~hydrofold.materials.implicit_temperature`). A float for a scalar stretch, else
+    an array of its shape."""
     c = _coefficients(coefficients)
     s = np.asarray(stretch_from_dry, dtype=float)
+    if not c.law.linear_in_temperature:
+        T = np.asarray(implicit.temperature(s ** -3.0, float(mu), c))
+        return float(T) if T.ndim == 0 else T
     T = np.asarray(_TEMPERATURE(s ** -3.0, mu, c))
     T = np.where(np.isfinite(T) & (T > 0.0), T, np.nan)
     return float(T) if T.ndim == 0 else T
 
 
-def _temperature_of_phi(mu: float, c: GelCoefficients) -> tuple[Callable, Callable]:
+def _temperature_of_phi(mu: float, c: Coefficients) -> tuple[Callable, Callable]:
     """(T(phi), dT/dphi) of free swelling at fixed mu, for float or array phi."""
+    if not c.law.linear_in_temperature:
+        return (lambda p: implicit.temperature(p, mu, c)), \
+            (lambda p: implicit.temperature_slope(p, mu, c))
     return (lambda p: _TEMPERATURE(p, mu, c)), (lambda p: _DTEMPERATURE(p, mu, c))
 
 
@@ -476,26 +493,38 @@ def _physical_segment(c: GelCoefficients) -> tuple[float, float]:
     return _PHI_MIN, hi
 
 
-def _turning_points(mu: float, c: GelCoefficients) -> list[tuple[float, float]]:
-    """(phi, T) at the turning points of T(phi) (fixed mu) with T > 0."""
+def _segments(mu: float, c: Coefficients) -> list[tuple[float, float]]:
+    """The phi intervals on which T(phi) is defined and stability reads dT/dphi > 0: the
+    physical segment of a linear law, the pieces of the window of any other."""
+    if c.law.linear_in_temperature:
+        return [_physical_segment(c)]
+    return implicit.segments(mu, c, _GRID)
+
+
+def _turning_points(mu: float, c: Coefficients, segment: tuple[float, float] | None = None
+                    ) -> list[tuple[float, float]]:
+    """(phi, T) at the turning points of T(phi) (fixed mu) with T > 0, on ``segment`` (default:
+    every segment)."""
     T, dT = _temperature_of_phi(mu, c)
-    lo, hi = _physical_segment(c)
-    grid = _GRID[(_GRID > lo) & (_GRID < hi)]
-    d = dT(grid)
-    ok = np.isfinite(d)
-    pts = _sign_change_roots(dT, grid[ok], d[ok])
-    return [(p, T(p)) for p in pts if T(p) > 0.0]
+    out = []
+    for lo, hi in [segment] if segment is not None else _segments(mu, c):
+        grid = _GRID[(_GRID > lo) & (_GRID < hi)]
+        d = dT(grid)
+        ok = np.isfinite(d)
+        pts = _sign_change_roots(dT, grid[ok], d[ok])
+        out += [(p, T(p)) for p in pts if T(p) > 0.0]
+    return out
 
 
-def bistable_range(mu: float, coefficients: GelCoefficients = CAI_SUO_2011
+def bistable_range(mu: float, coefficients: Coefficients = CAI_SUO_2011
                    ) -> tuple[float, float] | None:
     """``(T_low, T_high)`` (K): between them free swelling at ``mu`` (kT) has three equilibria
     (swollen and collapsed stable, one unstable between); ``None`` when no such range exists
     (the transition is continuous at this mu).
 
-    Found from the turning points of the explicit T(phi) at fixed mu: T rises from the swollen
-    branch to a local maximum T_high (where the swollen branch ends), falls along the unstable
-    branch to a local minimum T_low (where the collapsed branch begins) and rises again.
+    Found from the turning points of T(phi) at fixed mu: T rises from the swollen branch to a
+    local maximum T_high (where the swollen branch ends), falls along the unstable branch to a
+    local minimum T_low (where the collapsed branch begins) and rises again.
     """
     c = _coefficients(coefficients)
     tp = _turning_points(_check_mu(mu), c)
@@ -509,7 +538,14 @@ def _branch_phi(T_target, T_fn, lo, hi):
     return brentq(lambda p: T_fn(p) - T_target, lo, hi, **_BRENTQ)
 
 
-def maxwell_temperature(mu: float, coefficients: GelCoefficients = CAI_SUO_2011
+def _state_at(T: float, lo: float, hi: float, mu: float, c: Coefficients) -> float:
+    """The phi at ``T`` on a monotone piece ``[lo, hi]`` of the curve at ``mu``."""
+    if c.law.linear_in_temperature:
+        return _branch_phi(T, _temperature_of_phi(mu, c)[0], lo, hi)
+    return implicit.state_at(T, lo, hi, mu, c)
+
+
+def maxwell_temperature(mu: float, coefficients: Coefficients = CAI_SUO_2011
                         ) -> float | None:
     """The temperature (K) where the swollen and collapsed stable branches have equal free
     energy of free swelling (:func:`free_swelling_free_energy`, fixed ``mu`` in kT): the
@@ -520,18 +556,21 @@ def maxwell_temperature(mu: float, coefficients: GelCoefficients = CAI_SUO_2011
     """
     c = _coefficients(coefficients)
     mu = _check_mu(mu)
-    tp = sorted(_turning_points(mu, c))  # ascending phi
-    if len(tp) < 2:
+    for phi_lo, phi_hi in _segments(mu, c):
+        tp = sorted(_turning_points(mu, c, (phi_lo, phi_hi)))  # ascending phi
+        if len(tp) >= 2:
+            break
+    else:
         return None
     (phi_a, T_high), (phi_b, T_low) = tp[0], tp[-1]
     if not T_low < T_high:
         return None
-    T_fn, _ = _temperature_of_phi(mu, c)
-    _, phi_hi = _physical_segment(c)
+    if c.law.linear_in_temperature:
+        phi_lo = _PHI_MIN
 
     def delta_G(T):  # noqa: N802 (the free-energy difference, as in the docs)
-        p_swollen = _branch_phi(T, T_fn, _PHI_MIN, phi_a)
-        p_collapsed = _branch_phi(T, T_fn, phi_b, phi_hi)
+        p_swollen = _state_at(T, phi_lo, phi_a, mu, c)
+        p_collapsed = _state_at(T, phi_b, phi_hi, mu, c)
         G = [free_swelling_free_energy(p ** (-1.0 / 3.0), T, mu, c)
              for p in (p_collapsed, p_swollen)]
         return G[0] - G[1]
@@ -558,10 +597,10 @@ class SwellingBranch:
 
 
 def free_swelling_branches(mu: float, t_min: float, t_max: float,
-                           coefficients: GelCoefficients = CAI_SUO_2011,
+                           coefficients: Coefficients = CAI_SUO_2011,
                            n_points: int = 4000) -> list[SwellingBranch]:
     """The free-swelling curve lambda(T) at fixed ``mu`` (kT) restricted to ``[t_min, t_max]``
-    (K), traced parametrically in phi (T is explicit) and split at the turning points into
+    (K), traced parametrically in phi (T is a function of it) and split at the turning points into
     stable (dT/dphi > 0) and unstable pieces of up to ``n_points`` points each."""
     c = _coefficients(coefficients)
     mu = _check_mu(mu)
@@ -570,17 +609,18 @@ def free_swelling_branches(mu: float, t_min: float, t_max: float,
     if not t_min < t_max:
         raise ConfigError("t_max", f"{t_max:g} must be > t_min = {t_min:g}")
     T_fn, _ = _temperature_of_phi(mu, c)
-    lo, hi = _physical_segment(c)
-    tp = [p for p, _ in _turning_points(mu, c)]
-    knots = [lo] + sorted(tp) + [hi]
+    knots = []
+    for lo, hi in _segments(mu, c):
+        tp = [p for p, _ in _turning_points(mu, c, (lo, hi))]
+        knots += list(itertools.pairwise([lo] + sorted(tp) + [hi]))
     branches = []
-    for p0, p1 in itertools.pairwise(knots):
+    for p0, p1 in knots:
         # The branch end values of T; keep the phi interval that maps into [t_min, t_max].
         stable = bool(T_fn(0.5 * (p0 + p1)) > 0 and _is_rising(T_fn, p0, p1))
         ends = []
         for target in (t_min, t_max):
             v0, v1 = T_fn(p0) - target, T_fn(p1) - target
-            ends.append(_branch_phi(target, T_fn, p0, p1) if v0 * v1 < 0 else None)
+            ends.append(_state_at(target, p0, p1, mu, c) if v0 * v1 < 0 else None)
         inside = [p for p in (p0, p1) if t_min <= T_fn(p) <= t_max]
         candidates = [p for p in ends if p is not None] + inside
         if len(candidates) < 2:

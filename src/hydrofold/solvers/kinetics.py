@@ -144,8 +144,8 @@ class KineticProblem:
         for region, material in model.materials.items():
             if material.kind == "gel" and not isinstance(material, PNIPAMGel):
                 log.warning("region %r: a user material of kind 'gel' carries no solvent in "
-                            "kinetics (only the PNIPAM gel's energy has mu); it is passive",
-                            region)
+                            "kinetics (only the PNIPAM gel's energy has mu; write its mixing "
+                            "law as type = 'gel', chi = 'user'); it is passive", region)
         self.terms = displacement_terms(model)
         self.dofs = model.dofs
         self.n_free_u = self.gel.n_free_u
