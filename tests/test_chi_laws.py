@@ -4,12 +4,15 @@ linear in T (the implicit temperature search) reproduces every fixed-mu analysis
 when it is Cai & Suo's written as a user law; the FE energy, kinetics and the design map take
 any law."""
 
+import json
+
 import numpy as np
 import pytest
 
 from hydrofold._jax import jax, jnp
 from hydrofold.analysis.objectives import TipPosition
 from hydrofold.assembly.mixed import MixedGel, SolventBoundary
+from hydrofold.cli import main
 from hydrofold.errors import ConfigError
 from hydrofold.materials import swelling
 from hydrofold.materials.chi_laws import CAI_SUO, TANH, chi_law, user_chi_law
@@ -19,8 +22,11 @@ from hydrofold.materials.gel import PNIPAMGel, gel_energy, law_energy
 from hydrofold.materials.solvent import solvent_content, step_density
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, Model
+from hydrofold.run.build import build_structure
+from hydrofold.run.config import RunFileError, config_from_dict
 from hydrofold.run.design_problem import DesignProblem
 from hydrofold.run.design_variables import MaterialVariable
+from hydrofold.run.gel_law import gel_table
 from hydrofold.solvers import (ContinuationOptions, History, NewtonOptions, Schedule,
                                TimeSchedule, simulate, simulate_kinetics)
 from hydrofold.structures import BUILDERS
@@ -275,3 +281,96 @@ def test_adjoint_gradient_of_tanh_parameters():
     out = problem.check_gradient(directions=10)
     assert out["gradient_norm"] > 0.0
     assert out["max_relative_error"] <= 1e-6, out
+
+
+# ------------------------------------------------------------------ run files
+USER_CHI = '''
+import jax.numpy as jnp
+
+
+def chi(T, phi, p):
+    return p["c0"] + p["c1"] * (T - 300.0) + p["c2"] * phi * phi
+'''
+
+
+def test_run_file_chooses_the_law_and_writes_it_back(tmp_path):
+    (tmp_path / "my_chi.py").write_text(USER_CHI)
+    tables = {
+        "tanh": {"type": "gel", "chi": "tanh", "transition_temperature": "33 degC",
+                 "transition_width": "2 K", "lambda0": 2.0},
+        "user": {"type": "gel", "chi": "user", "chi_module": "my_chi.py",
+                 "chi_function": "chi", "chi_params": {"c0": 0.3, "c1": 0.01, "c2": 0.4}},
+    }
+    for name, table in tables.items():
+        cfg = config_from_dict({"structure": {"builder": "heart"}, "materials": {"gel": table}},
+                               base_dir=tmp_path)
+        gel = build_structure(cfg, smoke=True).model.materials["gel"]
+        written = gel_table(gel)
+        again = build_structure(config_from_dict(
+            {"structure": {"builder": "heart"}, "materials": {"gel": written}},
+            base_dir=tmp_path), smoke=True).model.materials["gel"]
+        assert again.chi_values == gel.chi_values and again.lambda0 == gel.lambda0
+        assert again.stress_free_mu() == gel.stress_free_mu()
+    assert gel.chi.source[1] == "chi" and gel.chi_values["c2"] == 0.4
+    T, phi = 305.0, 0.3
+    assert float(gel.chi(T, phi, gel.chi_values)) == pytest.approx(0.3 + 0.05 + 0.4 * 0.09)
+    assert written["chi"] == "user" and written["chi_params"] == {"c0": 0.3, "c1": 0.01,
+                                                                  "c2": 0.4}
+
+
+@pytest.mark.parametrize("table,message", [
+    ({"chi": "tanh", "a0": 1.0}, "materials.gel.a0: a parameter of the 'cai-suo' chi law"),
+    ({"chi_low": 0.2}, "materials.gel.chi_low: a parameter of the 'tanh' chi law; set chi"),
+    ({"chi": "tanh", "chi_module": "x.py"}, "materials.gel.chi_module: only with chi = 'user'"),
+    ({"chi": "tanh", "transition_width": -1}, "materials.gel.transition_width: -1 is outside"),
+    ({"chi": "flory"}, "materials.gel.chi: input should be 'cai-suo', 'tanh' or 'user'"),
+    ({"chi": "user"}, "materials.gel.chi_module: required with chi = 'user'"),
+    ({"chi": "user", "chi_module": "my_chi.py", "chi_function": "chai"},
+     "materials.gel.chi_function: .* has no function 'chai'; functions: chi"),
+    ({"chi": "user", "chi_module": "my_chi.py", "chi_function": "chi", "chi_params": {}},
+     r"materials.gel.chi_function: chi\(T=300, phi=0.2, params\) failed: KeyError"),
+])
+def test_run_file_law_errors_name_the_key(tmp_path, table, message):
+    (tmp_path / "my_chi.py").write_text(USER_CHI)
+    with pytest.raises(RunFileError, match=message):
+        cfg = config_from_dict({"structure": {"builder": "heart"},
+                                "materials": {"gel": {"type": "gel", **table}}},
+                               base_dir=tmp_path)
+        build_structure(cfg, smoke=True)
+
+
+# ------------------------------------------------------------------ hydrofold swell
+def test_swell_command_with_the_tanh_law_and_a_run_files_gel(tmp_path, capsys):
+    args = ["swell", "--chi", "tanh", "--chi-parameter", "transition_temperature=33degC",
+            "chi_high=0.8", "--lambda0", "2", "-T", "290", "310", "--json"]
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    gel = PNIPAMGel.pnipam(chi="tanh", transition_temperature=306.15, chi_high=0.8,
+                           lambda0=2.0)
+    assert report["chi"] == "tanh" and report["chi_parameters"]["chi_high"] == 0.8
+    assert report["mu"] == pytest.approx(gel.stress_free_mu(), rel=1e-12)
+    for pt in report["points"]:
+        assert pt["stretch_from_dry"] == pytest.approx(
+            list(gel.free_swelling(pt["temperature"]).stretch_from_dry), rel=1e-12)
+    (tmp_path / "my_chi.py").write_text(USER_CHI)
+    (tmp_path / "gel.toml").write_text(
+        '[materials.g]\ntype = "gel"\nchi = "user"\nchi_module = "my_chi.py"\n'
+        'chi_function = "chi"\nchi_params = {c0 = 0.3, c1 = 0.01, c2 = 0.4}\nlambda0 = 1.8\n')
+    assert main(["swell", "--gel", str(tmp_path / "gel.toml"), "-T", "300", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["chi"] == "user:chi" and report["lambda0"] == 1.8
+    assert report["points"][0]["stretch_from_reference"] == pytest.approx([1.0], rel=1e-12)
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--chi", "tanh", "--chi-parameter", "chi_hi=0.8"], "--chi-parameter: 'chi_hi=0.8': "
+                                                         "expected NAME=VALUE"),
+    (["--chi", "tanh", "--chi-parameter", "transition_width=-2"],
+     "--chi-parameter.transition_width: -2.0 is outside the allowed range"),
+    (["--chi-parameter", "a0=1"], "--chi-parameter: the 'cai-suo' law takes its coefficients"),
+    (["--gel", "missing.toml"], "--gel: no such file"),
+])
+def test_swell_command_law_errors(args, message, capsys):
+    assert main(["swell", "-T", "300", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1

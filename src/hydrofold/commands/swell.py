@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +17,9 @@ import numpy as np
 
 from ..errors import ConfigError, check_range
 from ..materials import swelling
-from ..materials.flory_huggins import CAI_SUO_2011, GelCoefficients
+from ..materials.chi_laws import CAI_SUO, LAWS
+from ..materials.flory_huggins import CAI_SUO_2011, Coefficients, make_coefficients
+from ..run.gel_file import gel_from_run_file
 from ..units import UnitSystem
 from ._common import plot_path, value_word
 
@@ -43,6 +44,15 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--nv", default=str(CAI_SUO_2011.nv),
                    help=f"network modulus Nv in kT/v (300 K, v = 1e-28 m^3) or a pressure "
                         f"('0.4 MPa') (default {CAI_SUO_2011.nv:g}; chi is Cai & Suo's)")
+    p.add_argument("--chi", default="cai-suo", choices=sorted(LAWS),
+                   help="the mixing law (default cai-suo; docs/gel.md, 'Chi laws')")
+    p.add_argument("--chi-parameter", nargs="+", default=[], metavar="NAME=VALUE",
+                   help="parameters of the --chi law (others at its defaults), e.g. "
+                        "chi_high=0.8 transition_temperature=33degC")
+    p.add_argument("--gel", metavar="RUN.toml[:REGION]", default=None,
+                   help="take the gel (law, Nv, lambda0, T_ref, mu) from a run file's "
+                        "[materials.REGION] (default: its first gel table), e.g. the table "
+                        "that hydrofold calibrate writes")
     p.add_argument("--lambda0", type=float, default=swelling.LAMBDA0_DEFAULT,
                    help="swelling stretch of the reference from dry "
                         f"(default {swelling.LAMBDA0_DEFAULT:g})")
@@ -72,13 +82,23 @@ def _validated(args) -> dict[str, Any]:
     # bare values in the model's units (K, kT/v at 300 K with v = 1e-28 m^3, kT); a bare
     # temperature must be one of liquid water (a Celsius reading gets a hint)
     units = UnitSystem()
-    # Nv is the one coefficient the command line sets; chi stays Cai & Suo's.
-    coefficients = replace(CAI_SUO_2011, nv=_finite("--nv", units.text(str(args.nv), "stress",
-                                                                       "--nv"), 0.0))
-    lambda0 = _finite("--lambda0", args.lambda0, 1.0)
-    t_ref = _one(units.values(args.reference_temperature, "temperature",
-                              "--reference-temperature"), "--reference-temperature")
-    t_ref = _finite("--reference-temperature", t_ref, 0.0)
+    gel_mu = None
+    if args.gel is not None:
+        gel = gel_from_run_file(args.gel, "--gel")
+        coefficients, lambda0 = gel.coefficients, float(gel.lambda0)
+        t_ref, gel_mu = float(gel.reference_temperature), gel.mu
+    else:
+        nv = _finite("--nv", units.text(str(args.nv), "stress", "--nv"), 0.0)
+        law = LAWS[args.chi]
+        if law is CAI_SUO and args.chi_parameter:
+            raise ConfigError("--chi-parameter", "the 'cai-suo' law takes its coefficients "
+                              "from a run file (--gel); give --chi tanh for the smooth step")
+        coefficients = make_coefficients(law, nv, _chi_parameters(law, args.chi_parameter),
+                                         "--chi-parameter")
+        lambda0 = _finite("--lambda0", args.lambda0, 1.0)
+        t_ref = _one(units.values(args.reference_temperature, "temperature",
+                                  "--reference-temperature"), "--reference-temperature")
+        t_ref = _finite("--reference-temperature", t_ref, 0.0)
     temps = [_finite("--temperature", T, 0.0)
              for T in units.values(args.temperature or [], "temperature", "--temperature")]
     t_range = DEFAULT_RANGE if args.range is None else \
@@ -94,8 +114,12 @@ def _validated(args) -> dict[str, Any]:
         raise ConfigError("--temperature", "give one or more temperatures (K), or --plot or "
                           "--range")
     plot = plot_path(args.plot)
-    mu = swelling.stress_free_mu(lambda0, t_ref, coefficients) if args.mu is None else \
-        _finite("--mu", units.text(str(args.mu), "energy", "--mu"))
+    if args.mu is not None:
+        mu = _finite("--mu", units.text(str(args.mu), "energy", "--mu"))
+    elif gel_mu is not None:
+        mu = float(gel_mu)
+    else:
+        mu = swelling.stress_free_mu(lambda0, t_ref, coefficients)
     requested = list(temps)
     if not temps:
         temps = list(np.linspace(t_min, t_max, N_TABLE_POINTS))
@@ -104,13 +128,27 @@ def _validated(args) -> dict[str, Any]:
             "range": (t_min, t_max), "plot": plot}
 
 
+def _chi_parameters(law, words: list[str]) -> dict[str, float]:
+    """``NAME=VALUE`` words: the law's parameters in the model's units (a temperature with a
+    unit is converted, a bare one must be of liquid water)."""
+    units = UnitSystem()
+    out: dict[str, float] = {}
+    for word in words:
+        name, sep, value = word.partition("=")
+        if not sep or name not in law.parameters:
+            raise ConfigError("--chi-parameter", f"{word!r}: expected NAME=VALUE with NAME one "
+                              f"of {', '.join(law.parameters)}")
+        out[name] = units.text(value, law.kind(name), f"--chi-parameter {name}")
+    return out
+
+
 def _one(values: list[float], field: str) -> float:
     if len(values) != 1:
         raise ConfigError(field, f"expected one temperature, got {len(values)}")
     return values[0]
 
 
-def swelling_report(mu: float, coefficients: GelCoefficients, lambda0: float, t_ref: float,
+def swelling_report(mu: float, coefficients: Coefficients, lambda0: float, t_ref: float,
                     temperatures: list[float]) -> dict[str, Any]:
     """The JSON-ready summary printed by ``hydrofold swell --json``: ``mu`` in kT, ``lambda0``
     the reference's stretch from dry, ``t_ref`` and ``temperatures`` in K."""
@@ -124,6 +162,8 @@ def swelling_report(mu: float, coefficients: GelCoefficients, lambda0: float, t_
                        "stable": list(eq.stable)})
     bistable = swelling.bistable_range(mu, coefficients)
     return {"mu": float(mu), "nv": coefficients.nv, "lambda0": float(lambda0),
+            "chi": coefficients.law.name,
+            "chi_parameters": {k: float(v) for k, v in coefficients.chi_parameters.items()},
             "reference_temperature": float(t_ref),
             "bistable_range": None if bistable is None else [float(t) for t in bistable],
             "maxwell_temperature": swelling.maxwell_temperature(mu, coefficients),
@@ -133,6 +173,9 @@ def swelling_report(mu: float, coefficients: GelCoefficients, lambda0: float, t_
 def _table(report: dict[str, Any]) -> str:
     lines = [f"PNIPAM gel, free swelling: mu = {report['mu']:.5f} kT, Nv = {report['nv']:g}, "
              f"lambda0 = {report['lambda0']:g} (T_ref = {report['reference_temperature']:g} K)"]
+    if report["chi"] != "cai-suo":
+        lines.append(f"chi law {report['chi']}: " + ", ".join(
+            f"{k} = {v:g}" for k, v in report["chi_parameters"].items()))
     if report["bistable_range"] is None:
         lines.append("bistable range: none (continuous swelling curve)")
     else:
@@ -154,7 +197,7 @@ def _table(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def plot_swelling_curve(path: Path, mu: float, coefficients: GelCoefficients, lambda0: float,
+def plot_swelling_curve(path: Path, mu: float, coefficients: Coefficients, lambda0: float,
                         t_ref: float, t_range: tuple[float, float],
                         temperatures: list[float] | None = None) -> None:
     """Draw lambda(T)/lambda0 at fixed mu over ``t_range``: stable branches solid, unstable
@@ -216,8 +259,9 @@ def plot_swelling_curve(path: Path, mu: float, coefficients: GelCoefficients, la
     sec = ax.secondary_yaxis("right", functions=(lambda y: y * lambda0,
                                                   lambda y: y / lambda0))
     sec.set_ylabel(r"stretch from dry $\lambda$")
+    law = "" if coefficients.law.name == "cai-suo" else f", chi {coefficients.law.name}"
     ax.set_title(f"PNIPAM free swelling: $\\mu$ = {mu:.4f} kT, Nv = {coefficients.nv:g}, "
-                 f"$\\lambda_0$ = {lambda0:g}", fontsize=10)
+                 f"$\\lambda_0$ = {lambda0:g}{law}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()

@@ -41,7 +41,7 @@ import numpy as np
 from .._jax import jax, jnp
 from ..errors import ConfigError, check_range
 from . import swelling
-from .chi_laws import CAI_SUO, ChiLaw, chi_law
+from .chi_laws import CAI_SUO, LAWS, ChiLaw, chi_law
 from .flory_huggins import (
     CAI_SUO_2011,
     Coefficients,
@@ -223,6 +223,9 @@ class PNIPAMGel:
         for key in [k for k in overrides if k not in own]:
             if law is not CAI_SUO and key in law.parameters:
                 chi_values[key] = overrides.pop(key)
+            elif other := [n for n, w in LAWS.items() if key in w.parameters]:
+                raise ConfigError(f"{overrides.get('name', 'gel')}.{key}", f"a parameter of "
+                                  f"the {other[0]!r} chi law; set chi = {other[0]!r}")
             else:
                 allowed = sorted(own - {"chi_parameters"}) + (
                     list(law.parameters) if law is not CAI_SUO else [])

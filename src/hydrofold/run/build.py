@@ -23,6 +23,7 @@ from ..model import Clamp, ContactOptions, Gravity, Model, Prescribed
 from ..solvers import (ContinuationOptions, NewtonOptions, Schedule, TimeSchedule,
                        pardiso_available)
 from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule, label_of
+from .gel_law import gel_law_overrides
 from .config import (STEP_KEYS, ClampSection, GelSection, NeoHookeanSection, RunConfig,
                      did_you_mean, listing)
 from .timeplan import is_time_schedule, time_schedule
@@ -39,7 +40,7 @@ def _material(cfg: RunConfig, region: str, sec):
         if isinstance(sec, GelSection):
             overrides = {k: v for k, v in sec.model_dump(exclude_unset=True).items()
                          if k != "type" and v is not None}
-            return PNIPAMGel.pnipam(name=region, **overrides)
+            return PNIPAMGel.pnipam(name=region, **gel_law_overrides(cfg, region, overrides))
         energy, admissible = cfg._user[region]
         return UserMaterial(energy, {k: arr(v) for k, v in sec.params.items()}, name=region,
                             admissible=admissible, density=sec.density, kind=sec.kind)

@@ -57,6 +57,7 @@ from ..structures.dimensions import PARAMETER_KINDS
 from ..units import QuantityError, UnitSystem, is_quantity_text
 from ..viz import check_field
 from ..viz import colormap as _colormap
+from .gel_law import load_user_chi
 from .overrides import apply_overrides, override_of
 from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Number, Numbers,
                      Positive, Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean,
@@ -126,6 +127,16 @@ class GelSection(_Section):
     entropic_factor: bool | None = None
     density: Density | None = None
     diffusivity: Annotated[Positive, In("diffusivity")] | None = None  # L^2 per time unit
+    # the mixing law (docs/gel.md, "Chi laws"): Cai & Suo's a0 ... b1 above, the smooth step's
+    # four numbers, or a user's chi(T, phi, params) from a Python file
+    chi: Literal["cai-suo", "tanh", "user"] | None = None
+    chi_low: Real | None = None
+    chi_high: Real | None = None
+    transition_temperature: Annotated[Positive, In("temperature")] | None = None
+    transition_width: Annotated[Positive, In("temperature_difference")] | None = None
+    chi_module: str | None = None
+    chi_function: str | None = None
+    chi_params: dict[str, Real] | None = None
 
 
 class UserSection(_Section):
@@ -443,6 +454,8 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
     for region, mat in cfg.materials.items():
         if isinstance(mat, UserSection):
             cfg._user[region] = _load_user_energy(cfg, region, mat)
+        elif isinstance(mat, GelSection) and mat.chi == "user":
+            cfg._user[region] = load_user_chi(cfg, region, mat)
     return cfg
 
 

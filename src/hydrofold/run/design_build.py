@@ -31,6 +31,7 @@ from .config import RunConfig, RunFileError, config_from_dict, load_config
 from .design_config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm,
                             NodesTerm, TipPositionTerm, TipRotationTerm, TotalVariationTerm)
 from .design_problem import DesignProblem
+from .gel_law import gel_table
 from .design_variables import (CellField, MaterialVariable, StructureVariable, TotalVariation,
                                VolumeFraction, get_path, set_path)
 
@@ -235,14 +236,7 @@ def _material_table(material) -> dict[str, Any]:
         return {"type": "neo-hookean", "E": E.tolist() if E.ndim else float(E),
                 "nu": float(material.nu), "density": float(material.density)}
     if isinstance(material, PNIPAMGel):
-        out: dict[str, Any] = {"type": "gel"}
-        for key in ("nv", "lambda0", "a0", "b0", "a1", "b1", "reference_temperature",
-                    "density"):
-            out[key] = float(getattr(material, key))
-        out["entropic_factor"] = bool(material.entropic_factor)
-        if material.mu is not None:
-            out["mu"] = float(material.mu)
-        return out
+        return gel_table(material)
     raise ConfigError("design", f"cannot write a {type(material).__name__} as a run-file "
                       "table")
 

@@ -34,6 +34,7 @@ from ..errors import ConfigError
 from ..io.atomic import atomic_path, write_json_atomic
 from ..io.xdmf import XdmfSeriesWriter, read_xdmf_series, write_vtu
 from ..materials import NeoHookean, UserMaterial
+from ..materials.chi_laws import ChiLaw
 from ..materials.gel import PNIPAMGel
 from ..model import Clamp
 from ..solvers import (ContinuationState, KineticProblem, KineticStepState, Schedule, StepState,
@@ -186,7 +187,9 @@ def _jsonable_parameters(material) -> dict[str, Any]:
             value = getattr(material, f.name)
             if f.name == "name":
                 continue
-            if callable(value):
+            if isinstance(value, ChiLaw):
+                value = value.name
+            elif callable(value):
                 value = _function_name(value)
             elif isinstance(value, tuple) and value and all(callable(v) for v in value):
                 value = [_function_name(v) for v in value]
