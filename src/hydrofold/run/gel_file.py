@@ -45,11 +45,14 @@ def gel_from_run_file(spec: str, field: str = "--gel") -> PNIPAMGel:
 
 def _config(file: Path):
     """The run file, validated; a file of ``[materials]`` (and ``[units]``) tables only gets a
-    stand-in ``[structure]`` so that the usual checks apply to its tables."""
+    stand-in ``[structure]`` (and ``[units]``) so that the usual checks apply to its tables."""
     try:
         data = tomllib.loads(file.read_text())
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return load_config(file)  # it reports the problem on one line
     if "structure" not in data and "mesh" not in data:
         data["structure"] = {"builder": "heart"}
+        # lengths and times only matter to a diffusivity with a unit, which a gel's swelling
+        # does not use: metres and seconds stand in when the file sets none
+        data.setdefault("units", {"length": "1 m", "time": "1 s"})
     return config_from_dict(data, source=str(file), base_dir=file.parent)
