@@ -15,7 +15,7 @@ from hydrofold.solvers import simulate
 from hydrofold.structures import BUILDERS
 
 NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box",
-         "swiss-roll"]
+         "swiss-roll", "heart-calibrated"]
 SWEEPS = ["sweep-hinge"]  # design sweeps (hydrofold sweep; tests/test_sweep.py runs them)
 DESIGNS = ["design-heart", "design-hinges", "design-field"]  # tests/test_design.py
 KINETIC = ["heart-kinetics", "sequential-folding"]  # tests/test_kinetics_run.py

@@ -36,6 +36,7 @@ Errors name the file and the row or key, on one line (:class:`~hydrofold.errors.
 from __future__ import annotations
 
 import re
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -45,17 +46,40 @@ from ..analysis.transient_fit import MEASURES, SAMPLES, TransientData
 from ..errors import ConfigError
 from ..units import QuantityError, UnitSystem, kelvin, parse_quantity
 
-__all__ = ["read_outline", "read_swelling", "read_table", "read_transient"]
+__all__ = ["bundled_data", "read_outline", "read_swelling", "read_table", "read_transient",
+           "resolve_data_file"]
+
+
+def bundled_data() -> dict[str, Path]:
+    """The bundled calibration files (package data ``hydrofold/examples/calibration``: the
+    made-up batch of ``docs/calibrate.md``) by name."""
+    folder = resources.files("hydrofold") / "examples" / "calibration"
+    if not folder.is_dir():
+        return {}
+    return {item.name: Path(str(item)) for item in folder.iterdir()
+            if item.name.endswith((".csv", ".toml"))}
+
+
+def resolve_data_file(name: str | Path) -> Path:
+    """``name`` if it is a file, else the bundled calibration file of that name."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    bundled = bundled_data()
+    if path.name in bundled and path.parent == Path("."):
+        return bundled[path.name]
+    return path  # the readers report it on one line
 
 _COLUMN = re.compile(r"^\s*(.*?)\s*(?:[\[(]\s*(.*?)\s*[\])])?\s*$")
 
 
 def read_table(path: str | Path) -> tuple[dict[str, str], list[tuple[str, str]], np.ndarray]:
     """(settings, columns as (name, bracket), rows ``(n, k)``) of a calibration CSV."""
-    path = Path(path)
+    path = resolve_data_file(path)
     where = str(path)
     if not path.is_file():
-        raise ConfigError(where, "no such file")
+        raise ConfigError(where, "no such file (nor a bundled calibration file; bundled: "
+                          + (", ".join(sorted(bundled_data())) or "-") + ")")
     try:
         lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as exc:
@@ -91,7 +115,7 @@ def read_table(path: str | Path) -> tuple[dict[str, str], list[tuple[str, str]],
 
 def _in(where: str, value: float, unit: str, kind: str, to: str) -> float:
     try:
-        q = parse_quantity(f"{value!r} {unit}", kind, where)
+        q = parse_quantity(f"{float(value)!r} {unit}", kind, where)
     except QuantityError as exc:
         raise ConfigError(where, exc.message) from None
     return float(q.to(to).magnitude)

@@ -82,9 +82,7 @@ def plot_swelling_fit(path: str | os.PathLike, fit, title: str = "",
     res.grid(alpha=0.3)
     ax.set_ylabel(_label(quantity, reference))
     ax.set_xlim(*t_range)
-    if quantity == "volume":
-        ax.set_yscale("log")
-    ax.grid(alpha=0.3, which="both")
+    ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     ax.tick_params(labelbottom=False)
     ax.set_title(title or f"free swelling: {fit.gel.chi.name} law, rms misfit "
