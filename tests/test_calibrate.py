@@ -46,24 +46,27 @@ def within_intervals(fit, true):
 # ------------------------------------------------------------------ free swelling
 def test_synthetic_cai_suo_batch_is_recovered_within_its_intervals():
     """A batch (nv, lambda0, a0 moved from Cai & Suo's), a heating curve of volume ratios to
-    dry with 2 % noise and a cooling curve of diameter ratios to the as-prepared state with
-    2 % noise, fitted from Cai & Suo's own numbers."""
-    true = {"nv": 0.02, "lambda0": 1.6, "a0": -12.85}
+    dry every 1 K and a cooling curve of diameter ratios to the as-prepared state every 2 K,
+    each with 2 % noise, fitted from Cai & Suo's own numbers: each within its interval, and nv
+    determined (a swelling curve determines the network's stiffness least: with every 2 K, or
+    nv = 0.02, its standard error is of the order of its value)."""
+    true = {"nv": 0.05, "lambda0": 1.6, "a0": -12.85}
     gel = PNIPAMGel.pnipam(**true)
-    rng = np.random.default_rng(7)
-    T = np.arange(278.0, 318.01, 2.0)
+    rng = np.random.default_rng(2)
+    T = np.arange(278.0, 318.01, 1.0)
     heating = SwellingData(T, curve(gel, T) ** 3 * (1 + 0.02 * rng.standard_normal(T.size)),
                            "volume", "dry", "heating", "heating")
-    Tc = np.arange(316.0, 279.9, -4.0)
+    Tc = np.arange(316.0, 279.9, -2.0)
     cooling = SwellingData(Tc, curve(gel, Tc, "cooling") / 1.6
                            * (1 + 0.02 * rng.standard_normal(Tc.size)),
                            "diameter", "as-prepared", "cooling", "cooling")
     fit = fit_free_swelling([heating, cooling], PNIPAMGel.pnipam(), list(true))
     within_intervals(fit, true)
     stats = fit.statistics
-    assert 0.01 < stats.residual_std < 0.03  # the noise: the heating curve's 2 % in volume
+    assert stats.warnings == ()
+    assert 0.01 < stats.residual_std < 0.03  # the noise
     se = dict(zip(stats.names, stats.standard_errors))
-    assert se["lambda0"] < 0.02 and se["a0"] < 0.02  # informative, not just wide
+    assert se["nv"] < 0.4 * true["nv"] and se["lambda0"] < 0.01 and se["a0"] < 0.01
     assert np.all(np.abs(stats.correlations) <= 1.0 + 1e-12)
     # the fitted state of the cooling curve is the collapsed branch where both exist
     assert fit.stretches[1][0] < 1.3

@@ -73,6 +73,21 @@ def test_heart_smoke():
     assert np.all(np.diff(rotations) > 0)  # rolls further on every cooling step
 
 
+def test_heart_calibrated_smoke_rolls_its_ends_one_over_the_other():
+    """The heart with the gel calibrated to the made-up batch (docs/calibrate.md): its ends
+    meet, and contact sends one over the other (at smoke size 249 / 297 deg; full size
+    248 / 301, benchmarks/examples.toml), where the default gel's ends stay apart."""
+    cfg = load_config(examples()["heart-calibrated"])
+    built = build_structure(cfg, smoke=True)
+    result = simulate(built.model, schedule(cfg, built))
+    assert result.outputs[-1].temperature == 284.0
+    final = measure(built, result.outputs[-1].displacement)
+    small, large = sorted(abs(a) for a in final["end_rotations_deg"])
+    assert small == pytest.approx(248.9, abs=3.0) and large == pytest.approx(296.6, abs=3.0)
+    assert final["symmetry_error_relative"] > 0.05  # not mirror symmetric: one end over
+    assert not final["intersecting"] and final["min_surface_distance"] > 0.0
+
+
 def test_heart_gravity_smoke_differs_from_the_heart():
     _, out = run("heart_gravity")
     final = out[284.0]
