@@ -60,8 +60,9 @@ from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Num
                      Positive, Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean,
                      listing, unit_system)
 
-__all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "config_from_dict", "config_hash",
-           "did_you_mean", "fingerprint", "listing", "load_config", "named_files"]
+__all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "check_user_chi",
+           "config_from_dict", "config_hash", "did_you_mean", "fingerprint", "listing",
+           "load_config", "named_files"]
 
 
 class StructureSection(_Section):
@@ -127,6 +128,16 @@ class GelSection(_Section):
     entropic_factor: bool | None = None
     density: Density | None = None
     diffusivity: Annotated[Positive, In("diffusivity")] | None = None  # L^2 per time unit
+    # the mixing law (docs/gel.md, "Chi laws"): Cai & Suo's a0 ... b1 above, the smooth step's
+    # four numbers, or a user's chi(T, phi, params) from a Python file
+    chi: Literal["cai-suo", "tanh", "user"] | None = None
+    chi_low: Real | None = None
+    chi_high: Real | None = None
+    transition_temperature: Annotated[Positive, In("temperature")] | None = None
+    transition_width: Annotated[Positive, In("temperature_difference")] | None = None
+    chi_module: str | None = None
+    chi_function: str | None = None
+    chi_params: dict[str, Real] | None = None
 
 
 class UserSection(_Section):
@@ -441,10 +452,12 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>",
             raise cfg.error("materials", "a [mesh] run needs a [materials.GROUP] table for "
                             "each physical group of cells")
     for region, mat in cfg.materials.items():
-        # the module is checked to exist here and executed when the structure is built
+        # a module is checked to exist here and executed when the structure is built
         if isinstance(mat, UserSection) and not (cfg.base_dir / mat.module).is_file():
             raise cfg.error(f"materials.{region}.module",
                             f"no such file: {str(cfg.base_dir / mat.module)!r}")
+        if isinstance(mat, GelSection) and mat.chi == "user":
+            check_user_chi(cfg, region, mat)
     return cfg
 
 
@@ -495,3 +508,16 @@ def _simple_kind(param: inspect.Parameter) -> str | None:
         if type(default).__name__ == name:
             return name
     return None
+
+
+def check_user_chi(cfg: RunConfig, region: str, mat: GelSection) -> None:
+    """A gel table with ``chi = "user"`` names its module and function, and the module
+    exists; it is executed when the structure is built (:func:`hydrofold.run.gel_law.
+    load_user_chi`), never by a command that only reads the file."""
+    field = f"materials.{region}"
+    for key in ("chi_module", "chi_function"):
+        if getattr(mat, key) is None:
+            raise cfg.error(f"{field}.{key}", "required with chi = 'user'")
+    file = Path(cfg.base_dir) / mat.chi_module
+    if not file.is_file():
+        raise cfg.error(f"{field}.chi_module", f"no such file: {str(file)!r}")

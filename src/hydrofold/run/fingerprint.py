@@ -65,6 +65,8 @@ def named_files(cfg) -> dict[str, Path]:
     for region, mat in cfg.materials.items():
         if getattr(mat, "type", None) == "user":
             out[f"materials.{region}.module"] = base / mat.module
+        if getattr(mat, "chi", None) == "user" and getattr(mat, "chi_module", None):
+            out[f"materials.{region}.chi_module"] = base / mat.chi_module
     objective = (cfg.design or {}).get("objective") if isinstance(cfg.design, dict) else None
     for i, term in enumerate(objective if isinstance(objective, list) else []):
         target = term.get("target") if isinstance(term, dict) else None

@@ -29,7 +29,8 @@ from ...solvers import TimeSchedule, simulate
 from ...structures import BUILDERS, Structure
 from ..build import build_structure, linear_solver, newton_options, schedule
 from ..bundled import resolve_run_file
-from ..config import RunConfig, RunFileError, StructureSection, load_config
+from ..config import (RunConfig, RunFileError, StructureSection, load_config)
+from ..gel_law import gel_table
 from .config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm, NodesTerm,
                      TipPositionTerm, TipRotationTerm, TotalVariationTerm)
 
@@ -237,14 +238,7 @@ def _material_table(material) -> dict[str, Any]:
         return {"type": "neo-hookean", "E": E.tolist() if E.ndim else float(E),
                 "nu": float(material.nu), "density": float(material.density)}
     if isinstance(material, PNIPAMGel):
-        out: dict[str, Any] = {"type": "gel"}
-        for key in ("nv", "lambda0", "a0", "b0", "a1", "b1", "reference_temperature",
-                    "density"):
-            out[key] = float(getattr(material, key))
-        out["entropic_factor"] = bool(material.entropic_factor)
-        if material.mu is not None:
-            out["mu"] = float(material.mu)
-        return out
+        return gel_table(material)
     raise ConfigError("design", f"cannot write a {type(material).__name__} as a run-file "
                       "table")
 
