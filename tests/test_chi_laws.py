@@ -278,8 +278,8 @@ def test_adjoint_gradient_of_tanh_parameters():
         schedule=Schedule("temperature", 300.0, 305.0, outputs=()),
         linear_solver="superlu")
     out = problem.check_gradient(directions=10)
-    assert out["gradient_norm"] > 0.0
-    assert out["max_relative_error"] <= 1e-6, out
+    assert out.gradient_norm > 0.0
+    assert out.passed and out.max_relative_error <= 1e-6, out
 
 
 # ------------------------------------------------------------------ run files
@@ -325,7 +325,8 @@ def test_run_file_chooses_the_law_and_writes_it_back(tmp_path):
     ({"chi": "flory"}, "materials.gel.chi: input should be 'cai-suo', 'tanh' or 'user'"),
     ({"chi": "user"}, "materials.gel.chi_module: required with chi = 'user'"),
     ({"chi": "user", "chi_module": "my_chi.py", "chi_function": "chai"},
-     "materials.gel.chi_function: .* has no function 'chai'; functions: chi"),
+     "materials.gel.chi_function: .* has no function 'chai' \\(did you mean 'chi'\\?\\); "
+     "functions: chi"),
     ({"chi": "user", "chi_module": "my_chi.py", "chi_function": "chi", "chi_params": {}},
      r"materials.gel.chi_function: chi\(T=300, phi=0.2, params\) failed: KeyError"),
 ])
@@ -336,6 +337,29 @@ def test_run_file_law_errors_name_the_key(tmp_path, table, message):
                                 "materials": {"gel": {"type": "gel", **table}}},
                                base_dir=tmp_path)
         build_structure(cfg, smoke=True)
+
+
+def test_a_user_law_runs_when_built_once_per_process_and_is_fingerprinted(tmp_path):
+    """Reading the run file does not execute the chi module (a resume check, plot); the first
+    build does, a second build takes the loaded module; its content is in the fingerprint."""
+    from hydrofold.run.fingerprint import fingerprint, named_files
+
+    marker = tmp_path / "ran.txt"
+    (tmp_path / "my_chi.py").write_text(
+        f"open({str(marker)!r}, 'a').write('x')\n" + USER_CHI)
+    data = {"structure": {"builder": "heart"},
+            "materials": {"gel": {"type": "gel", "chi": "user", "chi_module": "my_chi.py",
+                                  "chi_function": "chi",
+                                  "chi_params": {"c0": -0.2, "c1": 0.002, "c2": 0.5}}}}
+    cfg = config_from_dict(data, base_dir=tmp_path)
+    assert not marker.exists()
+    assert named_files(cfg)["materials.gel.chi_module"] == tmp_path / "my_chi.py"
+    before = fingerprint(cfg)
+    build_structure(cfg, smoke=True)
+    build_structure(config_from_dict(data, base_dir=tmp_path), smoke=True)
+    assert marker.read_text() == "x"
+    (tmp_path / "my_chi.py").write_text((tmp_path / "my_chi.py").read_text() + "\n# edited\n")
+    assert fingerprint(cfg) != before
 
 
 # ------------------------------------------------------------------ hydrofold swell
