@@ -260,7 +260,7 @@ def test_ctrl_c_in_a_sweep_exits_130_and_a_rerun_goes_on(tmp_path, capsys, monke
     ran = []
 
     def here(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
-             scheduler, workers, stop_after=None):
+             scheduler, workers, dashboard=None, stop_after=None):
         for case, overrides in pending:
             if ran and stop_after is not None and len(ran) >= stop_after:
                 raise KeyboardInterrupt
