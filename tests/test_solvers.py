@@ -159,14 +159,14 @@ def test_pardiso_uses_a_nested_dissection_ordering():
 
     from hydrofold.solvers.linear import PardisoSolver, pardiso_available
     if not pardiso_available():
-        pytest.skip("pypardiso is not installed")
+        pytest.skip("MKL is not installed")
     solver = PardisoSolver()
     A = sp.random(300, 300, 0.03, random_state=1)
     A = sp.csr_matrix(A @ A.T + 5 * sp.identity(300))
     solver.solve(sp.triu(A, format="csr"), np.ones(300))
     # MKL writes back the ordering it used: 2 = METIS, 3 = parallel METIS (0 would be AMD,
     # 2-3x slower factorizations of 3D meshes)
-    assert solver._ps.iparm[1] in (2, 3)
+    assert solver.factorization.ordering in (2, 3)
 
 
 def test_tangent_at_the_same_state_is_reused():

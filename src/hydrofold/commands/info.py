@@ -2,9 +2,9 @@
 available and, with ``--devices``, the JAX backend and devices.
 
 Without ``--devices`` nothing heavy is imported: the versions come from the installed packages'
-metadata and PARDISO's availability from whether pypardiso is installed, so the answer takes a
-fraction of a second. ``--devices`` imports JAX (and pypardiso, which loads MKL) to ask them
-(a few seconds).
+metadata and PARDISO's availability from whether the mkl package is installed, so the answer
+takes a fraction of a second. ``--devices`` imports JAX (and loads MKL) to ask them (a few
+seconds).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sys
 from importlib.metadata import PackageNotFoundError, version
 
 from .. import __version__
-from .. import solvers  # a lazy package: pypardiso is imported by --devices only
+from .. import solvers  # a lazy package: MKL is loaded by --devices only
 from . import COMMANDS
 
 
@@ -32,7 +32,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                                           "few seconds).")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--devices", action="store_true",
-                   help="import JAX and pypardiso: the JAX backend and devices, float64, and "
+                   help="import JAX and load MKL: the JAX backend and devices, float64, and "
                         "whether PARDISO loads (a few seconds)")
     p.set_defaults(func=run)
     return p
@@ -46,14 +46,13 @@ def _version(module: str) -> str | None:
 
 
 def collect(devices: bool = False) -> dict:
-    """The facts printed by ``hydrofold info``; ``devices``: ask JAX and pypardiso
-    themselves (the JAX entries are None otherwise, and PARDISO counts as available when
-    pypardiso is installed)."""
+    """The facts printed by ``hydrofold info``; ``devices``: ask JAX and MKL themselves
+    (the JAX entries are None otherwise, and PARDISO counts as available when the mkl
+    package is installed)."""
     facts = {"hydrofold": __version__, "python": platform.python_version(),
              "platform": platform.platform(), "jax": _version("jax"),
              "jax_backend": None, "jax_devices": None, "jax_x64": None,
-             "linear_solver_auto": "pardiso" if importlib.util.find_spec("pypardiso")
-             else "superlu",
+             "linear_solver_auto": "pardiso" if _version("mkl") else "superlu",
              "numba": _version("numba"), "numpy": _version("numpy"), "scipy": _version("scipy"),
              "meshio": _version("meshio"), "ipctk": _version("ipctk"),
              "pyvista": importlib.util.find_spec("pyvista") is not None,

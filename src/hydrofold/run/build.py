@@ -212,9 +212,9 @@ def newton_options(cfg: RunConfig) -> NewtonOptions:
 
 def linear_solver(cfg: RunConfig) -> str:
     """The linear solver name of ``[solver]`` (``auto``, ``pardiso``, ``superlu``, ``amg``);
-    ``pardiso`` needs pypardiso installed."""
+    ``pardiso`` needs MKL (the mkl package) installed."""
     name = cfg.solver.linear_solver
     if name == "pardiso" and not pardiso_available():
-        raise cfg.error("solver.linear_solver", "'pardiso' needs pypardiso (x86-64 only), "
-                        "which is not installed; allowed here: 'auto', 'superlu', 'amg'")
+        raise cfg.error("solver.linear_solver", "'pardiso' needs MKL (the mkl package, x86-64 "
+                        "only), which is not installed; allowed here: 'auto', 'superlu', 'amg'")
     return name

@@ -1,6 +1,6 @@
-"""Energy terms summed into the total potential, linear solvers, Newton with energy line
-search, continuation with an explicit state; swelling kinetics in time (``kinetics``,
-``timeline``, ``saddle``)."""
+"""Energy terms summed into the total potential, factorizations (``factor``) and linear
+solvers, Newton with energy line search, continuation with an explicit state; swelling
+kinetics in time (``kinetics``, ``timeline``, ``saddle``)."""
 
 from .._lazy import attach
 
@@ -10,6 +10,7 @@ __getattr__, __dir__, __all__ = attach(__name__, {
                 "StepRecord", "continuation"],
     "driver": ["Schedule", "SimulationResult", "Solver", "StepState", "simulate",
                 "solve_static"],
+    "factor": ["FactorizationError", "SymmetricFactorization"],
     "linear": ["SOLVERS", "NotPositiveDefinite", "make_linear_solver", "pardiso_available"],
     "newton": ["NewtonOptions", "NewtonResult", "newton"],
     "potential": ["EnergyTerm", "TotalPotential", "build_potential"],

@@ -36,14 +36,13 @@ from functools import singledispatch
 from typing import Mapping, Sequence
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..assembly import ElasticEnergy, ExternalForce, GravityPotential
 from ..assembly.sensitivity import ResidualSensitivity
 from ..contact import ContactTerm
 from ..errors import ConfigError
 from ..model import LoadState
+from .factor import SymmetricFactorization
 from .linear import NotPositiveDefinite, make_linear_solver
 from .potential import TotalPotential
 
@@ -87,12 +86,6 @@ class AdjointStats:
         return self.tangent_s + self.solve_s + self.sensitivity_s
 
 
-def _full_matrix(K: sp.csr_matrix, storage: str) -> sp.csc_matrix:
-    if storage != "upper":
-        return sp.csc_matrix(K)
-    return sp.csc_matrix(K + K.T - sp.diags(K.diagonal()))
-
-
 class Adjoint:
     """Adjoint solves and residual sensitivities of one :class:`TotalPotential`.
 
@@ -124,7 +117,8 @@ class Adjoint:
             self.stats.indefinite += 1
             log.warning("the exact tangent at %s is not positive definite (an unstable "
                         "state); the adjoint uses an LU factorization", state.load)
-            lam_free = spla.splu(_full_matrix(K, storage)).solve(rhs)
+            lam_free = SymmetricFactorization("indefinite", "superlu", inertia=False).factor(
+                K, storage).solve(rhs)
         t2 = time.perf_counter()
         self.stats.tangent_s += t1 - t0
         self.stats.solve_s += t2 - t1

@@ -3,12 +3,14 @@
 =========  =============================================================  ==========
 name       method                                                         storage
 =========  =============================================================  ==========
-pardiso    MKL PARDISO via pypardiso, SPD Cholesky (mtype=2)              upper
+pardiso    MKL PARDISO, SPD Cholesky (mtype=2)                            upper
 superlu    scipy SuperLU (always available; slow beyond ~50k 3D dofs)     full
 amg        pyamg smoothed aggregation (rigid-body modes) + CG             full
 =========  =============================================================  ==========
 
-``"auto"`` picks pardiso where pypardiso imports (x86-64), else superlu. Every solver raises
+The two direct solvers factorize through :mod:`hydrofold.solvers.factor` (which loads MKL
+from the ``mkl`` package). ``"auto"`` picks pardiso where MKL loads (x86-64), else superlu.
+Every solver raises
 :class:`NotPositiveDefinite` when the matrix is detected to be indefinite, so that Newton can
 fall back to a projected tangent.
 
@@ -30,18 +32,15 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import ConfigError
+from .factor import (NotPositiveDefinite, SymmetricFactorization, pardiso_available,
+                     symmetric_matvec)
 
 log = logging.getLogger(__name__)
 
 SOLVERS = ("auto", "pardiso", "superlu", "amg")
 METHODS = ("auto", "direct", "krylov")
-
-
-class NotPositiveDefinite(RuntimeError):
-    """The matrix is not positive definite (a Cholesky factorization failed)."""
 
 
 @dataclass
@@ -104,15 +103,6 @@ class Factorization:
         return self._precondition(b)
 
 
-def pardiso_available() -> bool:
-    """Whether pypardiso (MKL PARDISO; x86-64 only) can be loaded here."""
-    try:
-        import pypardiso  # noqa: F401, PLC0415 (optional: absent on other platforms)
-    except Exception:  # noqa: BLE001  (MKL load errors are not ImportError)
-        return False
-    return True
-
-
 class _FactorizingSolver:
     """What the direct solvers share: a solve is a new factorization and one back
     substitution (``factorize`` is each solver's own)."""
@@ -128,103 +118,61 @@ class _FactorizingSolver:
         return x
 
 
-class PardisoSolver(_FactorizingSolver):
-    """MKL PARDISO Cholesky of a symmetric positive definite matrix (upper triangle CSR).
-
-    One PARDISO handle is kept for the solver's lifetime (creating one locates the MKL library,
-    which costs most of a second); the symbolic analysis (METIS ordering) is redone only when
-    the sparsity pattern changes, otherwise only the numerical factorization (phase 22)."""
-
-    name = "pardiso"
-    storage = "upper"
-
-    def __init__(self):
-        import pypardiso  # noqa: PLC0415 (optional: absent on other platforms)
-
-        self._errors = pypardiso.pardiso_wrapper.PyPardisoError
-        self._ps = pypardiso.PyPardisoSolver(mtype=2)
-        # iparm(1) = 0 keeps MKL's defaults, nested-dissection (METIS) ordering among them
-        # (pypardiso's set_iparm(1, 2) would mean "user values" and leave iparm(2) = 0: AMD,
-        # a worse ordering: 2-3x slower factorizations of 3D meshes)
-        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
-        self._generation = 0
-        self.last: Factorization | None = None
-        self.stats = SolveStats()
-
-    def _same_pattern(self, K) -> bool:
-        if self._pattern is None:
-            return False
-        indptr, indices = self._pattern
-        return (indptr.shape == K.indptr.shape and indices.shape == K.indices.shape
-                and np.array_equal(indptr, K.indptr) and np.array_equal(indices, K.indices))
-
-    def factorize(self, K: sp.csr_matrix) -> Factorization:
-        """Factorize the upper-triangle CSR ``K`` (phase 12, or 22 on the pattern before)."""
-        ps = self._ps
-        K = sp.csr_matrix(K)
-        K.sort_indices()
-        ps._check_A(K)
-        t0 = time.perf_counter()
-        self._generation += 1  # the handle's factor is overwritten, whatever the outcome
-        try:
-            ps.set_phase(22 if self._same_pattern(K) else 12)
-            ps._call_pardiso(K, np.zeros(K.shape[0]))
-        except self._errors as exc:
-            self._pattern = None
-            self.last = None
-            ps.free_memory(everything=True)
-            if "-4" in str(exc) or "zero pivot" in str(exc).lower():
-                raise NotPositiveDefinite(str(exc)) from None
-            raise
-        self._pattern = (K.indptr.copy(), K.indices.copy())
-        self.stats.factorizations += 1
-        self.stats.factorization_s.append(time.perf_counter() - t0)
-
-        def back_substitute(b):
-            ps.set_phase(33)
-            x = ps._call_pardiso(K, ps._check_b(K, np.asarray(b, dtype=float)))
-            if not np.all(np.isfinite(x)):
-                raise NotPositiveDefinite("PARDISO returned a non-finite solution")
-            return x
-
-        self.last = Factorization(self, K, back_substitute)
-        return self.last
-
-    def __del__(self):
-        try:
-            self._ps.free_memory(everything=True)
-        except Exception:  # noqa: BLE001  (interpreter shutdown)
-            pass
-
-
-class SuperLUSolver(_FactorizingSolver):
-    """scipy's SuperLU on the full matrix, in symmetric mode (symmetric ordering, diagonal
-    pivots), so that the signs of the pivots give the inertia: a non-positive pivot means the
-    matrix is not positive definite."""
+class _DirectSolver(_FactorizingSolver):
+    """A Cholesky factorization of :mod:`hydrofold.solvers.factor` (``kind="spd"``): an
+    indefinite matrix raises :class:`NotPositiveDefinite`. ``factorization``: the
+    :class:`~hydrofold.solvers.factor.SymmetricFactorization` that made the last one."""
 
     name = "superlu"
-    storage = "full"
 
     def __init__(self):
         self.stats = SolveStats()
         self.last: Factorization | None = None
-        self._generation = 0  # each factorization is its own object: never stale
+        self._generation = 0
+        self.factorization = SymmetricFactorization("spd", self.name)
+        self.storage = self.factorization.storage
+
+    def _handle(self) -> SymmetricFactorization:
+        return self.factorization
 
     def factorize(self, K: sp.csr_matrix) -> Factorization:
+        """Factorize ``K`` (in ``storage``)."""
+        fac = self._handle()
         t0 = time.perf_counter()
         self.last = None
-        try:
-            lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options={"SymmetricMode": True})
-        except RuntimeError as exc:  # exactly singular
-            raise NotPositiveDefinite(str(exc)) from None
-        pivots = lu.U.diagonal()
-        if np.any(pivots <= 0.0) or not np.all(np.isfinite(pivots)):
-            raise NotPositiveDefinite(f"{int(np.sum(pivots <= 0))} non-positive pivots")
+        fac.factor(K)
         self.stats.factorizations += 1
         self.stats.factorization_s.append(time.perf_counter() - t0)
-        self.last = Factorization(self, sp.csr_matrix(K), lu.solve)
+        self.last = Factorization(self, fac.matrix, fac.solve)
         return self.last
+
+
+class PardisoSolver(_DirectSolver):
+    """MKL PARDISO Cholesky of a symmetric positive definite matrix (upper triangle CSR).
+
+    One PARDISO handle is kept for the solver's lifetime; the symbolic analysis (METIS
+    ordering) is redone only when the sparsity pattern changes, otherwise only the numerical
+    factorization (phase 22). The handle holds one factor: an older :class:`Factorization`
+    is then ``stale``."""
+
+    name = "pardiso"
+
+    def factorize(self, K: sp.csr_matrix) -> Factorization:
+        self._generation += 1  # the handle's factor is overwritten, whatever the outcome
+        return super().factorize(K)
+
+
+class SuperLUSolver(_DirectSolver):
+    """scipy's SuperLU on the full matrix, in symmetric mode (symmetric ordering, diagonal
+    pivots), so that the signs of the pivots give the inertia: a non-positive pivot means the
+    matrix is not positive definite. Each factorization is an object of its own (never
+    stale)."""
+
+    name = "superlu"
+
+    def _handle(self) -> SymmetricFactorization:
+        self.factorization = SymmetricFactorization("spd", "superlu")
+        return self.factorization
 
 
 class AMGSolver(_FactorizingSolver):
@@ -308,14 +256,6 @@ def rigid_body_modes_2d(X: np.ndarray) -> np.ndarray:
     B[:, 1, 1] = 1.0
     B[:, 0, 2], B[:, 1, 2] = -Xc[:, 1], Xc[:, 0]
     return B.reshape(n * 2, 3)
-
-
-def symmetric_matvec(K: sp.csr_matrix, storage: str) -> Callable[[np.ndarray], np.ndarray]:
-    """x -> K x of the symmetric matrix stored as ``K`` (``"upper"``: its upper triangle)."""
-    if storage != "upper":
-        return lambda x: K @ x
-    diagonal = K.diagonal()
-    return lambda x: K @ x + K.T @ x - diagonal * x
 
 
 def preconditioned_cg(matvec: Callable, b: np.ndarray, precondition: Callable, rtol: float,
@@ -432,8 +372,8 @@ def make_linear_solver(name="auto", coordinates=None, free_dofs=None, dim: int =
         name = "pardiso" if pardiso_available() else "superlu"
     if name == "pardiso":
         if not pardiso_available():
-            raise ConfigError("solver.linear_solver", "pardiso needs pypardiso (x86-64 only); "
-                              "use 'superlu' or 'amg'")
+            raise ConfigError("solver.linear_solver", "pardiso needs MKL (the mkl package, x86-64 "
+                              "only); use 'superlu' or 'amg'")
         solver = PardisoSolver()
     elif name == "superlu":
         solver = SuperLUSolver()

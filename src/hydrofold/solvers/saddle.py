@@ -23,17 +23,16 @@ system instead (the exact Newton direction descends it).
 from __future__ import annotations
 
 import logging
-import os
 import time
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import ConvergenceError
-from .linear import SolveStats, pardiso_available
+from .factor import SymmetricFactorization
+from .linear import SolveStats
 from .newton import NewtonOptions, NewtonResult
 
 log = logging.getLogger(__name__)
@@ -43,8 +42,8 @@ __all__ = ["SaddleFunctions", "SymmetricIndefiniteSolver", "saddle_newton"]
 
 class SymmetricIndefiniteSolver:
     """Direct solves of a symmetric indefinite matrix: MKL PARDISO's Bunch-Kaufman
-    factorization (``mtype=-2``, the upper triangle) via pypardiso where it loads, else
-    scipy's SuperLU on the full matrix.
+    factorization (``mtype=-2``, the upper triangle) where MKL loads, else scipy's SuperLU
+    on the full matrix (:mod:`hydrofold.solvers.factor`).
 
     ``name``: ``"auto"`` or ``"pardiso"`` (PARDISO where it loads), ``"superlu"``; the SPD-only
     ``"amg"`` (CG) cannot solve a saddle point and falls back to SuperLU.
@@ -55,85 +54,33 @@ class SymmetricIndefiniteSolver:
     pivot)."""
 
     def __init__(self, name: str = "auto"):
-        self.name = "pardiso" if name in ("auto", "pardiso") and pardiso_available() else \
-            "superlu"
         if name == "amg":
             log.warning("the saddle point of swelling kinetics is indefinite: AMG-CG does not "
                         "apply; using SuperLU")
-        self.storage = "upper" if self.name == "pardiso" else "full"
-        self.inertia: tuple[int, int] | None = None
+        # SuperLU's threshold pivoting (inertia=False): its inertia is not read here
+        self._factor = SymmetricFactorization(
+            "indefinite", "pardiso" if name in ("auto", "pardiso") else "superlu",
+            inertia=False)
+        self.name = self._factor.name
+        self.storage = self._factor.storage
         self.stats = SolveStats()
-        self._pattern = None
-        if self.name == "pardiso":
-            import pypardiso  # noqa: PLC0415 (optional: absent on other platforms)
 
-            self._ps = pypardiso.PyPardisoSolver(mtype=-2)
-            self._errors = pypardiso.pardiso_wrapper.PyPardisoError
-            # pypardiso searches sys.prefix for MKL at every new handle unless its documented
-            # PYPARDISO_MKL_RT names the library (measured: 1 s per handle here, two per
-            # kinetic run): name the one it found, the same library for every later handle
-            os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
-
-    def _full(self, K: sp.csr_matrix) -> sp.csr_matrix:
-        if self.storage == "full":
-            return K
-        return sp.csr_matrix(K + sp.triu(K, 1).T)
+    @property
+    def inertia(self) -> tuple[int, int] | None:
+        return self._factor.inertia if self.name == "pardiso" else None
 
     def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
-        if self.name == "pardiso":
-            x = self._pardiso(K, b)
-        else:
-            x = spla.splu(sp.csc_matrix(K)).solve(b)
-        full = None
+        fac = self._factor.factor(K)
         # PARDISO perturbs tiny pivots of an (almost) singular matrix and reports how many;
         # SuperLU pivots: check those solves, and PARDISO's only when it perturbed a pivot
-        check = self.name != "pardiso" or int(self._ps.iparm[13]) > 0
-        for _ in range(3 if check else 0):
-            if not np.all(np.isfinite(x)):
-                break
-            full = self._full(K) if full is None else full
-            r = b - full @ x
-            if np.linalg.norm(r) <= 1e-8 * max(np.linalg.norm(b), 1e-300):
-                break
-            x = x + (self._pardiso(K, r, refactor=False) if self.name == "pardiso"
-                     else spla.splu(sp.csc_matrix(K)).solve(r))
-        self.stats.factorizations += 1
-        self.stats.solve_s.append(time.perf_counter() - t0)
-        if not np.all(np.isfinite(x)):
-            raise ConvergenceError("the linear solve of the saddle-point system gave a "
-                                   "non-finite solution (singular matrix)")
+        check = self.name != "pardiso" or fac.perturbed_pivots > 0
+        try:
+            x = fac.solve(b, rtol=1e-8, refinements=3 if check else 0)
+        finally:
+            self.stats.factorizations += 1
+            self.stats.solve_s.append(time.perf_counter() - t0)
         return x
-
-    def _pardiso(self, K, b, refactor: bool = True) -> np.ndarray:
-        ps = self._ps
-        K = sp.csr_matrix(K)
-        K.sort_indices()
-        ps._check_A(K)
-        rhs = ps._check_b(K, np.asarray(b, dtype=float))
-        if refactor:
-            same = (self._pattern is not None and self._pattern[0].shape == K.indptr.shape
-                    and self._pattern[1].shape == K.indices.shape
-                    and np.array_equal(self._pattern[0], K.indptr)
-                    and np.array_equal(self._pattern[1], K.indices))
-            try:
-                ps.set_phase(22 if same else 12)
-                ps._call_pardiso(K, np.zeros_like(rhs))
-            except self._errors as exc:
-                self._pattern = None
-                ps.free_memory(everything=True)
-                raise ConvergenceError(f"PARDISO failed to factorize: {exc}") from None
-            self._pattern = (K.indptr.copy(), K.indices.copy())
-            self.inertia = (int(ps.iparm[21]), int(ps.iparm[22]))
-        ps.set_phase(33)
-        return ps._call_pardiso(K, rhs)
-
-    def __del__(self):
-        if self.name == "pardiso":
-            try:
-                self._ps.free_memory(everything=True)
-            except Exception:  # noqa: BLE001  (interpreter shutdown)
-                pass
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,10 @@ limit point or a bifurcation the tangent is indefinite, which the SPD solvers of
 :mod:`hydrofold.solvers.linear` refuse):
 
 - :class:`IndefiniteFactorization`: PARDISO's Bunch-Kaufman factorization (``mtype=-2``, as the
-  kinetics saddle solver in :mod:`hydrofold.solvers.saddle` uses it) where pypardiso loads,
-  else scipy's SuperLU in symmetric mode (diagonal pivots, so that the signs of the pivots are
-  the signs of an LDL^T factorization). Both give the *inertia*: the number of negative
+  kinetics saddle solver in :mod:`hydrofold.solvers.saddle` uses it, both through
+  :mod:`hydrofold.solvers.factor`) where MKL loads, else scipy's SuperLU in symmetric mode
+  (diagonal pivots, so that the signs of the pivots are the signs of an LDL^T
+  factorization). Both give the *inertia*: the number of negative
   eigenvalues (Sylvester's law of inertia). One factorization serves several solves (the two
   right-hand sides of a bordered arc-length step, the Lanczos iterations).
 - :func:`analyse`: the few eigenvalues nearest zero by shift-invert Lanczos (``scipy eigsh``
@@ -21,7 +22,6 @@ limit point or a bifurcation the tangent is indefinite, which the SPD solvers of
 from __future__ import annotations
 
 import logging
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,8 +29,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..errors import ConvergenceError
-from .linear import pardiso_available
+from .factor import SymmetricFactorization, backend_for, full_symmetric
 
 log = logging.getLogger(__name__)
 
@@ -41,114 +40,26 @@ __all__ = ["IndefiniteFactorization", "Stability", "analyse"]
 SMALL = 2000
 
 
-class IndefiniteFactorization:
-    """Factorize a symmetric (possibly indefinite) sparse matrix once, solve many times.
+class IndefiniteFactorization(SymmetricFactorization):
+    """Factorize a symmetric (possibly indefinite) sparse matrix once, solve many times
+    (:class:`~hydrofold.solvers.factor.SymmetricFactorization` of kind "indefinite").
 
-    ``name``: "auto" (PARDISO ``mtype=-2`` where it loads and the matrix has at least
-    :data:`SMALL` rows, else SuperLU), "pardiso" or "superlu". ``storage`` is what
-    :meth:`factor` expects ("upper" for PARDISO, "full" for SuperLU): pass it to
+    ``name``: "auto" (PARDISO where it loads and the matrix has at least :data:`SMALL` rows,
+    else SuperLU), "pardiso" or "superlu". ``storage`` is what :meth:`factor` expects
+    ("upper" for PARDISO, "full" for SuperLU): pass it to
     ``TotalPotential.gradient_and_tangent``.
 
     After :meth:`factor`, ``negative`` is the number of negative eigenvalues (None when the
-    factorization cannot tell: SuperLU fell back to off-diagonal pivoting)."""
+    factorization cannot tell: SuperLU fell back to off-diagonal pivoting); a singular matrix
+    raises :class:`~hydrofold.solvers.factor.FactorizationError` (a ConvergenceError)."""
 
     def __init__(self, n: int, name: str = "auto"):
-        use_pardiso = (name == "pardiso" or (name == "auto" and n >= SMALL)) \
-            and pardiso_available()
-        self.name = "pardiso" if use_pardiso else "superlu"
-        self.storage = "upper" if use_pardiso else "full"
-        self.negative: int | None = None
-        self.factorizations = 0
-        self._lu = None
-        self._K = None
-        self._pattern = None
-        if use_pardiso:
-            import pypardiso  # noqa: PLC0415 (optional: absent on other platforms)
-
-            self._ps = pypardiso.PyPardisoSolver(mtype=-2)
-            self._errors = pypardiso.pardiso_wrapper.PyPardisoError
-            # one MKL lookup for every handle (solvers/saddle.py measured 1 s per handle)
-            os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
-
-    def factor(self, K: sp.spmatrix) -> IndefiniteFactorization:
-        """Factorize ``K`` (CSR in ``storage``); raises ConvergenceError when it is singular."""
-        K = sp.csr_matrix(K)
-        K.sort_indices()
-        self._K = K
-        self.factorizations += 1
-        if self.name == "pardiso":
-            ps = self._ps
-            same = (self._pattern is not None and self._pattern[0].shape == K.indptr.shape
-                    and self._pattern[1].shape == K.indices.shape
-                    and np.array_equal(self._pattern[0], K.indptr)
-                    and np.array_equal(self._pattern[1], K.indices))
-            ps._check_A(K)
-            try:
-                ps.set_phase(22 if same else 12)
-                ps._call_pardiso(K, np.zeros(K.shape[0]))
-            except self._errors as exc:
-                self._pattern = None
-                ps.free_memory(everything=True)
-                raise ConvergenceError(f"PARDISO failed to factorize the tangent: {exc}") \
-                    from None
-            self._pattern = (K.indptr.copy(), K.indices.copy())
-            self.negative = int(ps.iparm[22])
-            return self
-        A = sp.csc_matrix(K)
-        try:
-            # symmetric mode with diagonal pivots: the pivots are those of an LDL^T
-            # factorization under a symmetric permutation, so their signs give the inertia
-            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options={"SymmetricMode": True})
-            pivots = lu.U.diagonal()
-            if not np.all(np.isfinite(pivots)) or np.any(pivots == 0.0):
-                raise RuntimeError("zero pivot")
-            self.negative = int(np.sum(pivots < 0.0))
-        except RuntimeError:
-            try:  # threshold pivoting: stable, but the pivots no longer tell the inertia
-                lu = spla.splu(A)
-            except RuntimeError as exc:
-                raise ConvergenceError(f"the tangent is singular: {exc}") from None
-            self.negative = None
-        self._lu = lu
-        return self
+        super().__init__("indefinite", backend_for(name, n, SMALL))
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """``K^-1 b`` with the last factorization (one or several right-hand sides as
         columns), refined once against ``K`` when the residual is above 1e-10 of ``b``."""
-        b = np.asarray(b, dtype=float)
-        x = self._solve(b)
-        r = b - self.matvec(x)
-        if np.linalg.norm(r) > 1e-10 * max(np.linalg.norm(b), 1e-300):
-            x = x + self._solve(r)
-        if not np.all(np.isfinite(x)):
-            raise ConvergenceError("the tangent is singular (non-finite solve)")
-        return x
-
-    def _solve(self, b):
-        if self.name == "pardiso":
-            ps = self._ps
-            ps.set_phase(33)
-            if b.ndim == 1:
-                return ps._call_pardiso(self._K, np.ascontiguousarray(b))
-            # one column at a time: the wrapper's multi-column layout is not documented
-            return np.column_stack([ps._call_pardiso(self._K, np.ascontiguousarray(col))
-                                    for col in b.T])
-        return self._lu.solve(b)
-
-    def matvec(self, x: np.ndarray) -> np.ndarray:
-        """``K x`` with the matrix last factorized (its full symmetric form)."""
-        K = self._K
-        if self.storage == "full":
-            return K @ x
-        return K @ x + sp.triu(K, 1).T @ x
-
-    def __del__(self):
-        if self.name == "pardiso":
-            try:
-                self._ps.free_memory(everything=True)
-            except Exception:  # noqa: BLE001  (interpreter shutdown)
-                pass
+        return super().solve(b, rtol=1e-10, refinements=1)
 
 
 @dataclass(frozen=True)
@@ -171,11 +82,6 @@ class Stability:
                 "negative_eigenvalues": self.negative}
 
 
-def _full(K: sp.spmatrix, storage: str) -> sp.csr_matrix:
-    K = sp.csr_matrix(K)
-    return K if storage == "full" else sp.csr_matrix(K + sp.triu(K, 1).T)
-
-
 def analyse(K: sp.spmatrix, storage: str = "full", k: int = 4, tol: float = 1e-9,
             factorization: IndefiniteFactorization | None = None,
             dense_below: int = 0) -> Stability:
@@ -188,7 +94,7 @@ def analyse(K: sp.spmatrix, storage: str = "full", k: int = 4, tol: float = 1e-9
     rows or fewer, the dense ``numpy.linalg.eigvalsh`` instead. ``factorization``: the
     factorization object to reuse (its handle; it is refactorized at the shift).
     """
-    A = _full(K, storage)
+    A = full_symmetric(K, storage)
     n = A.shape[0]
     scale = float(np.max(np.abs(A.diagonal()))) if n else 1.0
     scale = scale or 1.0
@@ -203,7 +109,7 @@ def analyse(K: sp.spmatrix, storage: str = "full", k: int = 4, tol: float = 1e-9
     sigma = -tol * scale
     fac = factorization or IndefiniteFactorization(n)
     shifted = A - sigma * sp.identity(n, format="csr")
-    fac.factor(shifted if fac.storage == "full" else sp.triu(shifted, format="csr"))
+    fac.factor(shifted, "full")
     negative_shifted = fac.negative  # eigenvalues below sigma
     op = spla.LinearOperator((n, n), matvec=fac.solve, dtype=float)
     w = spla.eigsh(A, k=k, sigma=sigma, which="LM", OPinv=op, return_eigenvectors=False,
