@@ -24,7 +24,8 @@ defaults are kept (``iparm(1) = 0``): nested dissection among them.
 SuperLU runs in symmetric mode (a symmetric ordering, diagonal pivots), so that its pivots are
 those of an LDL^T factorization and their signs give the inertia; a matrix for which diagonal
 pivots fail (a zero pivot) is factorized with threshold pivoting instead, whose pivots no longer
-tell the inertia (``inertia`` is then None). ``inertia=False`` asks for threshold pivoting
+tell the inertia (``inertia`` is then None, as where SuperLU took an off-diagonal pivot in
+symmetric mode). ``inertia=False`` asks for threshold pivoting
 straight away (a saddle point, whose inertia nobody reads from SuperLU).
 """
 
@@ -301,10 +302,15 @@ class SymmetricFactorization:
                 raise FactorizationError(f"the matrix is singular: {exc2}") from None
             return
         negative = int(np.sum(pivots < 0.0))
-        if self.kind == "spd" and negative:
-            raise NotPositiveDefinite(f"{negative} non-positive pivots")
+        # a zero diagonal entry met during elimination makes SuperLU take an off-diagonal pivot
+        # even in symmetric mode: the row permutation then differs from the column one, and
+        # the pivots are no longer those of an LDL^T factorization (their signs say nothing)
+        symmetric = np.array_equal(lu.perm_r, lu.perm_c)
+        if self.kind == "spd" and (negative or not symmetric):
+            raise NotPositiveDefinite(f"{negative} non-positive pivots" if negative else
+                                      "an off-diagonal pivot (a zero diagonal entry)")
         self._lu = lu
-        self.inertia = (n - negative, negative)
+        self.inertia = (n - negative, negative) if symmetric else None
 
     def solve(self, b: np.ndarray, rtol: float | None = None, refinements: int = 0
               ) -> np.ndarray:
