@@ -10,9 +10,8 @@ amg        pyamg smoothed aggregation (rigid-body modes) + CG             full
 
 The two direct solvers factorize through :mod:`hydrofold.solvers.factor` (which loads MKL
 from the ``mkl`` package). ``"auto"`` picks pardiso where MKL loads (x86-64), else superlu.
-Every solver raises
-:class:`NotPositiveDefinite` when the matrix is detected to be indefinite, so that Newton can
-fall back to a projected tangent.
+Every solver raises :class:`NotPositiveDefinite` when the matrix is detected to be
+indefinite, so that Newton can fall back to a projected tangent.
 
 Every solver also hands out its factorization (:meth:`factorize` returns a
 :class:`Factorization`, the last one is kept as ``last``) so that further right-hand sides cost
@@ -359,7 +358,7 @@ def make_linear_solver(name="auto", coordinates=None, free_dofs=None, dim: int =
     """A linear solver by name (see the module table), direct or wrapped in
     :class:`KrylovSolver` (``method``: "direct", "krylov", or "auto": Krylov from
     :data:`KRYLOV_FROM_UNKNOWNS` free unknowns on). A solver object made before is returned
-    as it is (reused: a new PARDISO handle locates MKL, 1-2 s)."""
+    as it is (reused: its PARDISO handle keeps the analysis of the last pattern)."""
     if not isinstance(name, str):
         return name
     if name not in SOLVERS:
