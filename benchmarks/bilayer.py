@@ -5,8 +5,8 @@ Problem (FIELD-NOTES, "Physics"): ``layered_beam`` of length 20, PNIPAM gel 0.5 
 passive neo-Hookean polymer 0.5 (E = 0.05, nu = 0.3), plane strain, quad9 80 x 4 (2,880 free
 unknowns), clamped at x = 0, no contact, cooled from 300 to 290 K (the strip rolls past a full
 turn: ~481 deg at the tip). Each variant runs the whole path from the converged reference at
-300 K with the same ``Solver`` (kernels compiled and MKL loaded by a warm-up path first), and
-prints: converged steps, Newton iterations (the Dirichlet predictor counts none here), their
+300 K with the same ``EquilibriumSolver`` (kernels compiled and MKL loaded by a warm-up path
+first), and prints: converged steps, Newton iterations (the Dirichlet predictor counts none here), their
 mean per step, cuts, factorizations and back substitutions of the linear solver, wall time
 (warm) and the tip rotation ``end_rotation_deg``.
 
@@ -43,7 +43,7 @@ import time
 import numpy as np
 
 from hydrofold.analysis.shapes import shape_measures
-from hydrofold.solvers import (ContinuationOptions, NewtonOptions, Schedule, Solver,
+from hydrofold.solvers import (ContinuationOptions, EquilibriumSolver, NewtonOptions, Schedule,
                                build_potential)
 from hydrofold.solvers.driver import simulate
 from hydrofold.structures import layered_beam
@@ -69,7 +69,7 @@ def run(potential, structure, variant: dict) -> dict:
     method = options.pop("linear_method", "auto")
     newton = NewtonOptions(linear_method=method)
     schedule = Schedule("temperature", 300.0, 290.0, steps=ContinuationOptions(**options))
-    solver = Solver(potential, newton, "auto")
+    solver = EquilibriumSolver(potential, newton, "auto")
     stats = solver.linear.stats
     t0 = time.perf_counter()
     result = simulate(potential, schedule, newton, solver.linear)

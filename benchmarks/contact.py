@@ -32,7 +32,7 @@ from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
 from hydrofold.mesh import Mesh, grid
 from hydrofold.model import Clamp, ContactOptions, Model
-from hydrofold.solvers import ContinuationOptions, Schedule, Solver, simulate
+from hydrofold.solvers import ContinuationOptions, EquilibriumSolver, Schedule, simulate
 
 
 def bilayer_strip(nx: int, ny: int, cell_type: str) -> Model:
@@ -72,7 +72,7 @@ def run(nx: int, ny: int, cell_type: str, stop: float, samples: int, repeat: int
     contact_iterates = [it for it in iterates if term.n_active(it[1]) > 0]
     picked = contact_iterates[-samples:]
     elastic = ElasticEnergy(model)  # the same model without the contact term
-    solver = Solver(TotalPotential(elastic), linear_solver="superlu")
+    solver = EquilibriumSolver(TotalPotential(elastic), linear_solver="superlu")
     free = elastic.free_dofs
     rows = {"elastic assembly": [], "collisions build": [], "barrier value+grad+hess": [],
             "CCD step": [], "linear solve": []}

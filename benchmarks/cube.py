@@ -11,8 +11,8 @@ The same Newton for both codes (written here around each code's own assembly cal
 - every step starts from the last equilibrium with the linearised response to the increment
   of the prescribed values (the Dirichlet predictor): K_ff dx = -(r_f + K_fp du_p). FElupe
   does this in ``felupe.solve.solve`` with ``ext0``; hydrofold in
-  ``Solver.dirichlet_predictor`` (here with ``TotalPotential.tangent_action`` for K_fp du_p, reusing
-  the residual and tangent of the last equilibrium, as FElupe does);
+  ``EquilibriumSolver.dirichlet_predictor`` (here with ``TotalPotential.tangent_action`` for
+  K_fp du_p, reusing the residual and tangent of the last equilibrium, as FElupe does);
 - then full Newton steps until ||r_f|| <= 1e-8 ||r_f at the first residual evaluation after
   the predictor|| (the reference hydrofold's own ``newton`` takes inside ``simulate``);
 - ``newton_iterations`` counts linear solves (the predictor included), over the 5 steps.
@@ -166,7 +166,7 @@ class HydrofoldCube:
         from hydrofold.materials import NeoHookean
         from hydrofold.mesh import box
         from hydrofold.model import Clamp, Model, Prescribed
-        from hydrofold.solvers import NewtonOptions, Solver, build_potential
+        from hydrofold.solvers import EquilibriumSolver, NewtonOptions, build_potential
 
         self.mesh = box(1.0, 1.0, 1.0, n, n, n, "hexahedron")
         if mesh_out:
@@ -175,7 +175,7 @@ class HydrofoldCube:
         model = Model(self.mesh, {"all": NeoHookean(E, nu)},
                       [Clamp("xmin"), Prescribed("xmax", 0, U_END)])
         self.system = build_potential(model)
-        self.solver = Solver(self.system, NewtonOptions(tangent="exact", rtol=RTOL,
+        self.solver = EquilibriumSolver(self.system, NewtonOptions(tangent="exact", rtol=RTOL,
                                                         linear_method=method), linear)
         self.free = self.system.free_dofs
         self.n_free = self.system.n_free

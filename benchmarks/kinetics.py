@@ -25,7 +25,7 @@ from hydrofold.model import Clamp, Model
 from hydrofold.solvers import ContinuationOptions
 from hydrofold.solvers.kinetics import KineticProblem, simulate_kinetics
 from hydrofold.solvers.saddle import SymmetricIndefiniteSolver
-from hydrofold.solvers.timeline import History, TimeSchedule
+from hydrofold.solvers.schedules import History, TimeSchedule
 
 TIMERS: dict[str, float] = defaultdict(float)
 COUNTS: dict[str, int] = defaultdict(int)

@@ -493,7 +493,7 @@ def test_a_stability_not_computed_fails_the_run_check(capsys, tmp_path, monkeypa
     text = RUN.replace("initial_step = 0.25", "initial_step = 0.25\nstability = true")
     assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 0
     assert summary(out)["checks_failed"] == []
-    monkeypatch.setattr(driver.Solver, "stability", no_answer)
+    monkeypatch.setattr(driver.EquilibriumSolver, "stability", no_answer)
     out = tmp_path / "out"
     code = main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"])
     capsys.readouterr()

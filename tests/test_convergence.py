@@ -18,7 +18,7 @@ from hydrofold.fem.quadrature import simplex_rule, tensor_rule
 from hydrofold.materials import UserMaterial
 from hydrofold.mesh import rectangle
 from hydrofold.model import Clamp, Model
-from hydrofold.solvers import NewtonOptions, Solver
+from hydrofold.solvers import EquilibriumSolver, NewtonOptions
 
 PARAMS = {"shear_modulus": 1.0, "lame_lambda": 2.0}
 AMP = 0.15
@@ -51,7 +51,7 @@ def errors(cell_type, n):
     nodal = np.einsum("qa,cq,cqi->cai", geo.N, geo.dV, b)
     np.add.at(f, elastic.cell_dofs.ravel(), nodal.reshape(mesh.n_cells, -1).ravel())
     system = TotalPotential(elastic, [ExternalForce(f, "body force")])
-    solver = Solver(system, NewtonOptions(tangent="exact", rtol=1e-12, atol=1e-14))
+    solver = EquilibriumSolver(system, NewtonOptions(tangent="exact", rtol=1e-12, atol=1e-14))
     res = solver.solve(LoadState(300.0), np.zeros(system.n_free))
     assert res.converged
     u = system.full_vector(res.x).reshape(-1, 2)

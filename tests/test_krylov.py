@@ -7,8 +7,8 @@ import scipy.sparse as sp
 from hydrofold.materials import NeoHookean
 from hydrofold.mesh import box
 from hydrofold.model import Clamp, LoadState, Model, Prescribed
-from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
-                               Solver, build_potential, continuation, simulate)
+from hydrofold.solvers import (ContinuationOptions, ContinuationState, EquilibriumSolver,
+                               NewtonOptions, Schedule, build_potential, continuation, simulate)
 from hydrofold.solvers.continuation import predictions
 from hydrofold.solvers.linear import (KrylovSolver, make_linear_solver, pardiso_available,
                                       preconditioned_cg, symmetric_matvec)
@@ -125,7 +125,7 @@ def test_path_tangent_is_the_derivative_of_the_converged_path():
     structure = layered_beam(length=4.0, cells_along=8)
     pot = build_potential(structure.model)
     opts = NewtonOptions(rtol=1e-13, atol=1e-15, xtol=1e-15, max_iterations=60)
-    solver = Solver(pot, opts, "superlu")
+    solver = EquilibriumSolver(pot, opts, "superlu")
     sched = Schedule("temperature", 300.0, 299.0)
 
     def state(T, x0):

@@ -10,8 +10,8 @@ from hydrofold.errors import ConvergenceError
 from hydrofold.materials import UserMaterial
 from hydrofold.mesh import box, grid
 from hydrofold.model import Clamp, LoadState, Model, Prescribed
-from hydrofold.solvers import (ContinuationOptions, ContinuationState, NewtonOptions, Schedule,
-                               Solver, continuation, simulate)
+from hydrofold.solvers import (ContinuationOptions, ContinuationState, EquilibriumSolver,
+                               NewtonOptions, Schedule, continuation, simulate)
 from hydrofold.solvers.newton import NewtonResult
 from hydrofold.structures import layered_beam
 
@@ -28,7 +28,7 @@ def test_linear_problem_converges_in_one_iteration(linear_solver):
     params = {"shear_modulus": 1.0, "lame_lambda": 2.0}
     model = Model(mesh, {"all": UserMaterial(linear_elastic_W, params)},
                   [Clamp("left"), Prescribed("right", 1, 0.3)])
-    solver = Solver(build_potential(model), NewtonOptions(tangent="exact", rtol=1e-9),
+    solver = EquilibriumSolver(build_potential(model), NewtonOptions(tangent="exact", rtol=1e-9),
                     linear_solver=linear_solver)
     res = solver.solve(LoadState(300.0, 1.0), np.zeros(solver.potential.n_free))
     assert res.converged and res.iterations == 1
@@ -40,7 +40,7 @@ def test_newton_converges_quadratically():
     model = Model(mesh, {"all": UserMaterial(neo_hookean_W, params)},
                   [Clamp("xmin"), Prescribed("xmax", 0, 0.3), Prescribed("xmax", 1, 0.1)])
     system = build_potential(model)
-    solver = Solver(system, NewtonOptions(tangent="exact", rtol=1e-13, atol=1e-14))
+    solver = EquilibriumSolver(system, NewtonOptions(tangent="exact", rtol=1e-13, atol=1e-14))
     x, _ = solver.dirichlet_predictor(LoadState(300.0, 1.0), 0.0, np.zeros(system.n_free))
     res = solver.solve(LoadState(300.0, 1.0), x)
     r = np.array(res.residual_history)
@@ -120,7 +120,7 @@ def test_energy_decreases_over_accepted_newton_steps():
         return e
 
     system.energy = recording
-    solver = Solver(system, NewtonOptions())
+    solver = EquilibriumSolver(system, NewtonOptions())
     x, _ = solver.dirichlet_predictor(LoadState(300.0, 1.0), 0.0, np.zeros(system.n_free))
     energies.clear()
     res = solver.solve(LoadState(300.0, 1.0), x)
@@ -214,7 +214,7 @@ def test_residual_derivative_matches_the_change_of_the_residual():
     with prescribed values against the exact linear change."""
     structure = layered_beam(length=4.0, cells_along=8)
     pot = build_potential(structure.model)
-    solver = Solver(pot, linear_solver="superlu")
+    solver = EquilibriumSolver(pot, linear_solver="superlu")
     sched = Schedule("temperature", 300.0, 299.0)
     rng = np.random.default_rng(0)
     x = 1e-3 * rng.standard_normal(pot.n_free)

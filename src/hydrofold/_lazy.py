@@ -6,7 +6,7 @@ simulate``). Importing them all eagerly would make ``import hydrofold.run.config
 numba and the solvers through the package ``__init__`` files, and every command line answer
 (``hydrofold --help``, an input error) would wait seconds for them. With :func:`attach` a
 package ``__init__`` names which submodule holds each public name; ``from hydrofold.solvers
-import History`` then imports ``hydrofold.solvers.timeline`` (and what it imports) only.
+import History`` then imports ``hydrofold.solvers.schedules`` (and what it imports) only.
 The import-linter layer contract still sees every import statement between packages; the
 submodule tables are checked against the submodules by ``tests/test_startup.py``.
 """

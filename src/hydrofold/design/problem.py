@@ -55,8 +55,8 @@ from ..errors import ConfigError, ConvergenceError, did_you_mean
 from ..fem.kinematics import cell_geometry
 from ..materials.design_fields import design_fields, field_value, parameter_map, with_field
 from ..materials.neohookean import NeoHookean
-from ..solvers import (NewtonOptions, Schedule, Solver, build_potential, make_linear_solver,
-                       simulate)
+from ..solvers import (EquilibriumSolver, NewtonOptions, Schedule, build_potential,
+                       make_linear_solver, simulate)
 from ..solvers.adjoint import Adjoint, AdjointStats, EquilibriumState
 from ..solvers.stability import Stability
 from ..structures import Structure, label_of
@@ -362,7 +362,7 @@ class DesignProblem:
         size = float(np.linalg.norm(np.ptp(structure.mesh.points, axis=0)))
         if warm is not None and self.warm_start and warm.n_free == n_free:
             try:
-                solver = Solver(potential, newton, self.linear_solver)
+                solver = EquilibriumSolver(potential, newton, self.linear_solver)
                 states, xs = {}, {}
                 for T in self.temperatures:
                     load = self.schedule.load(T)

@@ -1,6 +1,6 @@
 """Energy terms summed into the total potential, linear solvers, Newton with energy line
-search, continuation with an explicit state; swelling kinetics in time (``kinetics``,
-``timeline``, ``saddle``)."""
+search, continuation with an explicit state; the schedules followed (``schedules``: load or
+temperature, and time); swelling kinetics in time (``kinetics``, ``saddle``)."""
 
 from .._lazy import attach
 
@@ -8,11 +8,10 @@ from .._lazy import attach
 __getattr__, __dir__, __all__ = attach(__name__, {
     "continuation": ["ContinuationOptions", "ContinuationState", "ContinuationStep",
                 "StepRecord", "continuation"],
-    "driver": ["Schedule", "SimulationResult", "Solver", "StepState", "simulate",
-                "solve_static"],
+    "driver": ["EquilibriumSolver", "SimulationResult", "StepState", "simulate", "solve_static"],
     "linear": ["SOLVERS", "NotPositiveDefinite", "make_linear_solver", "pardiso_available"],
     "newton": ["NewtonOptions", "NewtonResult", "newton"],
     "potential": ["EnergyTerm", "TotalPotential", "build_potential"],
     "kinetics": ["KineticProblem", "KineticResult", "KineticStepState", "simulate_kinetics"],
-    "timeline": ["History", "TimeSchedule"],
+    "schedules": ["History", "Schedule", "TimeSchedule"],
 })

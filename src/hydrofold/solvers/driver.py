@@ -1,4 +1,6 @@
-"""Static solves and load or temperature continuation of a model."""
+"""Static solves and load or temperature continuation of a model: the Newton solves of one
+total potential (:class:`EquilibriumSolver`), the Dirichlet predictor, the limit-point rule
+and :func:`simulate` along a :class:`~hydrofold.solvers.schedules.Schedule`."""
 
 from __future__ import annotations
 
@@ -6,83 +8,23 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping
 
 import numpy as np
 
 from ..errors import ConfigError, ConvergenceError
 from ..model import LoadState, Model
 from .arclength import ArcLengthOptions, PathEvent, PathFunctions, arclength
-from .continuation import (ContinuationOptions, ContinuationState, StepRecord,
+from .continuation import (ContinuationState, StepRecord,
                            continuation)
 from .linear import NotPositiveDefinite, make_linear_solver
 from .newton import NewtonOptions, NewtonResult, newton
 from .potential import TotalPotential, build_potential
+from .schedules import Schedule
 from .snaps import TrendPoint, is_snap, locate_fold, released, trend_point
 from .stability import Stability, analyse
 
-#: the ways of following a schedule (``Schedule.path``)
-PATHS = ("auto", "plain", "arclength")
-
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Schedule:
-    """What is varied.
-
-    parameter : "temperature" (T from ``start`` to ``stop`` K, load factor 1) or "load"
-        (load factor from ``start`` to ``stop`` at fixed ``temperature``).
-    outputs : values where results are written (``stop`` always is one).
-    temperature : the fixed temperature of a load schedule (K).
-    steps : step control.
-    path : "plain" (continuation in the parameter), "arclength" (pseudo-arc-length through
-        limit points, :mod:`hydrofold.solvers.arclength`) or "auto" (plain, switching to arc
-        length where the plain path fails at a limit point).
-    stability : compute the lowest eigenvalues of the exact tangent at every output step.
-    """
-
-    parameter: str = "temperature"
-    start: float = 300.0
-    stop: float = 284.0
-    outputs: Sequence[float] = ()
-    temperature: float = 300.0
-    steps: ContinuationOptions = ContinuationOptions()
-    path: str = "auto"
-    stability: bool = True
-
-    def __post_init__(self):
-        if self.path not in PATHS:
-            raise ConfigError("schedule.path", f"{self.path!r} is not one of "
-                              + ", ".join(repr(p) for p in PATHS))
-        if self.parameter not in ("temperature", "load"):
-            raise ConfigError("schedule.parameter", f"{self.parameter!r} is not one of "
-                              "'temperature', 'load'")
-        if self.parameter == "temperature":
-            for name, v in (("start", self.start), ("stop", self.stop)):
-                if not v > 0:
-                    raise ConfigError(f"schedule.{name}", f"temperature {v:g} K is outside "
-                                      "the allowed range (0, inf)")
-        if not self.temperature > 0:
-            raise ConfigError("schedule.temperature", f"{self.temperature:g} K is outside "
-                              "the allowed range (0, inf)")
-        object.__setattr__(self, "outputs", tuple(float(v) for v in self.outputs))
-
-    def load(self, value: float) -> LoadState:
-        """The (temperature, load factor) at parameter ``value``."""
-        if self.parameter == "temperature":
-            return LoadState(float(value), 1.0)
-        return LoadState(float(self.temperature), float(value))
-
-    def state(self, value: float) -> tuple[float, float]:
-        """(temperature, load factor) at parameter ``value``."""
-        load = self.load(value)
-        return load.temperature, load.load_factor
-
-    def where(self, value: float) -> str:
-        """A parameter value in words: ``T = 299.5 K`` or ``load factor 0.5``."""
-        return (f"T = {value:g} K" if self.parameter == "temperature"
-                else f"load factor {value:g}")
 
 
 @dataclass
@@ -126,7 +68,7 @@ class SimulationResult:
             (self.potential.mesh.n_nodes, self.potential.dim))
 
 
-class Solver:
+class EquilibriumSolver:
     """Newton solves of one total potential at given loads."""
 
     def __init__(self, potential: TotalPotential,
@@ -336,7 +278,7 @@ def simulate(model: Model | TotalPotential, schedule: Schedule,
     """
     t0 = time.perf_counter()
     potential = model if isinstance(model, TotalPotential) else build_potential(model)
-    solver = Solver(potential, newton_options, linear_solver)
+    solver = EquilibriumSolver(potential, newton_options, linear_solver)
     solver.on_iteration = on_iteration
     result = SimulationResult(potential, schedule, linear_solver=solver.linear.name)
 
@@ -479,7 +421,7 @@ def _trend(potential: TotalPotential, schedule: Schedule, state: ContinuationSta
                        energy_at(state.value) if energy is None else energy, rate)
 
 
-def _snap(solver: Solver, schedule: Schedule, step, before: ContinuationState,
+def _snap(solver: EquilibriumSolver, schedule: Schedule, step, before: ContinuationState,
           done, a: TrendPoint, b: TrendPoint) -> PathEvent:
     """The limit point the plain step from ``before`` to ``done`` stepped over (it snapped),
     located by bisecting the step (:func:`~hydrofold.solvers.snaps.locate_fold`) with Newton
@@ -518,7 +460,7 @@ def _snap(solver: Solver, schedule: Schedule, step, before: ContinuationState,
                      between=(before.value, done.record.value))
 
 
-def _stability_or_none(solver: Solver, schedule: Schedule,
+def _stability_or_none(solver: EquilibriumSolver, schedule: Schedule,
                        state: ContinuationState) -> Stability | None:
     try:
         return solver.stability(schedule, state.value, state.x)
@@ -527,7 +469,7 @@ def _stability_or_none(solver: Solver, schedule: Schedule,
         return None
 
 
-def _at_limit_point(solver: Solver, schedule: Schedule, state: ContinuationState,
+def _at_limit_point(solver: EquilibriumSolver, schedule: Schedule, state: ContinuationState,
                     min_step: float, lowest: float | None = None) -> bool:
     """Whether the plain path that failed after ``state`` stands at a limit point: the
     exact tangent there has a negative eigenvalue, or its lowest eigenvalue has fallen below
@@ -567,7 +509,7 @@ def solve_static(model: Model | TotalPotential, temperature: float = 300.0,
                  ) -> tuple[np.ndarray, NewtonResult]:
     """One Newton solve; returns (displacement ``(n_nodes, dim)``, NewtonResult)."""
     potential = model if isinstance(model, TotalPotential) else build_potential(model)
-    solver = Solver(potential, newton_options, linear_solver)
+    solver = EquilibriumSolver(potential, newton_options, linear_solver)
     res = solver.solve(LoadState(temperature, load_factor),
                        np.zeros(potential.n_free) if x0 is None else x0)
     return potential.full_vector(res.x, load_factor).reshape(-1, potential.dim), res

@@ -44,7 +44,7 @@ from .driver import StepState, solve_static
 from .newton import NewtonOptions, NewtonResult
 from .potential import EnergyTerm, adopt_terms, begin_terms
 from .saddle import SaddleFunctions, SymmetricIndefiniteSolver, saddle_newton
-from .timeline import TimeSchedule
+from .schedules import TimeSchedule
 
 log = logging.getLogger(__name__)
 
@@ -233,7 +233,7 @@ class KineticProblem:
               adapted: Mapping[str, float] | None = None) -> NewtonResult:
         """Newton on the step from ``guess`` (monolithic); ``adapted``: the adapted numbers
         (the barrier stiffness) of the converged state the step starts from, the result
-        carrying the solve's (as :meth:`hydrofold.solvers.Solver.solve`)."""
+        carrying the solve's (as :meth:`hydrofold.solvers.EquilibriumSolver.solve`)."""
         n_u = self.n_free_u
         inner = (lambda uf: self.inner(uf, step)) if self.merit == "energy" else None
         f = SaddleFunctions(n_u, inner, lambda x: self.energy(x, step),

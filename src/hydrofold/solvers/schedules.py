@@ -1,5 +1,6 @@
-"""Time schedules of swelling kinetics: the temperature (and the bath's chemical potential) as
-functions of time, the output times and the step control.
+"""The schedules a model is followed along: :class:`Schedule` (temperature or load
+continuation to equilibrium) and :class:`TimeSchedule` (swelling kinetics in time, its
+temperature and bath given as :class:`History` functions of time).
 
 Time is measured in units of ``l^2 / D`` for the length unit ``l`` of the geometry and a gel of
 diffusivity ``D = 1`` (a gel's ``diffusivity`` rescales its own clock). The temperature is
@@ -21,7 +22,68 @@ from ..errors import ConfigError
 from ..model import LoadState
 from .continuation import ContinuationOptions
 
-__all__ = ["History", "TimeSchedule"]
+__all__ = ["History", "Schedule", "TimeSchedule"]
+
+#: the ways of following a schedule (``Schedule.path``)
+PATHS = ("auto", "plain", "arclength")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """What is varied.
+
+    parameter : "temperature" (T from ``start`` to ``stop`` K, load factor 1) or "load"
+        (load factor from ``start`` to ``stop`` at fixed ``temperature``).
+    outputs : values where results are written (``stop`` always is one).
+    temperature : the fixed temperature of a load schedule (K).
+    steps : step control.
+    path : "plain" (continuation in the parameter), "arclength" (pseudo-arc-length through
+        limit points, :mod:`hydrofold.solvers.arclength`) or "auto" (plain, switching to arc
+        length where the plain path fails at a limit point).
+    stability : compute the lowest eigenvalues of the exact tangent at every output step.
+    """
+
+    parameter: str = "temperature"
+    start: float = 300.0
+    stop: float = 284.0
+    outputs: Sequence[float] = ()
+    temperature: float = 300.0
+    steps: ContinuationOptions = ContinuationOptions()
+    path: str = "auto"
+    stability: bool = True
+
+    def __post_init__(self):
+        if self.path not in PATHS:
+            raise ConfigError("schedule.path", f"{self.path!r} is not one of "
+                              + ", ".join(repr(p) for p in PATHS))
+        if self.parameter not in ("temperature", "load"):
+            raise ConfigError("schedule.parameter", f"{self.parameter!r} is not one of "
+                              "'temperature', 'load'")
+        if self.parameter == "temperature":
+            for name, v in (("start", self.start), ("stop", self.stop)):
+                if not v > 0:
+                    raise ConfigError(f"schedule.{name}", f"temperature {v:g} K is outside "
+                                      "the allowed range (0, inf)")
+        if not self.temperature > 0:
+            raise ConfigError("schedule.temperature", f"{self.temperature:g} K is outside "
+                              "the allowed range (0, inf)")
+        object.__setattr__(self, "outputs", tuple(float(v) for v in self.outputs))
+
+    def load(self, value: float) -> LoadState:
+        """The (temperature, load factor) at parameter ``value``."""
+        if self.parameter == "temperature":
+            return LoadState(float(value), 1.0)
+        return LoadState(float(self.temperature), float(value))
+
+    def state(self, value: float) -> tuple[float, float]:
+        """(temperature, load factor) at parameter ``value``."""
+        load = self.load(value)
+        return load.temperature, load.load_factor
+
+    def where(self, value: float) -> str:
+        """A parameter value in words: ``T = 299.5 K`` or ``load factor 0.5``."""
+        return (f"T = {value:g} K" if self.parameter == "temperature"
+                else f"load factor {value:g}")
 
 
 @dataclass(frozen=True)
