@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from hydrofold.materials import PNIPAMGel
-from hydrofold.materials.swelling import bistable_range
+from hydrofold.materials.swelling_equilibria import bistable_range
 from hydrofold.mesh import box
 from hydrofold.model import Clamp, Model
 from hydrofold.run import build_structure, load_config, newton_options, resolve_run_file

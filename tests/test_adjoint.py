@@ -22,7 +22,7 @@ from hydrofold.design import (CellField, DesignProblem, MaterialVariable, Struct
                               TotalVariation, WarmStart)
 from hydrofold.materials import NeoHookean, PNIPAMGel
 from hydrofold.materials.design_fields import parameter_map, stress_free_mu_jax, with_field
-from hydrofold.materials.swelling import free_swelling_stretches
+from hydrofold.materials.swelling_equilibria import free_swelling_stretches
 from hydrofold.mesh import Mesh, box
 from hydrofold.model import Clamp, Model
 from hydrofold.solvers import ContinuationOptions, Schedule, build_potential, simulate

@@ -15,7 +15,7 @@ from hydrofold.analysis.swelling_fit import SwellingData, SwellingModel, fit_fre
 from hydrofold.analysis.transient_fit import TransientData, fit_diffusivity
 from hydrofold.assembly.mixed import SolventBoundary
 from hydrofold.cli import main
-from hydrofold.materials import swelling
+from hydrofold.materials import swelling_equilibria
 from hydrofold.materials.gel import PNIPAMGel
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, Model
@@ -172,7 +172,7 @@ def test_fitted_diffusivity_reproduces_the_transient_it_came_from():
     D_true = 2e-10
     T0, T1 = 296.0, 300.0
     l0, mu = float(gel.lambda0), gel.chemical_potential
-    stretch = swelling.constrained_swelling_stretch(T0, mu, l0, gel.coefficients)
+    stretch = swelling_equilibria.constrained_swelling_stretch(T0, mu, l0, gel.coefficients)
     # the reference thickness (mm): 1 mm in equilibrium at T0
     h = l0 / min(stretch.stable_stretches or stretch.stretch_from_dry,
                  key=lambda s: abs(s - l0))

@@ -14,12 +14,12 @@ from hydrofold.analysis.objectives import TipPosition
 from hydrofold.assembly.mixed import MixedGel, SolventBoundary
 from hydrofold.cli import main
 from hydrofold.errors import ConfigError
-from hydrofold.materials import swelling
+from hydrofold.materials import swelling_equilibria
 from hydrofold.materials.chi_laws import CAI_SUO, TANH, chi_law, user_chi_law
 from hydrofold.materials.design_fields import design_fields, parameter_map, stress_free_mu_jax, with_field
 from hydrofold.materials.flory_huggins import GelCoefficients, make_coefficients
 from hydrofold.materials.gel import PNIPAMGel, gel_energy, law_energy
-from hydrofold.materials.solvent import solvent_content, step_density
+from hydrofold.materials.solvent_transport import solvent_content, step_density
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, Model
 from hydrofold.run.build import build_structure
@@ -78,16 +78,16 @@ def close(a, b):
 def test_cai_suo_gives_the_numbers_of_before():
     other = GelCoefficients(nv=0.03, a0=-10.0, b0=0.03, a1=12.0, b1=-0.02)
     close(GEL.stress_free_mu(), MAIN["stress_free_mu"])
-    close(swelling.stress_free_mu(1.7, 295.0, other), MAIN["stress_free_mu_other"])
-    close(swelling.free_swelling_stretches(305.5, 0.0).stretch_from_dry, MAIN["free 0.0 305.5"])
+    close(swelling_equilibria.stress_free_mu(1.7, 295.0, other), MAIN["stress_free_mu_other"])
+    close(swelling_equilibria.free_swelling_stretches(305.5, 0.0).stretch_from_dry, MAIN["free 0.0 305.5"])
     close(GEL.free_swelling(284.0).stretch_from_dry, MAIN["free mu 284"])
     close(GEL.free_swelling(273.0).stretch_from_dry, MAIN["free mu 273"])
-    close(swelling.bistable_range(0.0), MAIN["bistable 0.0"])
-    close(swelling.maxwell_temperature(0.0), MAIN["maxwell 0.0"])
-    close(swelling.equilibrium_temperature(np.array([1.2, 1.5, 2.0, 3.0]), 0.0), MAIN["eqT"])
-    c = swelling.constrained_swelling_stretch(284.0, MU)
+    close(swelling_equilibria.bistable_range(0.0), MAIN["bistable 0.0"])
+    close(swelling_equilibria.maxwell_temperature(0.0), MAIN["maxwell 0.0"])
+    close(swelling_equilibria.equilibrium_temperature(np.array([1.2, 1.5, 2.0, 3.0]), 0.0), MAIN["eqT"])
+    c = swelling_equilibria.constrained_swelling_stretch(284.0, MU)
     close([c.stretch_from_dry[0], c.constraint_stress[0]], MAIN["constrained"])
-    close(swelling.plane_strain_swelling_stretch(273.0, MU).stretch_from_dry, MAIN["plane"])
+    close(swelling_equilibria.plane_strain_swelling_stretch(273.0, MU).stretch_from_dry, MAIN["plane"])
     close(GEL.small_strain_moduli(), MAIN["moduli300"])
     close(GEL.small_strain_moduli(284.0), MAIN["moduli284"])
 
@@ -156,7 +156,7 @@ def test_tanh_free_swelling_solves_the_closed_form():
             assert closed(s ** -3.0, T) == pytest.approx(gel.chemical_potential, abs=1e-13)
     # the temperature of a state is the root of the same equation
     s = np.array([1.4, 1.7, 1.95, 2.5])
-    T = swelling.equilibrium_temperature(s, gel.chemical_potential, gel.coefficients)
+    T = swelling_equilibria.equilibrium_temperature(s, gel.chemical_potential, gel.coefficients)
     for si, Ti in zip(s[:3], T[:3]):
         assert closed(si ** -3.0, Ti) == pytest.approx(gel.chemical_potential, abs=1e-12)
     assert np.isnan(T[3])  # that swollen a state would need chi below chi_low: no T
@@ -169,20 +169,20 @@ def test_a_law_not_linear_in_t_reproduces_cai_suo_when_it_is_cai_suo():
     law = user_chi_law(CAI_SUO.function, CAI_SUO.defaults, "cai-suo, searched")
     c = make_coefficients(law, 0.01)
     assert not c.law.linear_in_temperature
-    lo, hi = swelling.bistable_range(0.0, c)
+    lo, hi = swelling_equilibria.bistable_range(0.0, c)
     close_k = dict(rel=0, abs=1e-9)
     assert lo == pytest.approx(MAIN["bistable 0.0"][0], **close_k)
     assert hi == pytest.approx(MAIN["bistable 0.0"][1], **close_k)
-    assert swelling.maxwell_temperature(0.0, c) == pytest.approx(MAIN["maxwell 0.0"], **close_k)
-    np.testing.assert_allclose(swelling.equilibrium_temperature([1.2, 1.5, 2.0, 3.0], 0.0, c),
+    assert swelling_equilibria.maxwell_temperature(0.0, c) == pytest.approx(MAIN["maxwell 0.0"], **close_k)
+    np.testing.assert_allclose(swelling_equilibria.equilibrium_temperature([1.2, 1.5, 2.0, 3.0], 0.0, c),
                                MAIN["eqT"], atol=1e-9)
-    ref = swelling.free_swelling_branches(0.0, 280.0, 320.0, n_points=40)
-    got = swelling.free_swelling_branches(0.0, 280.0, 320.0, c, n_points=40)
+    ref = swelling_equilibria.free_swelling_branches(0.0, 280.0, 320.0, n_points=40)
+    got = swelling_equilibria.free_swelling_branches(0.0, 280.0, 320.0, c, n_points=40)
     assert [b.stable for b in got] == [b.stable for b in ref] == [True, False, True]
     for a, b in zip(ref, got):
         np.testing.assert_allclose(b.temperature, a.temperature, atol=1e-9)
         np.testing.assert_allclose(b.stretch_from_dry, a.stretch_from_dry, rtol=1e-9)
-    assert swelling.bistable_range(MU, c) is None  # continuous at the reference mu
+    assert swelling_equilibria.bistable_range(MU, c) is None  # continuous at the reference mu
 
 
 def test_gel_takes_a_law_by_name_and_checks_its_parameters():
@@ -232,13 +232,13 @@ def test_fe_block_and_its_kinetics_swell_to_the_tanh_root():
     gel = PNIPAMGel.pnipam(chi="tanh", lambda0=2.0)
     model = quarter_square(gel)
     tight = NewtonOptions(rtol=1e-12, atol=1e-14)
-    root = swelling.plane_strain_swelling_stretch(310.0, gel.chemical_potential, 2.0,
+    root = swelling_equilibria.plane_strain_swelling_stretch(310.0, gel.chemical_potential, 2.0,
                                                   gel.coefficients).stretch_from_dry
     assert len(root) == 1
     expected = root[0] / 2.0 - 1.0  # the in-plane strain from the reference
     assert expected < -0.1  # it shrinks
     same_network = PNIPAMGel.pnipam(lambda0=2.0)
-    cai_suo = swelling.plane_strain_swelling_stretch(
+    cai_suo = swelling_equilibria.plane_strain_swelling_stretch(
         310.0, same_network.chemical_potential, 2.0).stretch_from_dry[0] / 2.0 - 1.0
     assert abs(cai_suo - expected) > 0.05
     u = simulate(model, Schedule("temperature", 300.0, 310.0, outputs=()), tight).displacement

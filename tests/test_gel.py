@@ -8,7 +8,7 @@ import pytest
 
 from hydrofold._jax import jax, jnp
 from hydrofold.errors import ConfigError
-from hydrofold.materials import swelling
+from hydrofold.materials import swelling_equilibria
 from hydrofold.materials.base import Material, broadcast_parameters
 from hydrofold.materials.flory_huggins import CAI_SUO_2011, GelCoefficients
 from hydrofold.materials.gel import ENTROPIC_FACTOR_DEFAULT, PNIPAMGel, gel_admissible, gel_energy
@@ -44,7 +44,7 @@ def test_coefficients_property():
     assert other.coefficients == GelCoefficients(nv=0.02, b1=-0.06)
     p = other.parameters()
     assert (p["nv"], p["b1"]) == (0.02, -0.06)
-    assert other.stress_free_mu() == swelling.stress_free_mu(1.5, 300.0, other.coefficients)
+    assert other.stress_free_mu() == swelling_equilibria.stress_free_mu(1.5, 300.0, other.coefficients)
 
 
 def test_stress_free_mu():
@@ -92,7 +92,7 @@ def test_literal_paper_equation_gives_other_mu():
         return 0.5 * nv * (3 * lam**2 - 3 - 2 * jnp.log(Jd)) + mixing(Jd, literal)
 
     mu_of = {lit: float(jax.grad(wd_iso)(lam0**3, lit)) for lit in (False, True)}
-    assert mu_of[False] == pytest.approx(swelling.stress_free_mu(lam0, T), abs=1e-13)
+    assert mu_of[False] == pytest.approx(swelling_equilibria.stress_free_mu(lam0, T), abs=1e-13)
     assert round(mu_of[False], 4) == -0.0343
     assert round(mu_of[True], 4) == 0.0403
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hydrofold.materials import PNIPAMGel
-from hydrofold.materials.swelling import (constrained_swelling_stretch,
+from hydrofold.materials.swelling_equilibria import (constrained_swelling_stretch,
                                           free_swelling_stretches,
                                           plane_strain_swelling_stretch)
 from hydrofold.mesh import box, rectangle

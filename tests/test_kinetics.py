@@ -24,7 +24,7 @@ from hydrofold.assembly import ElasticEnergy
 from hydrofold.assembly.mixed import MixedGel, SolventBoundary
 from hydrofold.materials import NeoHookean
 from hydrofold.materials.gel import PNIPAMGel
-from hydrofold.materials.solvent import mobility, solvent_content
+from hydrofold.materials.solvent_transport import mobility, solvent_content
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, Model
 from hydrofold.solvers import (ContinuationOptions, History, KineticProblem, NewtonOptions,

@@ -18,7 +18,7 @@ from hydrofold.cli import main
 from hydrofold.run import RunFileError, build_structure, config_from_dict, examples, progress
 from hydrofold.run import run as run_file
 from hydrofold.run import schedule
-from hydrofold.run.timeplan import solvent_boundary
+from hydrofold.run.kinetics_file import solvent_boundary
 from hydrofold.solvers import ContinuationState, TimeSchedule, simulate_kinetics
 from hydrofold.structures import BUILDERS
 from hydrofold.viz import Scene

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from hydrofold.errors import ConfigError, ConvergenceError
 from hydrofold.materials import PNIPAMGel
-from hydrofold.materials.swelling import bistable_range, free_swelling_stretches
+from hydrofold.materials.swelling_equilibria import bistable_range, free_swelling_stretches
 from hydrofold.mesh import box
 from hydrofold.model import Clamp, Model
 from hydrofold.analysis.shapes import measure

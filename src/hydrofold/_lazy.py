@@ -25,7 +25,7 @@ def attach(package: str, submodules: Mapping[str, Sequence[str]]
            ) -> tuple[Callable[[str], object], Callable[[], list[str]], list[str]]:
     """``(__getattr__, __dir__, __all__)`` of ``package`` whose public names live in
     ``submodules`` (submodule name -> the names it defines). Any submodule of the package is
-    an attribute too (``hydrofold.materials.swelling``), imported on first use."""
+    an attribute too (``hydrofold.materials.swelling_equilibria``), imported on first use."""
     owner = {name: sub for sub, names in submodules.items() for name in names}
     names = sorted(owner)
     # a function named like its module (``hydrofold.solvers.continuation``) stays the

@@ -29,7 +29,7 @@ from scipy.optimize import least_squares
 
 from .._jax import jax, jnp
 from ..errors import ConfigError, ConvergenceError
-from ..materials import swelling
+from ..materials import swelling_equilibria
 from ..materials.flory_huggins import coefficients_from_parameters, dry_free_energy
 from ..materials.gel import PNIPAMGel
 from .fit_statistics import FitStatistics, fit_statistics
@@ -171,7 +171,7 @@ class SwellingModel:
         previous = None
         for i in order:
             T = float(data.temperature[i])
-            eq = swelling.free_swelling_stretches(T, mu, c)
+            eq = swelling_equilibria.free_swelling_stretches(T, mu, c)
             states = list(eq.stable_stretches) or list(eq.stretch_from_dry)
             if not states:
                 continue
@@ -204,7 +204,7 @@ def _branch_state(states, previous, protocol, T, mu, c) -> float:
     if len(states) == 1:
         return float(states[0])
     if protocol == "equilibrium":
-        G = [swelling.free_swelling_free_energy(s, T, mu, c) for s in states]
+        G = [swelling_equilibria.free_swelling_free_energy(s, T, mu, c) for s in states]
         return float(states[int(np.argmin(G))])
     if previous is None:
         return float(states[-1] if protocol == "heating" else states[0])

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, check_range
-from ..materials import NeoHookean, swelling
+from ..materials import NeoHookean, swelling_equilibria
 from ..materials.gel import PNIPAMGel
 from ..mesh import grid
 from ..model import Clamp, Model
@@ -160,8 +160,8 @@ def linearize_gel(gel: Any, T: float) -> GelLinearization:
         return min(stable, key=lambda s: abs(s - l0))
 
     free = nearest_stable(gel.free_swelling(T))
-    ps = nearest_stable(swelling.plane_strain_swelling_stretch(T, gel.chemical_potential, l0,
-                                                               gel.coefficients))
+    ps = nearest_stable(swelling_equilibria.plane_strain_swelling_stretch(
+        T, gel.chemical_potential, l0, gel.coefficients))
     E, nu = _reference_moduli(gel)
     return GelLinearization(T, free / l0 - 1.0, ps / l0 - 1.0, float(E), float(nu))
 

@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 
 from ..assembly.mixed import SolventBoundary
 from ..errors import ConfigError, ConvergenceError
-from ..materials import swelling
+from ..materials import swelling_equilibria
 from ..materials.gel import PNIPAMGel
 from ..mesh import grid
 from ..mesh.mesh import Mesh
@@ -162,7 +162,7 @@ def _sample_model(data: TransientData, gel: PNIPAMGel, resolution: int
     l0 = float(gel.lambda0)
     n = int(resolution)
     if data.sample == "layer":
-        eq = swelling.constrained_swelling_stretch(T0, gel.chemical_potential, l0,
+        eq = swelling_equilibria.constrained_swelling_stretch(T0, gel.chemical_potential, l0,
                                                    gel.coefficients)
         h = l0 / _nearest(eq, l0)  # reference thickness: the stated one at T0
         mesh = grid([[0.0, 0.05 * h], [0.0, h]], [1, 4 * n], "quad9")
@@ -205,8 +205,8 @@ def _equilibrium_ratio(data: TransientData, gel: PNIPAMGel) -> float:
     l0, mu = float(gel.lambda0), gel.chemical_potential
     if data.sample == "layer":
         def thick(T):
-            return _nearest(swelling.constrained_swelling_stretch(T, mu, l0, gel.coefficients),
-                            l0)
+            return _nearest(swelling_equilibria.constrained_swelling_stretch(
+                T, mu, l0, gel.coefficients), l0)
         r = thick(T1) / thick(T0)
         return r
     r = _nearest(gel.free_swelling(T1), l0) / _nearest(gel.free_swelling(T0), l0)

@@ -11,7 +11,7 @@ surfaces; it is allowed for that comparison. Passive polymers carry no mu: mu li
 the corner nodes of gel cells, so a gel-polymer interface carries zero flux by the weak form.
 
 At each quadrature point of a gel cell the variables are ``z = (F, mu, Grad mu)`` (``dim^2 + 1
-+ dim`` numbers) and the density is :func:`hydrofold.materials.solvent.step_density`. Its
++ dim`` numbers) and the density is :func:`hydrofold.materials.solvent_transport.step_density`. Its
 gradient and Hessian in ``z`` come from JAX; the element residual ``sum_q B^T dpi/dz dV`` and
 tangent ``sum_q B^T d2pi/dz2 B dV`` are contracted by XLA (einsum over all cells at once) and
 scattered into CSR through a map computed once (:func:`hydrofold.assembly.sparse.build_pattern`
@@ -41,6 +41,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from functools import lru_cache, partial
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -51,7 +52,7 @@ from ..errors import ConfigError
 from ..fem.elements import LINEAR_OF, get_element
 from ..materials.base import broadcast_parameters
 from ..materials.gel import PNIPAMGel, gel_admissible, gel_energy
-from ..materials.solvent import entropic_scale, mobility, solvent_content, step_density
+from ..materials.solvent_transport import entropic_scale, mobility, solvent_content, step_density
 from ..mesh.mesh import Mesh, boundary_facets
 from ..model import Model
 from .elastic import padded_size
@@ -60,7 +61,7 @@ from .sparse import SparsePattern, build_pattern
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MixedGel", "SolventBoundary", "StepStart", "kinetic_regions"]
+__all__ = ["MixedGel", "SolventAtStepStart", "SolventBoundary", "kinetic_regions"]
 
 
 @dataclass(frozen=True)
@@ -86,13 +87,26 @@ class SolventBoundary:
 
 
 @dataclass(frozen=True, eq=False)
-class StepStart:
+class SolventAtStepStart:
     """The state at the start of a step that the step's functional needs: the solvent content
     ``content`` ``(n_cells_padded, n_qp)`` and the mobility ``mobility``
     ``(n_cells_padded, n_qp, dim, dim)`` at every quadrature point of the gel cells."""
 
     content: jnp.ndarray
     mobility: jnp.ndarray
+
+
+@dataclass(frozen=True)
+class MixedKernels:
+    """The jitted kernels of the mixed (u, mu) gel element (:func:`_kernels`): the step's
+    energy per cell, its residual and packed tangent, the solvent state at the start of a
+    step and the solvent content; a plain value, not a JAX pytree, so that it is never
+    traced."""
+
+    energy: Callable
+    assemble: Callable
+    start: Callable
+    content: Callable
 
 
 def kinetic_regions(model: Model) -> list[str]:
@@ -197,12 +211,7 @@ def _kernels(dim: int, gel_w=gel_energy):
         F = jnp.eye(dim) + jnp.einsum("cai,cqaJ->cqiJ", u_e, dN)
         return v_content(F, p)
 
-    class Kernels:
-        pass
-
-    k = Kernels()
-    k.energy, k.assemble, k.start, k.content = energy, assemble, start, content
-    return k
+    return MixedKernels(energy, assemble, start, content)
 
 
 class MixedGel:
@@ -399,18 +408,18 @@ class MixedGel:
         return u_e, jnp.asarray(mu[self._cell_mu]) + self._offset_padded[:, None]
 
     # ---------------------------------------------------------------- per step
-    def start(self, u: np.ndarray) -> StepStart:
+    def start(self, u: np.ndarray) -> SolventAtStepStart:
         """The content and mobility at the displacement ``u`` ``(n_dofs,)`` (the state at the
         start of a step)."""
         content, mob = _kernels(self.dim, self._energy).start(
             self._cells_of(u), self._dN, self._params, self._diffusivity)
-        return StepStart(content, mob)
+        return SolventAtStepStart(content, mob)
 
     def scale(self, T: float) -> np.ndarray:
         """The entropic factor s(T) of every gel cell ``(n_cells,)``."""
         return entropic_scale(float(T), {"entropic": self._entropic, "t_ref": self._t_ref})
 
-    def diffusion_matrix(self, start: StepStart, T: float, dt: float) -> sp.csr_matrix:
+    def diffusion_matrix(self, start: SolventAtStepStart, T: float, dt: float) -> sp.csr_matrix:
         """``H = s dt int Grad N_a . M_n Grad N_b dV`` over all mu nodes ``(n_mu, n_mu)``:
         minus the mu-mu block of the step's Hessian (symmetric positive semi-definite)."""
         n = self.cells.size
@@ -429,7 +438,7 @@ class MixedGel:
         k = _kernels(self.dim, self._energy)
         return np.asarray(k.content(self._cells_of(u), self._dN, self._params))[:self.cells.size]
 
-    def content_load(self, u: np.ndarray, start: StepStart, T: float) -> np.ndarray:
+    def content_load(self, u: np.ndarray, start: SolventAtStepStart, T: float) -> np.ndarray:
         """``b_a = s int (C_n - C(u)) N_a dV`` over all mu nodes ``(n_mu,)``: the linear
         term in mu of the step's functional (its mu-stationarity is ``H mu = b``)."""
         n = self.cells.size
@@ -438,7 +447,7 @@ class MixedGel:
         nodal = np.einsum("cq,qa->ca", w, self._Nm)
         return np.bincount(self._cell_mu[:n].ravel(), nodal.ravel(), minlength=self.n_mu)
 
-    def value(self, u: np.ndarray, mu: np.ndarray, T: float, start: StepStart,
+    def value(self, u: np.ndarray, mu: np.ndarray, T: float, start: SolventAtStepStart,
               dt: float) -> float:
         """The step's functional over the gel cells (inf where inadmissible)."""
         u_e, mu_e = self._cells_of(u, mu)
@@ -459,7 +468,7 @@ class MixedGel:
         return self._patterns[storage]
 
     def gradient_and_hessian(self, u: np.ndarray, mu: np.ndarray, T: float,
-                             start: StepStart, dt: float, projected: bool = False,
+                             start: SolventAtStepStart, dt: float, projected: bool = False,
                              storage: str = "upper"
                              ) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix]:
         """(gradient over all displacement dofs ``(n_dofs,)``, over all mu nodes

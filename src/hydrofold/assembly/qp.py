@@ -8,6 +8,7 @@ are traced arguments, so changing them never recompiles.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Callable
 
@@ -23,6 +24,26 @@ def embed(Fd, dim: int):
     return jnp.zeros((3, 3), Fd.dtype).at[:2, :2].set(Fd).at[2, 2].set(1.0)
 
 
+@dataclass(frozen=True)
+class QpKernels:
+    """The jitted kernels of one material kind (:func:`make_kernels`); a plain value, not a
+    JAX pytree, so that it is never traced."""
+
+    density: Callable
+    stress: Callable
+    stress_tangent: Callable
+    W: Callable  # noqa: N815 (the energy density, as in the docs)
+
+
+@dataclass(frozen=True)
+class InvariantKernels:
+    """The jitted kernels of an isotropic energy in the invariants
+    (:func:`make_invariant_kernels`)."""
+
+    density: Callable
+    derivatives: Callable
+
+
 def _over_cells(f):
     """f(x, T, params) vmapped over cells and their quadrature points (the points of one cell
     share its parameters)."""
@@ -34,11 +55,11 @@ def _over_cells(f):
 def make_kernels(energy: Callable, admissible: Callable, dim: int):
     """Jitted kernels for one material kind.
 
-    Returns a namespace of functions, each taking ``F`` ``(n_cells, n_qp, dim, dim)``, ``T``
-    (scalar), ``params`` (dict of ``(n_cells,)`` arrays):
+    Returns a :class:`QpKernels` of functions, each taking ``F`` ``(n_cells, n_qp, dim,
+    dim)``, ``T`` (scalar), ``params`` (dict of ``(n_cells,)`` arrays):
 
-    - ``density(F, T, p)`` -> ``(n_cells, n_qp)`` energy density (0 where inadmissible),
-    - ``ok(F, T, p)`` -> ``(n_cells, n_qp)`` bool admissibility,
+    - ``density(F, T, p)`` -> (``(n_cells, n_qp)`` energy density, 0 where inadmissible;
+      admissibility, bool),
     - ``stress(F, T, p)`` -> P ``(n_cells, n_qp, dim, dim)``,
     - ``stress_tangent(F, T, p)`` -> (P, A packed ``(n_cells, n_qp, n_sym)``): the upper
       triangle (row-major) of A = d2W/dF2 as a ``dim^2 x dim^2`` matrix, n_sym =
@@ -82,15 +103,7 @@ def make_kernels(energy: Callable, admissible: Callable, dim: int):
     def stress_tangent(F, T, p):
         return v_PA(F, T, p)
 
-    class Kernels:
-        pass
-
-    k = Kernels()
-    k.density = density
-    k.stress = stress
-    k.stress_tangent = stress_tangent
-    k.W = W
-    return k
+    return QpKernels(density, stress, stress_tangent, W)
 
 
 #: Order of the invariant derivatives per quadrature point in :func:`make_invariant_kernels`:
@@ -139,10 +152,4 @@ def make_invariant_kernels(w: Callable, condition: Callable):
     def derivatives(invs, T, p):
         return v_d(invs, T, p)
 
-    class InvariantKernels:
-        pass
-
-    k = InvariantKernels()
-    k.density = density
-    k.derivatives = derivatives
-    return k
+    return InvariantKernels(density, derivatives)

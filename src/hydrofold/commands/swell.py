@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, check_range
-from ..materials import swelling
+from ..materials import swelling_equilibria
 from ..materials.chi_laws import CAI_SUO, LAWS
 from ..materials.flory_huggins import CAI_SUO_2011, Coefficients, make_coefficients
 from ..run.gel_file import gel_from_run_file
@@ -55,13 +55,13 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="take the gel (law, Nv, lambda0, T_ref, mu) from a run file's "
                         "[materials.REGION] (default: its first gel table), e.g. the table "
                         "that hydrofold calibrate writes")
-    p.add_argument("--lambda0", type=float, default=swelling.LAMBDA0_DEFAULT,
+    p.add_argument("--lambda0", type=float, default=swelling_equilibria.LAMBDA0_DEFAULT,
                    help="swelling stretch of the reference from dry "
-                        f"(default {swelling.LAMBDA0_DEFAULT:g})")
+                        f"(default {swelling_equilibria.LAMBDA0_DEFAULT:g})")
     p.add_argument("--reference-temperature", nargs="+", type=value_word,
-                   default=[str(swelling.T_REF_DEFAULT)],
+                   default=[str(swelling_equilibria.T_REF_DEFAULT)],
                    metavar="TR", help=f"T_ref in K or with a unit "
-                                      f"(default {swelling.T_REF_DEFAULT:g} K)")
+                                      f"(default {swelling_equilibria.T_REF_DEFAULT:g} K)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", default=None,
                    help="draw lambda(T) over --range with every branch")
@@ -121,7 +121,7 @@ def _validated(args) -> dict[str, Any]:
     elif gel_mu is not None:
         mu = float(gel_mu)
     else:
-        mu = swelling.stress_free_mu(lambda0, t_ref, coefficients)
+        mu = swelling_equilibria.stress_free_mu(lambda0, t_ref, coefficients)
     requested = list(temps)
     if not temps:
         temps = list(np.linspace(t_min, t_max, N_TABLE_POINTS))
@@ -156,19 +156,19 @@ def swelling_report(mu: float, coefficients: Coefficients, lambda0: float, t_ref
     the reference's stretch from dry, ``t_ref`` and ``temperatures`` in K."""
     points = []
     for T in temperatures:
-        eq = swelling.free_swelling_stretches(T, mu, coefficients)
+        eq = swelling_equilibria.free_swelling_stretches(T, mu, coefficients)
         points.append({"temperature": float(T),
                        "stretch_from_dry": list(eq.stretch_from_dry),
                        "stretch_from_reference": list(eq.stretch_from_reference(lambda0)),
                        "polymer_fraction": list(eq.polymer_fraction),
                        "stable": list(eq.stable)})
-    bistable = swelling.bistable_range(mu, coefficients)
+    bistable = swelling_equilibria.bistable_range(mu, coefficients)
     return {"mu": float(mu), "nv": coefficients.nv, "lambda0": float(lambda0),
             "chi": coefficients.law.name,
             "chi_parameters": {k: float(v) for k, v in coefficients.chi_parameters.items()},
             "reference_temperature": float(t_ref),
             "bistable_range": None if bistable is None else [float(t) for t in bistable],
-            "maxwell_temperature": swelling.maxwell_temperature(mu, coefficients),
+            "maxwell_temperature": swelling_equilibria.maxwell_temperature(mu, coefficients),
             "points": points}
 
 
@@ -211,12 +211,13 @@ def plot_swelling_curve(path: Path, mu: float, coefficients: Coefficients, lambd
     fig = Figure(figsize=(6.4, 4.4), dpi=150)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    branches = swelling.free_swelling_branches(mu, *t_range, coefficients)
-    bistable = swelling.bistable_range(mu, coefficients)
-    t_maxwell = swelling.maxwell_temperature(mu, coefficients)
+    branches = swelling_equilibria.free_swelling_branches(mu, *t_range, coefficients)
+    bistable = swelling_equilibria.bistable_range(mu, coefficients)
+    t_maxwell = swelling_equilibria.maxwell_temperature(mu, coefficients)
     jump = None
     if t_maxwell is not None:
-        eq = swelling.free_swelling_stretches(t_maxwell, mu, coefficients).stable_stretches
+        eq = swelling_equilibria.free_swelling_stretches(t_maxwell, mu,
+                                                         coefficients).stable_stretches
         jump = [min(eq) / lambda0, max(eq) / lambda0]
 
     def draw(axes, branches, legend):
@@ -242,17 +243,17 @@ def plot_swelling_curve(path: Path, mu: float, coefficients: Coefficients, lambd
                 min(t_range[1], bistable[1] + 0.6 * width))
         if zoom[0] < zoom[1]:
             inset = ax.inset_axes([0.09, 0.08, 0.36, 0.42])
-            draw(inset, swelling.free_swelling_branches(mu, *zoom, coefficients), False)
+            draw(inset, swelling_equilibria.free_swelling_branches(mu, *zoom, coefficients), False)
             inset.set_xlim(*zoom)
             inset.tick_params(labelsize=6)
             inset.set_title("transition (zoom)", fontsize=7)
             inset.grid(alpha=0.3)
     if t_range[0] <= t_ref <= t_range[1]:
-        ref = swelling.free_swelling_stretches(t_ref, mu, coefficients).stretch_from_dry
+        ref = swelling_equilibria.free_swelling_stretches(t_ref, mu, coefficients).stretch_from_dry
         ax.plot([t_ref] * len(ref), np.asarray(ref) / lambda0, "o", mfc="none", color="k",
                 ms=5, label=f"T_ref = {t_ref:g} K")
     for i, T in enumerate(temperatures or []):
-        eq = swelling.free_swelling_stretches(T, mu, coefficients).stable_stretches
+        eq = swelling_equilibria.free_swelling_stretches(T, mu, coefficients).stable_stretches
         ax.plot([T] * len(eq), np.asarray(eq) / lambda0, "s", color="C2", ms=4,
                 label="requested T" if i == 0 else None)
     ax.set_xlim(*t_range)

@@ -1,5 +1,5 @@
 """Scalar JAX functions called from numpy code (the root finding of
-:mod:`hydrofold.materials.swelling`).
+:mod:`hydrofold.materials.swelling_equilibria`).
 
 scipy's brentq calls a function with one float at a time and the grid searches call it with
 arrays; both want numpy numbers back, and neither should recompile the function for new

@@ -144,8 +144,8 @@ def stress_free_mu_jax(lambda0, t_ref, coefficients: Coefficients):
     """The chemical potential (kT) that makes the free-swollen reference (stretch ``lambda0``
     from dry) stress-free at ``t_ref``, in JAX: ``dWd/dJd`` at ``Jd = lambda0^3`` along free
     swelling at mu = 0, the formula of
-    :func:`~hydrofold.materials.swelling.chemical_potential`, differentiable in ``lambda0``
-    and in the coefficients (Nv among them)."""
+    :func:`~hydrofold.materials.swelling_equilibria.chemical_potential`, differentiable in
+    ``lambda0`` and in the coefficients (Nv among them)."""
     def free_energy(Jd):
         return dry_free_energy(3.0 * Jd ** (2.0 / 3.0), Jd, t_ref, 0.0, coefficients)
     return jax.grad(free_energy)(lambda0 ** 3)

@@ -12,9 +12,9 @@ chemical potential ``mu`` (units kT) the control variable::
 
 Both users take it from here: the finite-element energy (:mod:`hydrofold.materials.gel`, which
 evaluates Wd at ``Fd = lambda0 F``) and the homogeneous swelling analysis
-(:mod:`hydrofold.materials.swelling`, which differentiates it by JAX). The mixing term is the
-Flory-Huggins form; the paper's printed equation (2), taken literally, differs from it by
-``+chi`` (``docs/gel.md``, "Two corrections").
+(:mod:`hydrofold.materials.swelling_equilibria`, which differentiates it by JAX). The mixing
+term is the Flory-Huggins form; the paper's printed equation (2), taken literally, differs
+from it by ``+chi`` (``docs/gel.md``, "Two corrections").
 
 The five numbers ``Nv, A0, B0, A1, B1`` travel together as one :class:`GelCoefficients`; a gel
 with another mixing law (:mod:`~hydrofold.materials.chi_laws`) carries ``Nv``, the law and its

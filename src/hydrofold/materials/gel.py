@@ -40,7 +40,7 @@ import numpy as np
 
 from .._jax import jax, jnp
 from ..errors import ConfigError, check_range
-from . import swelling
+from . import swelling_equilibria
 from .chi_laws import CAI_SUO, LAWS, ChiLaw, chi_law
 from .flory_huggins import (
     CAI_SUO_2011,
@@ -147,20 +147,21 @@ class PNIPAMGel:
         :data:`ENTROPIC_FACTOR_DEFAULT`, off).
     name, density : label, and mass per reference volume for gravity.
     diffusivity : D of the solvent in the gel (length^2 per unit time, > 0; default 1: time
-        in units of l^2/D), used by swelling kinetics only (:mod:`hydrofold.materials.solvent`,
-        ``docs/kinetics.md``); equilibrium never depends on it.
+        in units of l^2/D), used by swelling kinetics only
+        (:mod:`hydrofold.materials.solvent_transport`, ``docs/kinetics.md``); equilibrium
+        never depends on it.
 
     Defaults are Cai & Suo (2011) PNIPAM; :meth:`pnipam` is the named preset.
     """
 
     nv: float = CAI_SUO_2011.nv
-    lambda0: float = swelling.LAMBDA0_DEFAULT
+    lambda0: float = swelling_equilibria.LAMBDA0_DEFAULT
     a0: float = CAI_SUO_2011.a0
     b0: float = CAI_SUO_2011.b0
     a1: float = CAI_SUO_2011.a1
     b1: float = CAI_SUO_2011.b1
     mu: float | None = None
-    reference_temperature: float = swelling.T_REF_DEFAULT
+    reference_temperature: float = swelling_equilibria.T_REF_DEFAULT
     entropic_factor: bool = ENTROPIC_FACTOR_DEFAULT
     name: str = "gel"
     density: float = 0.0
@@ -212,8 +213,8 @@ class PNIPAMGel:
         A1 = 17.92, B1 = -0.0569 /K, Nv = 0.01, lambda0 = 1.5, T_ref = 300 K, mu stress-free
         at T_ref (-0.0343). Any field may be overridden by keyword, and with ``chi`` another
         law (``chi="tanh"``) whose parameters are keywords too (or ``chi_parameters``)."""
-        base = cls(lambda0=swelling.LAMBDA0_DEFAULT,
-                   reference_temperature=swelling.T_REF_DEFAULT, **asdict(CAI_SUO_2011))
+        base = cls(lambda0=swelling_equilibria.LAMBDA0_DEFAULT,
+                   reference_temperature=swelling_equilibria.T_REF_DEFAULT, **asdict(CAI_SUO_2011))
         if not overrides:
             return base
         overrides = dict(overrides)
@@ -264,8 +265,8 @@ class PNIPAMGel:
     def stress_free_mu(self) -> float:
         """The mu (kT) for which the reference (stretch lambda0 from dry) is stress-free at
         ``reference_temperature``: -0.03430 for the preset."""
-        return swelling.stress_free_mu(float(self.lambda0), float(self.reference_temperature),
-                                       self.coefficients)
+        return swelling_equilibria.stress_free_mu(
+            float(self.lambda0), float(self.reference_temperature), self.coefficients)
 
     @property
     def chemical_potential(self) -> float:
@@ -298,9 +299,10 @@ class PNIPAMGel:
         network (0.00667 for the preset), times T/T_ref with the entropic factor."""
         return float(self.nv) / float(self.lambda0)
 
-    def free_swelling(self, T: float) -> swelling.SwellingEquilibria:
+    def free_swelling(self, T: float) -> swelling_equilibria.SwellingEquilibria:
         """Every free-swelling equilibrium at ``T`` with this gel's mu."""
-        return swelling.free_swelling_stretches(T, self.chemical_potential, self.coefficients)
+        return swelling_equilibria.free_swelling_stretches(T, self.chemical_potential,
+                                                           self.coefficients)
 
     def small_strain_moduli(self, T: float | None = None) -> tuple[float, float, float, float]:
         """``(E, nu, K, G)`` (kT/v) of the gel at fixed mu, linearized about its stress-free,

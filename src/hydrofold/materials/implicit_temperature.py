@@ -3,9 +3,10 @@ of a state, ``T(phi)``, as the root in T of ``mu_eq(phi, T) = mu`` (``docs/gel.m
 laws").
 
 Cai & Suo's chi is affine in T, which makes ``T(phi)`` explicit
-(:func:`hydrofold.materials.swelling.equilibrium_temperature`); a smooth-step law or a user's is
-not. Here ``mu_eq(phi, T)`` is the free-swelling chemical potential, ``d Wd / d Jd`` along the
-isotropic stretch (JAX, from :func:`~hydrofold.materials.flory_huggins.dry_free_energy`), and
+(:func:`hydrofold.materials.swelling_equilibria.equilibrium_temperature`); a smooth-step law or
+a user's is not. Here ``mu_eq(phi, T)`` is the free-swelling chemical potential,
+``d Wd / d Jd`` along the isotropic stretch (JAX, from
+:func:`~hydrofold.materials.flory_huggins.dry_free_energy`), and
 
 - for an array of phi, T is found by bisection on :data:`T_WINDOW` for all of them at once
   (each halving one vectorised evaluation; 60 of them reach 1e-15 K);

@@ -26,7 +26,7 @@ from ..structures import BUILDERS, MeshGeometry, Structure, default_schedule, la
 from .gel_law import gel_law_overrides
 from .config import (STEP_KEYS, ClampSection, GelSection, NeoHookeanSection, RunConfig,
                      did_you_mean, listing)
-from .timeplan import is_time_schedule, time_schedule
+from .kinetics_file import is_time_schedule, time_schedule
 from .usercode import user_energy
 
 __all__ = ["build_structure", "linear_solver", "newton_options", "schedule"]
@@ -164,7 +164,7 @@ def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule | T
     """The :class:`~hydrofold.solvers.Schedule`: the structure's default schedule overridden
     key by key by ``[schedule]``. Default outputs outside a changed range are dropped; the
     file's own are checked. A time schedule (swelling kinetics) is
-    :func:`hydrofold.run.timeplan.time_schedule`'s."""
+    :func:`hydrofold.run.kinetics_file.time_schedule`'s."""
     if is_time_schedule(cfg, structure):
         return time_schedule(cfg, structure)
     defaults = (_schedule_keys(structure.schedule) if structure is not None

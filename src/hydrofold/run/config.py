@@ -56,9 +56,9 @@ from ..structures.dimensions import PARAMETER_KINDS
 from ..units import QuantityError, UnitSystem, is_quantity_text
 from .fingerprint import PATH_KEYS, STEP_KEYS, config_hash, fingerprint, named_files
 from .overrides import apply_overrides, override_of
-from .schema import (Checked, Conversion, In, InPairs, Integer, NonNegative, Number, Numbers,
-                     Positive, Real, RunFileError, UnitsSection, _kind, _Section, did_you_mean,
-                     listing, unit_system)
+from .schema import (Checked, Conversion, InUnits, Integer, NonNegative, Number, Numbers,
+                     PairsInUnits, Positive, Real, RunFileError, UnitsSection, _kind, _Section,
+                     did_you_mean, listing, unit_system)
 
 __all__ = ["PATH_KEYS", "STEP_KEYS", "RunConfig", "RunFileError", "check_user_chi",
            "config_from_dict", "config_hash", "did_you_mean", "fingerprint", "listing",
@@ -105,36 +105,36 @@ class MeshSection(_Section):
     file: str
 
 
-Density = Annotated[NonNegative, In("density")]
+Density = Annotated[NonNegative, InUnits("density")]
 
 
 class NeoHookeanSection(_Section):
     type: Literal["neo-hookean"]
-    E: Annotated[Numbers(0.0, scalar_ok=True), In("stress")]
+    E: Annotated[Numbers(0.0, scalar_ok=True), InUnits("stress")]
     nu: Number(-1.0, 0.5) = 0.3
     density: Density = 0.0
 
 
 class GelSection(_Section):
     type: Literal["gel"]
-    nv: Annotated[Positive, In("stress")] | None = None
+    nv: Annotated[Positive, InUnits("stress")] | None = None
     lambda0: Number(1.0) | None = None
     a0: Real | None = None
-    b0: Annotated[Real, In("inverse_temperature")] | None = None
+    b0: Annotated[Real, InUnits("inverse_temperature")] | None = None
     a1: Real | None = None
-    b1: Annotated[Real, In("inverse_temperature")] | None = None
-    mu: Annotated[Real, In("energy")] | None = None
-    reference_temperature: Annotated[Positive, In("temperature")] | None = None
+    b1: Annotated[Real, InUnits("inverse_temperature")] | None = None
+    mu: Annotated[Real, InUnits("energy")] | None = None
+    reference_temperature: Annotated[Positive, InUnits("temperature")] | None = None
     entropic_factor: bool | None = None
     density: Density | None = None
-    diffusivity: Annotated[Positive, In("diffusivity")] | None = None  # L^2 per time unit
+    diffusivity: Annotated[Positive, InUnits("diffusivity")] | None = None  # L^2 per time unit
     # the mixing law (docs/gel.md, "Chi laws"): Cai & Suo's a0 ... b1 above, the smooth step's
     # four numbers, or a user's chi(T, phi, params) from a Python file
     chi: Literal["cai-suo", "tanh", "user"] | None = None
     chi_low: Real | None = None
     chi_high: Real | None = None
-    transition_temperature: Annotated[Positive, In("temperature")] | None = None
-    transition_width: Annotated[Positive, In("temperature_difference")] | None = None
+    transition_temperature: Annotated[Positive, InUnits("temperature")] | None = None
+    transition_width: Annotated[Positive, InUnits("temperature_difference")] | None = None
     chi_module: str | None = None
     chi_function: str | None = None
     chi_params: dict[str, Real] | None = None
@@ -164,7 +164,7 @@ class PrescribedSection(_Section):
     type: Literal["prescribed"]
     region: str
     component: Integer(0, 2)
-    value: Annotated[Real, In("length")]
+    value: Annotated[Real, InUnits("length")]
 
 
 ConstraintSection = Annotated[Union[ClampSection, PrescribedSection],
@@ -172,7 +172,7 @@ ConstraintSection = Annotated[Union[ClampSection, PrescribedSection],
 
 
 class GravitySection(_Section):
-    acceleration: Annotated[Numbers(), In("acceleration")]
+    acceleration: Annotated[Numbers(), InUnits("acceleration")]
     density: dict[str, Density] | None = None
 
 
@@ -189,7 +189,7 @@ def _floor_lengths(value, info: ValidationInfo):
 
 class ContactSection(_Section):
     enabled: bool = True
-    dhat: Annotated[Positive, In("length")] | None = None
+    dhat: Annotated[Positive, InUnits("length")] | None = None
     stiffness: Positive | None = None
     floor: Annotated[list[Numbers()], BeforeValidator(_floor_lengths)] | None = None
     ccd_tolerance: Positive | None = None
@@ -202,16 +202,16 @@ class ScheduleSection(_Section):
     schedule (``parameter = "time"``, swelling kinetics) takes the temperature from
     ``temperature_history`` or a ramp (``ramp_rate`` with ``ramp_temperatures``), else holds
     ``temperature``; ``bath_mu_history`` shifts the bath's chemical potential in time
-    (:mod:`hydrofold.run.timeplan`)."""
+    (:mod:`hydrofold.run.kinetics_file`)."""
 
     parameter: Literal["temperature", "load", "time"] | None = None
-    start: Annotated[Real, In("schedule_value")] | None = None
-    stop: Annotated[Real, In("schedule_value")] | None = None
-    outputs: Annotated[list[Real], In("schedule_value")] | None = None
-    temperature: Annotated[Positive, In("temperature")] | None = None
-    initial_step: Annotated[Positive, In("schedule_step")] | None = None
-    min_step: Annotated[Positive, In("schedule_step")] | None = None
-    max_step: Annotated[Positive, In("schedule_step")] | None = None
+    start: Annotated[Real, InUnits("schedule_value")] | None = None
+    stop: Annotated[Real, InUnits("schedule_value")] | None = None
+    outputs: Annotated[list[Real], InUnits("schedule_value")] | None = None
+    temperature: Annotated[Positive, InUnits("temperature")] | None = None
+    initial_step: Annotated[Positive, InUnits("schedule_step")] | None = None
+    min_step: Annotated[Positive, InUnits("schedule_step")] | None = None
+    max_step: Annotated[Positive, InUnits("schedule_step")] | None = None
     grow: Number(1.0, low_incl=True) | None = None
     cut: Number(0.0, 1.0) | None = None
     easy_iterations: Integer(0) | None = None
@@ -220,10 +220,11 @@ class ScheduleSection(_Section):
     path: Literal["auto", "plain", "arclength"] | None = None
     stability: bool | None = None
     temperature_history: Annotated[list[Numbers(length=2)],
-                                   InPairs("time", "temperature")] | None = None
-    ramp_rate: Annotated[Positive, In("temperature_rate")] | None = None
-    ramp_temperatures: Annotated[Numbers(0.0, length=2), In("temperature")] | None = None
-    bath_mu_history: Annotated[list[Numbers(length=2)], InPairs("time", "energy")] | None = None
+                                   PairsInUnits("time", "temperature")] | None = None
+    ramp_rate: Annotated[Positive, InUnits("temperature_rate")] | None = None
+    ramp_temperatures: Annotated[Numbers(0.0, length=2), InUnits("temperature")] | None = None
+    bath_mu_history: Annotated[list[Numbers(length=2)],
+                               PairsInUnits("time", "energy")] | None = None
 
 
 class KineticsSection(_Section):

@@ -43,7 +43,7 @@ from .bundled import resolve_run_file
 from .fingerprint import check_resume
 from .folder import LOG_FILE, SUMMARY, RunFolder, RunSummary, clear_outputs, read_resume, run_log
 from .progress import ProgressReporter
-from .timeplan import equilibrium_reference, solvent_boundary
+from .kinetics_file import equilibrium_reference, solvent_boundary
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
 """The building blocks of the run-file schema: the one-line :class:`RunFileError`, numbers
 in ranges, strict sections with a did-you-mean for unknown keys, values that may be quantity
-strings (:func:`In`, converted by the file's :class:`~hydrofold.units.UnitSystem` before the
+strings (:func:`InUnits`, converted by the file's :class:`~hydrofold.units.UnitSystem` before the
 range is checked) and the ``[units]`` table. :mod:`hydrofold.run.config` builds the run file's
 sections from them.
 """
@@ -18,7 +18,7 @@ from ..errors import ConfigError, did_you_mean, listing
 from ..units import (KINDS, QuantityError, UnitSystem, check_unit, is_quantity_text, parse_quantity,
                      unit_text)
 
-__all__ = ["Conversion", "In", "Integer", "NonNegative", "Number", "Numbers", "Positive",
+__all__ = ["Conversion", "InUnits", "Integer", "NonNegative", "Number", "Numbers", "Positive",
            "Real", "RunFileError", "UnitsSection", "did_you_mean", "field_kinds", "listing",
            "unit_system"]
 
@@ -169,7 +169,7 @@ def _schedule_kind(kind: str, info: ValidationInfo) -> str:
     return kind
 
 
-def In(kind: str):  # noqa: N802 (a type annotation)
+def InUnits(kind: str):  # noqa: N802 (a type annotation)
     """A value of ``kind`` (:data:`hydrofold.units.KINDS`) that may be a quantity string,
     converted to the model's unit before the field's own check runs."""
     def convert(value, info: ValidationInfo):
@@ -190,7 +190,7 @@ def In(kind: str):  # noqa: N802 (a type annotation)
 
 
 def field_kinds(section: type[BaseModel]) -> dict[str, str]:
-    """Field name -> the kind of :func:`In` its annotation carries (the fields that take a
+    """Field name -> the kind of :func:`InUnits` its annotation carries (the fields that take a
     quantity string), e.g. ``{"E": "stress", "density": "density"}``."""
     def kind_in(annotation) -> str | None:
         for arg in (*getattr(annotation, "__metadata__", ()), *get_args(annotation)):
@@ -209,7 +209,7 @@ def field_kinds(section: type[BaseModel]) -> dict[str, str]:
     return out
 
 
-def InPairs(first: str, second: str):  # noqa: N802 (a type annotation)
+def PairsInUnits(first: str, second: str):  # noqa: N802 (a type annotation)
     """A list of ``[a, b]`` pairs (a history: ``[time, temperature]``) whose entries are of
     ``first`` and ``second`` kind and may be quantity strings."""
     def convert(value, info: ValidationInfo):

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..assembly import ElasticEnergy, GravityPotential, cell_fields
-from ..assembly.mixed import MixedGel, SolventBoundary, StepStart, kinetic_regions
+from ..assembly.mixed import MixedGel, SolventAtStepStart, SolventBoundary, kinetic_regions
 from ..contact import make_contact_term
 from ..errors import ConfigError, ConvergenceError
 from ..fem.kinematics import cell_geometry
@@ -93,7 +93,7 @@ class KineticStep:
     t: float
     dt: float
     load: LoadState
-    start: StepStart
+    start: SolventAtStepStart
     mu_immersed: np.ndarray
     H_free: object | None  # splu of H over the free mu nodes (None: a sealed piece)
     H_coupling: sp.csr_matrix

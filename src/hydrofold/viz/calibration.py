@@ -18,7 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..materials import swelling
+from ..materials import swelling_equilibria
 from ..units import registry
 from .plot2d import new_figure, save_figure
 
@@ -58,7 +58,7 @@ def plot_swelling_fit(path: str | os.PathLike, fit, title: str = "",
         l0 = float(gel.lambda0)
         colour = "C0" if k == 0 else f"C{k + 2}"
         labelled = set()
-        for br in swelling.free_swelling_branches(f.mu, *t_range, gel.coefficients,
+        for br in swelling_equilibria.free_swelling_branches(f.mu, *t_range, gel.coefficients,
                                                   n_points=600):
             kind = "stable" if br.stable else "unstable"
             text = f"{label}: {kind}" if kind not in labelled else None

@@ -58,7 +58,7 @@ from pydantic_core import PydanticCustomError
 from ...structures.dimensions import PARAMETER_KINDS
 from ...units import QuantityError
 from ..config import GelSection, NeoHookeanSection, RunConfig, _from_validation
-from ..schema import (Conversion, In, Integer, Number, Numbers, Positive, Real, _Section,
+from ..schema import (Conversion, InUnits, Integer, Number, Numbers, Positive, Real, _Section,
                       field_kinds)
 
 __all__ = ["DesignSection", "design_section", "parameter_kind"]
@@ -124,7 +124,7 @@ class VariableSection(_Section):
 
 
 class _Term(_Section):
-    temperature: Annotated[Positive, In("temperature")]
+    temperature: Annotated[Positive, InUnits("temperature")]
     weight: Positive = 1.0
 
 
@@ -145,7 +145,7 @@ class CurveTerm(_Term):
 class TipPositionTerm(_Term):
     type: Literal["tip_position"]
     nodes: str
-    target: Annotated[Numbers(), In("length")]
+    target: Annotated[Numbers(), InUnits("length")]
 
 
 class TipRotationTerm(_Term):
