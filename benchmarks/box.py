@@ -25,6 +25,8 @@ from collections import defaultdict
 import numpy as np
 
 import hydrofold.run.folder as folder
+import hydrofold.run.pictures as pictures
+import hydrofold.run.resume as resume
 from hydrofold.assembly import cpu
 from hydrofold.assembly.elastic import ElasticEnergy
 from hydrofold.contact.barrier import ContactTerm
@@ -67,10 +69,10 @@ PARTS = [
     ("contact: collision build (ipctk)", ContactTerm, "_state"),
     ("contact: CCD step bound (ipctk)", ContactTerm, "max_step"),
     ("contact: barrier Hessian (ipctk)", ContactTerm, "barrier_hessian"),
-    ("shape measures", folder, "_measures"),
+    ("shape measures", folder, "shape_measures"),  # as the folder calls it
     ("output series (XDMF, cell fields)", folder.RunFolder, "write_series_step"),
     ("checkpoint", folder.RunFolder, "checkpoint"),
-    ("frames and GIF", folder.RunFolder, "_frame"),
+    ("frames and GIF", pictures.RunPictures, "frame"),
     ("frames and GIF", folder.RunFolder, "finish"),
 ]
 
@@ -120,7 +122,7 @@ def main():
         wall = time.perf_counter() - t0
         with open(f"{tmp}/summary.json") as f:
             steps = json.load(f)["steps"]
-        with np.load(f"{tmp}/{folder.CHECKPOINT}") as ck:
+        with np.load(f"{tmp}/{resume.CHECKPOINT}") as ck:
             x_last = np.array(ck["x"])  # the free dofs of the last converged step
     iterations = sum(s["newton_iterations"] or 0 for s in steps)
     result = {"smoke": args.smoke, "status": summary.status, "wall_s": wall,

@@ -417,12 +417,12 @@ def test_continuation_resumed_from_its_state_takes_the_same_steps():
 
 
 def test_a_failing_picture_does_not_stop_the_run(tmp_path, monkeypatch, reference):
-    from hydrofold.run import folder
+    from hydrofold.run import pictures
 
     def broken(*args, **kwargs):
         raise RuntimeError("no renderer")
 
-    monkeypatch.setattr(folder, "draw_frame", broken)
+    monkeypatch.setattr(pictures, "draw_frame", broken)
     out = tmp_path / "out"
     text = RUN.replace("stop = 299.0", "stop = 299.5").replace("outputs = [299.5]", "")
     assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 0
@@ -443,9 +443,9 @@ def test_out_folder_that_cannot_be_created_is_a_one_line_error(capsys, tmp_path)
 
 def test_surfaces_passing_through_each_other_are_reported(capsys, tmp_path, monkeypatch,
                                                           reference):
-    from hydrofold.run import folder
+    from hydrofold.run import summary as run_summary
 
-    monkeypatch.setattr(folder, "measure",
+    monkeypatch.setattr(run_summary, "measure",
                         lambda structure, u: {"structure": "x", "intersecting": True,
                                               "min_surface_distance": 0.0})
     out = tmp_path / "out"
@@ -461,9 +461,9 @@ def test_intersection_with_contact_on_fails_the_run_check(capsys, tmp_path, monk
                                                           reference):
     """With contact on, surfaces through each other mean the barrier failed: the results
     are written, the summary lists the failed check and the command exits 3 (not 0)."""
-    from hydrofold.run import folder
+    from hydrofold.run import summary as run_summary
 
-    monkeypatch.setattr(folder, "measure",
+    monkeypatch.setattr(run_summary, "measure",
                         lambda structure, u: {"structure": "x", "intersecting": True,
                                               "min_surface_distance": 0.0})
     out = tmp_path / "out"

@@ -12,9 +12,9 @@ from test_cli_run import RUN, summary, write
 
 
 def test_a_warning_is_said_once_in_the_command_style(capsys, tmp_path, monkeypatch):
-    from hydrofold.run import folder
+    from hydrofold.run import summary as run_summary
 
-    monkeypatch.setattr(folder, "measure",
+    monkeypatch.setattr(run_summary, "measure",
                         lambda structure, u: {"structure": "x", "intersecting": True,
                                               "min_surface_distance": 0.0})
     monkeypatch.setattr(runner, "kernels_cached", lambda: True)

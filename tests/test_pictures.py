@@ -17,7 +17,8 @@ from hydrofold.cli import main
 from hydrofold.errors import ConfigError
 from hydrofold.io.xdmf import read_xdmf_series
 from hydrofold.run import build_structure, load_config
-from hydrofold.run.folder import SERIES, SUMMARY
+from hydrofold.run.folder import SERIES
+from hydrofold.run.summary import SUMMARY
 from hydrofold.solvers import simulate
 from hydrofold import viz
 
@@ -240,17 +241,17 @@ def test_result_files_are_the_run_folder_files():
 def test_the_gif_steps_survive_a_resume(tmp_path):
     """The converged steps the GIF interpolates are saved with each output; a resume takes
     back those up to the checkpoint's step."""
-    from hydrofold.run.folder import _Path
+    from hydrofold.run.pictures import AnimationSteps
 
-    path = _Path()
+    path = AnimationSteps()
     for k in range(4):
         path.add(k, 0.25 * k, 300.0 - 0.25 * k, np.full((3, 2), k), np.full(2, 10.0 * k))
     path.save(tmp_path / "animation.npz")
-    back = _Path.load(tmp_path / "animation.npz", last_index=2)
+    back = AnimationSteps.load(tmp_path / "animation.npz", last_index=2)
     assert back.indices == [0, 1, 2] and back.values == [300.0, 299.75, 299.5]
     np.testing.assert_array_equal(back.displacements[2], np.full((3, 2), 2.0))
     np.testing.assert_array_equal(back.fields[1], [10.0, 10.0])
-    assert _Path.load(tmp_path / "none.npz", 5).indices == []
+    assert AnimationSteps.load(tmp_path / "none.npz", 5).indices == []
 
 
 def test_pyvista_frames_keep_one_camera(tmp_path):
@@ -282,11 +283,11 @@ def test_pyvista_frames_keep_one_camera(tmp_path):
     ('[units]\nlength = "1 mm"\n', 'length_unit = "L"\n', "L"),
 ])
 def test_the_axis_unit_follows_the_units_table(tmp_path, units, output, label):
-    from hydrofold.run.folder import _length_unit
+    from hydrofold.run.pictures import length_unit
 
     path = tmp_path / "u.toml"
     path.write_text(units + RUN.replace("[output]\n", "[output]\n" + output))
-    assert _length_unit(load_config(path)) == label
+    assert length_unit(load_config(path)) == label
 
 
 def test_plot_writes_the_format_its_name_asks_for(run_dir, tmp_path, capsys):

@@ -15,7 +15,7 @@ _ROOT = Path(tempfile.mkdtemp(prefix="hydrofold-gallery-"))
 
 def run_example(name: str, **output):
     """Run the bundled example ``name`` at smoke size into a fresh folder; returns the
-    :class:`~hydrofold.run.folder.RunSummary`. Raises if the run does not complete."""
+    :class:`~hydrofold.run.summary.RunSummary`. Raises if the run does not complete."""
     summary = run(examples()[name], _ROOT / name, smoke=True)
     if summary.status != "completed":
         raise RuntimeError(f"{name}: {summary.status}: {summary.message}")

@@ -10,7 +10,7 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "config": ["RunConfig", "config_from_dict", "config_hash", "load_config"],
     "schema": ["RunFileError"],
     "bundled": ["copy_examples", "example_description", "examples", "resolve_run_file"],
-    "folder": ["EXIT_CODES", "RunSummary"],
+    "summary": ["EXIT_CODES", "RunSummary"],
     "overrides": ["apply_overrides", "parse_override"],
     "progress": ["ProgressReporter"],
     "runner": ["run"],

@@ -41,8 +41,10 @@ from .build import build_structure, linear_solver, newton_options, schedule
 from .config import RunConfig, load_config
 from .bundled import resolve_run_file
 from .fingerprint import check_resume
-from .folder import LOG_FILE, SUMMARY, RunFolder, RunSummary, clear_outputs, read_resume, run_log
+from .folder import LOG_FILE, RunFolder, clear_outputs, run_log
 from .progress import ProgressReporter
+from .resume import read_resume
+from .summary import SUMMARY, RunSummary
 from .kinetics_file import equilibrium_reference, solvent_boundary
 
 log = logging.getLogger(__name__)
@@ -69,7 +71,7 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         summary; a resume with other overrides of keys that define the results is refused.
         Only with a path or an example name (a RunConfig carries its own).
 
-    Returns a :class:`~hydrofold.run.folder.RunSummary`; a failed solve or an interrupt
+    Returns a :class:`~hydrofold.run.summary.RunSummary`; a failed solve or an interrupt
     (Ctrl-C) is reported by its ``status`` (with every converged step kept), not raised.
     Raises :class:`~hydrofold.errors.ConfigError` for bad input, before anything is written
     (fields ``out_dir`` and ``resume`` for the folder and the resume request).

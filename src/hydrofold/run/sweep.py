@@ -42,7 +42,7 @@ from ..viz.sweep_map import plot_sweep_map
 from .bundled import resolve_run_file
 from .config import RunFileError, config_from_dict, load_config
 from .fingerprint import what_changed
-from .folder import SUMMARY
+from .summary import SUMMARY
 from .runner import run
 from .sweep_spec import Case, SweepSpec, flatten_measures, make_cases, parse_sweep
 

@@ -50,7 +50,8 @@ from ...viz.design_plots import plot_design_history, plot_target_and_result
 from ...viz.result import read_run_folder
 from ..bundled import resolve_run_file
 from ..config import RunConfig, config_from_dict, config_hash, load_config
-from ..folder import SUMMARY, clear_outputs, run_log
+from ..folder import clear_outputs, run_log
+from ..summary import SUMMARY
 from ..progress import ProgressReporter
 from ..runner import QUIET
 from ..runner import run as run_file
