@@ -9,7 +9,7 @@ modules.
 
 #: command name (= its module) -> its one-line help
 COMMANDS: dict[str, str] = {
-    "calibrate": "fit the gel's swelling law, diffusivity or moduli to measurements",
+    "calibrate": "fit the gel to measurements: swelling curves, transients, shapes",
     "demo": "run the 'heart' example",
     "design": "inverse design: optimise a run file's [design] by adjoint gradients",
     "examples": "list the bundled examples (or copy them)",

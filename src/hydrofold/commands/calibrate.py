@@ -24,12 +24,13 @@ from ..run.calibrate import calibrate_swelling, calibrate_transient
 from ..run.calibrate_shape import calibrate_shape
 from ..run.gel_file import gel_from_run_file
 from ..units import UnitSystem
+from . import COMMANDS
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``calibrate`` subcommand with its three kinds of data."""
     p = subparsers.add_parser(
-        "calibrate", help="fit the gel to measurements: swelling curves, transients, shapes",
+        "calibrate", help=COMMANDS["calibrate"],
         description="Fit the gel's swelling law, its diffusivity or a structure's numbers to "
                     "measurements (docs/calibrate.md); writes DIR/fit.png, DIR/report.json, "
                     "DIR/report.txt and a run-file table.")
