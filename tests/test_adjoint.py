@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from hydrofold._jax import jax
 from hydrofold.analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
@@ -169,6 +170,7 @@ def test_gradient_cell_field_on_a_bilayer_strip_two_temperatures():
         penalties=[TotalVariation("rho", 1e-2)], linear_solver="superlu")
     problem.z0 = np.linspace(0.3, 0.7, problem.n)
     assert problem.n == 10
+    assert sp.issparse(problem._filters["rho"])  # held sparse, chained by its transpose
     checked(problem)
 
 

@@ -163,8 +163,10 @@ class DesignProblem:
         self.sizes = [self._size(v, base) for v in self.variables]
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
         self.n = int(self.offsets[-1])
+        # sparse (KD-tree pairs, O(n) memory), never densified: applied with scipy in the
+        # forward map and as its transpose in the gradient (``_gradient``)
         self._filters = {v.name: density_filter(base.mesh, base.mesh.cells_of(v.region),
-                                                float(v.filter_radius)).toarray()
+                                                float(v.filter_radius))
                          for v in self.variables if isinstance(v, CellField)}
         self.z0 = self._initial(base)
         self._prepared: list[PreparedTerm] | None = None
@@ -494,12 +496,16 @@ class DesignProblem:
             pmap = parameter_map(material, field, n)
             cot = {k: -jnp.asarray(d) for k, d in sens.parameters[v.region].items()}
             if isinstance(v, CellField):
-                W = jnp.asarray(self._filters[v.name])
+                # the filter is linear and sparse: JAX differentiates the interpolation at
+                # the filtered densities, the chain through the filter is its transpose
+                # (scipy CSR products cost O(nnz); a BCOO matrix inside JAX was slower,
+                # benchmarks/filter.py)
+                W = self._filters[v.name]
 
-                def chain(rho, v=v, W=W, pmap=pmap):
-                    return pmap(v.interpolate(W @ rho))
-                _, vjp = jax.vjp(chain, jnp.asarray(z[a:b]))
-                grad[a:b] = np.asarray(vjp(cot)[0])
+                def chain(rho_f, v=v, pmap=pmap):
+                    return pmap(v.interpolate(rho_f))
+                _, vjp = jax.vjp(chain, jnp.asarray(W @ np.asarray(z[a:b], dtype=float)))
+                grad[a:b] = W.T @ np.asarray(vjp(cot)[0], dtype=float)
             else:
                 def chain(s, v=v, pmap=pmap, n=n):
                     return pmap(jnp.full(n, _jax_value(v, s)))
@@ -538,7 +544,7 @@ class DesignProblem:
             v, a, b = self._field(c.variable)
             vol = _cell_volumes(structure, structure.mesh.cells_of(v.region))
             W = self._filters[v.name]
-            weights = (vol @ W) / vol.sum()
+            weights = (W.T @ vol) / vol.sum()
             g = np.zeros(self.n)
             g[a:b] = weights
             values.append(float(weights @ z[a:b]) - c.maximum)

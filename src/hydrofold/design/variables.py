@@ -31,13 +31,14 @@ from typing import Any, Union
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.spatial import cKDTree
 
 from .._jax import jnp
 from ..errors import ConfigError
 from ..mesh.mesh import Mesh
 
 __all__ = ["CellField", "DesignVariable", "MaterialVariable", "StructureVariable",
-           "TotalVariation", "VolumeFraction", "density_filter", "get_path",
+           "TotalVariation", "VolumeFraction", "cone_filter", "density_filter", "get_path",
            "neighbour_pairs", "set_path"]
 
 
@@ -146,16 +147,42 @@ def neighbour_pairs(mesh: Mesh, cells: np.ndarray) -> np.ndarray:
 
 
 def density_filter(mesh: Mesh, cells: np.ndarray, radius: float) -> sp.csr_matrix:
-    """The cone filter ``(n, n)`` (rows sum to 1): weights ``max(0, r - |c_i - c_j|) V_j``
-    over the centroids ``c`` and measures ``V`` of ``cells``; the identity for ``r <= 0``."""
+    """The cone filter of ``cells``, sparse ``(n, n)`` (rows sum to 1): weights
+    ``max(0, r - |c_i - c_j|)`` over the cell centroids ``c``, normalised by their row sum;
+    the identity for ``r <= 0``. (:func:`cone_filter` on the centroids.)"""
     n = cells.size
     if radius <= 0.0:
         return sp.identity(n, format="csr")
-    centres = mesh.cell_centroids()[cells]
-    d = np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
-    W = np.maximum(0.0, radius - d)
-    W /= W.sum(axis=1, keepdims=True)
-    return sp.csr_matrix(W)
+    return cone_filter(mesh.cell_centroids()[cells], radius)
+
+
+def cone_filter(centres: np.ndarray, radius: float) -> sp.csr_matrix:
+    """The row-normalised cone filter of the points ``centres`` ``(n, dim)``, as a CSR matrix
+    with one entry per pair closer than ``radius``.
+
+    The pairs come from a KD-tree, so building it costs O(n k log n) and holding it O(n k)
+    for ``k`` neighbours within the radius: a dense ``n x n`` filter cannot hold a 3D field of
+    10^5 cells (80 GB). The distances are recomputed from the coordinates as the dense
+    definition does (``|c_i - c_j|``), not taken from the tree, so the weights agree with it
+    to rounding (component by component: five times faster than ``np.linalg.norm`` over
+    the pairs); the tree is asked for pairs a hair beyond ``radius`` so that no pair the dense
+    formula weighs is lost to the tree's own rounding (the extra ones weigh 0)."""
+    centres = np.ascontiguousarray(centres, dtype=float)
+    n = centres.shape[0]
+    pairs = cKDTree(centres).query_pairs(radius * (1.0 + 1e-12), output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]  # i < j: each pair once
+    d2 = np.zeros(i.size)
+    for x in np.ascontiguousarray(centres.T):
+        d2 += (x[i] - x[j]) ** 2
+    w = np.maximum(0.0, radius - np.sqrt(d2))
+    keep = w > 0.0
+    upper = sp.csr_matrix((w[keep], (i[keep], j[keep])), shape=(n, n))
+    # the two triangles and the diagonal do not overlap, so nothing is summed in assembly
+    W = (upper + upper.T + sp.diags(np.full(n, float(radius)))).tocsr()
+    W.sort_indices()
+    # every row holds its own cell (weight r > 0), so no row sum is zero
+    W.data /= np.repeat(np.asarray(W.sum(axis=1)).ravel(), np.diff(W.indptr))
+    return W
 
 
 # --------------------------------------------------------------------------- key paths
