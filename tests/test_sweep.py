@@ -11,12 +11,15 @@ case fails in its worker).
 import csv
 import json
 import math
+import os
 import textwrap
 import tomllib
 
+import numba
 import numpy as np
 import pytest
 
+from hydrofold._threads import THREAD_VARIABLES, set_threads, threads_per_worker
 from hydrofold.cli import main
 from hydrofold.errors import ConfigError
 from hydrofold.run import RunFileError, run
@@ -83,10 +86,26 @@ def test_cases_run_and_failures_are_recorded(swept):
     assert result.n_failed == 1
 
 
-def test_cases_equal_runs_alone_bit_for_bit(swept):
+def test_cases_equal_runs_alone_bit_for_bit(swept, monkeypatch):
+    """A worker has cores // workers threads: the same run alone with that many threads
+    ([solver] threads) gives the same numbers to the last bit."""
     tmp, path, result, _ = swept
+    for name in THREAD_VARIABLES:  # set_threads changes the process: restored after the test
+        if name in os.environ:
+            monkeypatch.setenv(name, os.environ[name])
+        else:
+            monkeypatch.delenv(name, raising=False)
+    before = numba.get_num_threads()
+    try:
+        _cases_equal_runs_alone(tmp, path, result, threads_per_worker(2))
+    finally:
+        set_threads(before)
+
+
+def _cases_equal_runs_alone(tmp, path, result, threads):
     for case in make_cases(parse_sweep(tomllib.loads(path.read_text())["sweep"]))[:4]:
-        alone = run(path, tmp / f"alone-{case.index}", overrides=case.overrides)
+        alone = run(path, tmp / f"alone-{case.index}",
+                    overrides={**case.overrides, "solver.threads": threads})
         assert alone.status == "completed"
         folder = tmp / "out" / "cases" / case.name
         in_sweep = json.loads((folder / "summary.json").read_text())

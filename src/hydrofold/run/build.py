@@ -207,7 +207,7 @@ def schedule(cfg: RunConfig, structure: Structure | None = None) -> Schedule | T
 
 def newton_options(cfg: RunConfig) -> NewtonOptions:
     """:class:`~hydrofold.solvers.NewtonOptions` from ``[solver]``."""
-    return NewtonOptions(**cfg.solver.model_dump(exclude={"linear_solver",
+    return NewtonOptions(**cfg.solver.model_dump(exclude={"linear_solver", "threads",
                                                            "volumetric_integration"}))
 
 

@@ -248,6 +248,9 @@ class SolverSection(_Section):
     max_backtracks: Integer(1) = 30
     linear_method: Literal["auto", "direct", "krylov"] = "auto"
     volumetric_integration: Literal["full", "reduced"] | None = None  # a Model option
+    # MKL, OpenMP, OpenBLAS, numba (and XLA at 1) threads of this run; None: the process's
+    # own (hydrofold._threads)
+    threads: Integer(1) | None = None
 
 
 class OutputSection(_Section):

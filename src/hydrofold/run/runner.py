@@ -31,6 +31,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from .._threads import set_threads
 from ..assembly.kernel_cache import kernels_cached, mark_kernels_cached
 from ..errors import ConfigError, ConvergenceError
 from ..solvers import (ContinuationState, KineticProblem, KineticStepState, NewtonOptions,
@@ -81,6 +82,8 @@ def run(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: boo
         cfg = config_or_path
     else:
         cfg = load_config(resolve_run_file(config_or_path), overrides)
+    if cfg.solver.threads is not None:  # before the first factorization and kernel launch
+        set_threads(cfg.solver.threads)
     if resume:  # the fingerprint first: a refused resume executes no user code
         earlier = check_resume(out_dir, cfg, smoke)
         if earlier.get("status") == "completed":

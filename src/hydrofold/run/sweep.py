@@ -17,9 +17,12 @@ holds a completed run of the same settings. At the end:
 - ``DIR/map.png``: the ``[sweep] map`` measure over the first one or two swept parameters;
 - ``DIR/sweep.json``: the same rows and the sweep's settings.
 
-Worker processes keep the thread settings of this process (Dask would set OMP/MKL/OpenBLAS to
-one thread): PARDISO's sums depend on its thread count, so a case computed by a worker equals
-the same run computed alone, bit for bit.
+Each local worker process gets ``max(1, cores // workers)`` threads for MKL (PARDISO), OpenMP,
+OpenBLAS and numba (and XLA's single-threaded kernels at one thread) through its environment
+(:func:`worker_environment`), so that workers x threads = cores: PARDISO's sums depend on its
+thread count, so a case computed by a worker equals the same run computed alone with that
+many threads (``[solver] threads``), bit for bit. The workers of a ``scheduler`` keep their
+own settings.
 """
 
 from __future__ import annotations
@@ -32,10 +35,12 @@ import math
 import os
 import time
 from collections.abc import Callable, Mapping
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .._threads import available_cores, thread_environment, threads_per_worker
 from ..errors import ConfigError, did_you_mean, listing
 from ..io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from ..viz.sweep_map import plot_sweep_map
@@ -48,15 +53,25 @@ from .sweep_spec import Case, SweepSpec, flatten_measures, make_cases, parse_swe
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CaseResult", "SweepResult", "run_case", "sweep"]
+__all__ = ["CaseResult", "SweepResult", "run_case", "sweep", "worker_environment"]
 
 CASES = "cases"
 TABLE = "sweep.csv"
 PARQUET = "sweep.parquet"
 MAP = "map.png"
 RECORD = "sweep.json"
-#: the thread variables Dask's nanny would set to 1 in each worker
-_THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def worker_environment(workers: int, cores: int | None = None) -> dict[str, Any]:
+    """The environment each of ``workers`` local worker processes starts with (Dask's
+    ``distributed.nanny.pre-spawn-environ``, applied before the worker imports NumPy, numba,
+    JAX or MKL): ``threads_per_worker(workers, cores)`` threads in every library, so that
+    workers x threads = cores (Dask alone would give one thread; inheriting this process's
+    would give every worker every core), the same count in every worker, so that a case
+    equals the same run computed alone with that many threads (``[solver] threads``)."""
+    environ: dict[str, Any] = {"MALLOC_TRIM_THRESHOLD_": 65536}
+    environ.update(thread_environment(threads_per_worker(workers, cores)))
+    return environ
 
 
 @dataclass(frozen=True)
@@ -149,8 +164,9 @@ TLS_KEYS = {"tls_ca_file": "distributed.comm.tls.ca-file",
 
 def _client(scheduler: str | None, workers: int | None, dashboard: str | None = None):
     """A dask.distributed Client: of the cluster at ``scheduler``, or of a new LocalCluster
-    of ``workers`` processes (default: one per core) that keep this process's threads and
-    serve their dashboard at ``dashboard`` (default :data:`DASHBOARD`: this machine only).
+    of ``workers`` processes (default: one per core) with ``cores // workers`` threads each
+    (:func:`worker_environment`) that serve their dashboard at ``dashboard`` (default
+    :data:`DASHBOARD`: this machine only).
     A ``tls://`` scheduler is reached with Dask's TLS configuration
     (``distributed.comm.tls.*``, read by :class:`distributed.Security`)."""
     # distributed is the optional engine of sweeps: loaded only when a sweep runs
@@ -175,16 +191,34 @@ def _client(scheduler: str | None, workers: int | None, dashboard: str | None = 
             return Client(scheduler, timeout="30s", security=security), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError("scheduler", f"cannot connect to {scheduler!r}: {exc}") from None
-    n = workers or os.cpu_count() or 1
-    environ = {"MALLOC_TRIM_THRESHOLD_": 65536}
-    environ.update({k: os.environ[k] for k in _THREAD_VARIABLES if k in os.environ})
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+    n = workers or available_cores()
+    environ = worker_environment(n)
+    # Dask lets a variable already in this process's environment win over its pre-spawn
+    # setting (an OMP_NUM_THREADS=2 of the shell would give every worker 2): the nannies read
+    # it while the cluster starts, so the counts stand in this environment until then
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}), \
+            _environment({k: str(v) for k, v in environ.items()}):
         # quiet (the CLI prints one line per case), the scheduler and the dashboard on this
         # machine only unless asked otherwise
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=dashboard or DASHBOARD,
                                silence_logs=logging.ERROR)
     return Client(cluster), cluster
+
+
+@contextmanager
+def _environment(values: Mapping[str, str]):
+    """``values`` in ``os.environ`` for the block, the earlier values (or none) after it."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = None,

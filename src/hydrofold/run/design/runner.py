@@ -40,6 +40,7 @@ from typing import Any, Mapping, TextIO
 import numpy as np
 import tomli_w
 
+from ..._threads import set_threads
 from ...analysis.objectives import CurveDistance, NodeDistance
 from ...design import (DesignFailure, DesignProblem, Evaluation, GradientCheckError,
                        Optimization, WarmStart)
@@ -244,6 +245,8 @@ def design(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: 
     cfg = config_or_path if isinstance(config_or_path, RunConfig) else \
         load_config(resolve_run_file(config_or_path))
     section = design_section(cfg)
+    if cfg.solver.threads is not None:  # before the first factorization and kernel launch
+        set_threads(cfg.solver.threads)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError("out_dir", f"{str(out)!r} exists and is not a directory")
