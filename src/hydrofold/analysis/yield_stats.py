@@ -20,7 +20,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-import scipy.stats
+import scipy  # scipy.stats (0.5 s to import) is loaded when a sample is drawn
 
 __all__ = ["SAMPLERS", "leading_parameters", "rank_correlations", "to_normal", "to_uniform",
            "unit_sample", "wilson_interval"]

@@ -1,8 +1,10 @@
 """``hydrofold sweep FILE --out DIR``: the cases of a run file's ``[sweep]`` table on Dask, a
-table of their results and a map of one measure (:mod:`hydrofold.run.sweep`).
+table of their results and a map of one measure (:mod:`hydrofold.run.sweep`); or the samples
+of its ``[scatter]`` table and their yield (:mod:`hydrofold.run.scatter_spec`).
 
 One line per finished case on stderr (``--quiet``: none); at the end the table, the map and the
-number of failed cases. Exit status: 0 every case completed, 1 some case failed (the others
+number of failed cases (a scatter: the yield, its interval and the leading parameters).
+Exit status: 0 every case completed, 1 some case failed (the others
 are in the table), 2 bad input, 130 interrupted (a re-run skips the finished cases).
 """
 
@@ -15,7 +17,7 @@ from .. import run as run_layer  # a lazy package: the sweep's engine is importe
 from ..errors import ConfigError
 from ..run.bundled import resolve_run_file
 from ..run.config import load_config
-from ..run.sweep_spec import make_cases, parse_sweep
+from ..run.scatter_spec import summary_line, sweep_study
 from .run import add_set_argument, overrides_of
 from . import COMMANDS
 
@@ -27,9 +29,12 @@ def register(subparsers) -> argparse.ArgumentParser:
         description="Run every case of the run file's [sweep] table (a grid or a Latin "
                     "hypercube over run-file keys) on a Dask cluster, each in DIR/cases/; "
                     "write DIR/sweep.csv (and sweep.parquet with pyarrow), DIR/map.png and "
-                    "DIR/sweep.json. A re-run skips finished cases.")
+                    "DIR/sweep.json. A [scatter] table instead runs its samples and writes "
+                    "their yield to DIR/yield.json and DIR/yield.png. A re-run skips "
+                    "finished cases.")
     p.add_argument("file", metavar="FILE_OR_EXAMPLE",
-                   help="a run file with a [sweep] table, or a bundled example (sweep-hinge)")
+                   help="a run file with a [sweep] or [scatter] table, or a bundled example "
+                        "(sweep-hinge, yield-hinged-square)")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="a running Dask scheduler (tcp://host:8786, or tls://host:8786 with "
@@ -54,10 +59,10 @@ def run(args) -> int:
         raise ConfigError("workers", f"{args.workers} is outside the allowed range: "
                           "integers >= 1")
 
-    # the run file and its [sweep] first: an input error is reported before Dask, JAX and
-    # the solvers are imported (the sweep checks every case's values again itself)
+    # the run file and its [sweep] or [scatter] first: an input error is reported before
+    # Dask, JAX and the solvers are imported (the sweep checks every case's values again)
     cfg = load_config(resolve_run_file(args.file), overrides_of(args))
-    make_cases(parse_sweep(cfg.sweep, cfg.source), args.smoke)
+    sweep_study(cfg, args.smoke)
 
     def on_case(row, done: int, total: int) -> None:
         if args.quiet:
@@ -83,4 +88,7 @@ def run(args) -> int:
     if not args.quiet:
         print(f"{len(result.cases)} cases, {failed} failed; results in {result.out_dir} "
               f"({files})")
+    if result.yield_report is not None:
+        # the study's answer, also with --quiet
+        print(summary_line(result.yield_report))
     return 1 if failed else 0

@@ -20,6 +20,8 @@ TOML               Python
 ``[output]``       what the runner writes besides ``result.xdmf`` and ``summary.json``
 ``[units]``        the model's units (:class:`hydrofold.units.UnitSystem`): length, v, T of kT/v
 ``[sweep]``        a design sweep (``hydrofold sweep``; read by :mod:`hydrofold.run.sweep_spec`)
+``[scatter]``      a yield study under fabrication scatter (``hydrofold sweep``; read by
+                   :mod:`hydrofold.run.scatter`)
 =================  ==========================================================================
 
 Every dimensional value may be a quantity string (``"25 degC"``, ``"200 kPa"``, ``"50 um"``):
@@ -283,6 +285,7 @@ class RunConfig(_Section):
     output: OutputSection = OutputSection()
     units: UnitsSection | None = None
     sweep: dict[str, Any] | None = None  # checked by hydrofold.run.sweep_spec
+    scatter: dict[str, Any] | None = None  # checked by hydrofold.run.scatter
     # ``hydrofold design``'s table, validated by hydrofold.run.design.config (``hydrofold run``
     # runs the starting design and leaves it alone)
     design: dict[str, Any] | None = None

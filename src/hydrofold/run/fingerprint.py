@@ -46,6 +46,7 @@ def _settings(cfg) -> dict[str, Any]:
     data = cfg.model_dump(mode="json", exclude_unset=True)
     data.pop("output", None)
     data.pop("sweep", None)  # a case of a sweep is the run of its values, not of the sweep
+    data.pop("scatter", None)  # nor of the scatter it samples
     if isinstance(data.get("units"), dict):
         data["units"].pop("report", None)  # how numbers are reported, not what they are
     data["solver"] = {k: v for k, v in data.get("solver", {}).items()

@@ -44,7 +44,9 @@ from .config import RunFileError, config_from_dict, load_config
 from .fingerprint import what_changed
 from .folder import SUMMARY
 from .runner import run
-from .sweep_spec import Case, SweepSpec, flatten_measures, make_cases, parse_sweep
+from .scatter import write_yield
+from .scatter_spec import sweep_study
+from .sweep_spec import Case, SweepSpec, flatten_measures
 
 log = logging.getLogger(__name__)
 
@@ -88,6 +90,8 @@ class SweepResult:
     #: Ctrl-C stopped it: the unfinished cases are rows of status "interrupted" (a re-run
     #: runs them and skips the finished ones)
     interrupted: bool = False
+    #: a ``[scatter]`` study: the content of ``yield.json`` (:mod:`hydrofold.run.scatter`)
+    yield_report: Mapping[str, Any] | None = None
 
     @property
     def n_failed(self) -> int:
@@ -211,13 +215,13 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
     """
     path = resolve_run_file(run_file)
     base = load_config(path, overrides)
-    spec = parse_sweep(base.sweep, base.source)
+    # a [scatter] table is a sweep over its samples (hydrofold.run.scatter)
+    spec, cases, scatter = sweep_study(base, smoke)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError("out_dir", f"{str(out)!r} exists and is not a directory")
-    data = {k: v for k, v in base.raw.items() if k != "sweep"}
+    data = {k: v for k, v in base.raw.items() if k not in ("sweep", "scatter")}
     source, base_dir = base.source, str(Path(base.base_dir).resolve())
-    cases = make_cases(spec, smoke)
     rows: dict[int, CaseResult] = {}
     pending: list[tuple[Case, dict]] = []
     errors: list[RunFileError] = []
@@ -265,8 +269,12 @@ def sweep(run_file: str | Path, out_dir: str | Path, scheduler: str | None = Non
                     case.index, case.name, case.inputs, "interrupted",
                     "not finished (interrupted; a re-run runs it)"))
     result = SweepResult(out, spec, tuple(rows[i] for i in sorted(rows)), {})
-    return SweepResult(out, spec, result.cases, _write_tables(result, base.source),
-                       interrupted)
+    files = _write_tables(result, base.source)
+    report = None
+    if scatter is not None and not interrupted:  # an interrupted sample has no yield yet
+        report = write_yield(out, scatter, result.cases, base.source)
+        files = {**files, **report["files"]}
+    return SweepResult(out, spec, result.cases, files, interrupted, report)
 
 
 def _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total, on_case,
