@@ -65,8 +65,10 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     denominator = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denominator
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    # clipped: at p = 0 or 1 the bound is 0 or 1 exactly, up to rounding
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # at p = 0 or 1 the bound is 0 or 1 exactly (the formula's, up to rounding)
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return low, high
 
 
 def rank_correlations(inputs: Mapping[str, Sequence[float]],
