@@ -22,7 +22,8 @@ The expressions of ``examples.toml`` are evaluated with ``final`` (the summary's
 ``final_measures``), ``summary``, ``measures`` (the summary's measures at every output),
 ``at(value)`` (the measures of the output at a parameter value or time), ``design``
 (``design.json``), ``best`` (the final measures of ``best/summary.json``), ``sweep`` (the rows
-of ``sweep.csv``), ``case(**columns)`` (the row of ``sweep.csv`` with those values) and
+of ``sweep.csv``), ``case(**columns)`` (the row of ``sweep.csv`` with those values),
+``scatter`` (``yield.json`` of a ``[scatter]`` study) and
 ``fraction_time(key, index, fraction)`` (the time at which measure ``key[index]`` first
 reaches ``fraction`` of its final value, interpolated linearly between outputs).
 """
@@ -166,6 +167,9 @@ def namespace(out: Path) -> dict:
         best = out / "best" / "summary.json"
         if best.exists():
             ns["best"] = json.loads(best.read_text()).get("final_measures") or {}
+    yield_file = out / "yield.json"
+    if yield_file.exists():
+        ns["scatter"] = json.loads(yield_file.read_text())
     sweep_file = out / "sweep.csv"
     if sweep_file.exists():
         with open(sweep_file, newline="") as f:

@@ -67,7 +67,9 @@ def test_names_the_checks_see(tmp_path):
                             for t, a in ((0.0, 0.0), (1.0, 40.0), (2.0, 80.0), (3.0, 90.0))],
                "equilibrium_measures": [{"temperature": 284.0, "angle": [95.0]}]}
     (tmp_path / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "yield.json").write_text(json.dumps({"yield": 0.25}))
     ns = check.namespace(tmp_path)
+    assert ns["scatter"]["yield"] == 0.25
     # 80 % of 90 = 72 lies at 0.8 of the way from t = 1 to t = 2
     assert ns["fraction_time"]("angle", 0, 0.8) == pytest.approx(1.8)
     assert ns["at"](2.0)["angle"] == [80.0]

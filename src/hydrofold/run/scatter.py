@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,20 @@ def _final(folder: Path) -> dict[str, Any] | None:
     return measures
 
 
+def _read_measures(spec: ScatterSpec, measures: Mapping[str, Any]) -> dict[str, float]:
+    """The numeric measures the criteria read, a list as its mean (``mean(hinge_angles_deg)``),
+    flags left out."""
+    out = {}
+    for name in sorted({n for c in spec.criteria for n in c.names}):
+        value = measures.get(name)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[name] = float(value)
+        elif isinstance(value, list) and value and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            out[f"mean({name})"] = float(sum(value) / len(value))
+    return out
+
+
 def _json_number(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
@@ -63,7 +77,8 @@ def write_yield(out: Path, spec: ScatterSpec, cases: Sequence[Any],
                     field, _, message = str(exc).partition(": ")
                     raise error(source, field, message) from None
                 quantities[k].append((values, threshold, label))
-        rows.append({"case": case.name,
+        read = {} if measures is None else _read_measures(spec, measures)
+        rows.append({"case": case.name, "measures": read,
                      "inputs": {p.key: case.inputs[p.column] for p in spec.parameters},
                      "status": case.status, "completed": measures is not None,
                      "passed": passed, "margins": margins,
@@ -76,6 +91,10 @@ def write_yield(out: Path, spec: ScatterSpec, cases: Sequence[Any],
     outputs = {"success": [float(r["success"]) for r in done]}
     for j, criterion in enumerate(spec.criteria):
         outputs[criterion.text] = [r["margins"][j] for r in done]
+    # the measures themselves too: a two-sided criterion (|a - 90| < 5) has a margin that
+    # rises and falls with a parameter, which a rank correlation cannot see; the angle does
+    for name in sorted({n for r in done for n in r["measures"]}):
+        outputs[name] = [r["measures"].get(name, math.nan) for r in done]
     correlations = rank_correlations(inputs, outputs)
     leading = leading_parameters(correlations)
     files = {"yield": YIELD}

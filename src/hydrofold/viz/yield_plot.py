@@ -27,7 +27,8 @@ def plot_yield(path: str | Path, criteria: Sequence[str],
     (all elements of an ``all``/``any``), stacked by whether the sample succeeded, and the
     threshold as a dashed line. Bottom row: per parameter (in the order of ``leading``),
     its value against the margin of the criterion it correlates with most (> 0: holds),
-    successes and failures in two colours. Writes ``path`` atomically and returns it."""
+    successes and failures in two colours (or against the measure it correlates with most,
+    where that is a measure rather than a margin). Writes ``path`` atomically and returns it."""
     ok = np.asarray(success, dtype=bool)
     n_top, params = len(criteria), [r["parameter"] for r in leading]
     ncols = max(n_top, len(params), 1)
@@ -62,11 +63,12 @@ def plot_yield(path: str | Path, criteria: Sequence[str],
         y = np.asarray(margins.get(target, [np.nan] * len(x)), dtype=float)
         ax.plot(x[ok], y[ok], "o", color=_PASS, ms=4)
         ax.plot(x[~ok], y[~ok], "x", color=_FAIL, ms=5)
-        ax.axhline(0.0, color="k", ls="--", lw=1.0)
+        if target in criteria:  # a margin: the criterion holds above 0
+            ax.axhline(0.0, color="k", ls="--", lw=1.0)
         rho = row["rho"]
         ax.set_title(f"{name}" + ("" if rho is None else f"  (rho {rho:+.2f})"), fontsize=8)
         ax.set_xlabel(name, fontsize=8)
-        ax.set_ylabel(f"margin: {target}", fontsize=7)
+        ax.set_ylabel(f"margin: {target}" if target in criteria else target, fontsize=7)
         ax.tick_params(labelsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
