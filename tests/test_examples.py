@@ -16,7 +16,8 @@ from hydrofold.structures import BUILDERS
 
 NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", "box",
          "swiss-roll", "heart-calibrated"]
-SWEEPS = ["sweep-hinge"]  # design sweeps (hydrofold sweep; tests/test_sweep.py runs them)
+SWEEPS = ["sweep-hinge", "yield-hinged-square"]  # hydrofold sweep: tests/test_sweep.py,
+#   tests/test_scatter.py
 DESIGNS = ["design-heart", "design-hinges", "design-field"]  # tests/test_design.py
 KINETIC = ["heart-kinetics", "sequential-folding"]  # tests/test_kinetics_run.py
 

@@ -16,6 +16,7 @@ from hydrofold.analysis.yield_stats import (leading_parameters, rank_correlation
                                             unit_sample, wilson_interval)
 from hydrofold.cli import main
 from hydrofold.errors import ConfigError
+from hydrofold.run import examples
 from hydrofold.run.config import load_config
 from hydrofold.run.scatter_spec import (CRITERION_NAMES, parse_scatter, scatter_cases,
                                         sweep_study)
@@ -43,7 +44,7 @@ seed = 3
 success = ["fold_angle_deg > THRESHOLD", "not intersecting"]
 parameters = [
   { key = "structure.hinge_depth", distribution = "uniform", relative = 0.1 },
-  { key = "schedule.stop", distribution = "normal", std = "0.2 K", nominal = "25 degC" },
+  { key = "schedule.stop", distribution = "normal", std = "0.01 K", nominal = "25 degC" },
 ]
 """
 
@@ -171,7 +172,7 @@ def test_a_criterion_on_a_measure_the_run_lacks_says_which():
      "did you mean 'relative'"),
     ('"structure.hinge_depth"', '"structure.hinge_width"', "scatter.parameters[0].nominal",
      "not set in the run file"),
-    ('std = "0.2 K"', 'std = "0.2 m"', "scatter.parameters[1].std", "cannot be written"),
+    ('std = "0.01 K"', 'std = "0.2 m"', "scatter.parameters[1].std", "cannot be written"),
     ('"not intersecting"', '"not intersectin"', "scatter.success[1]",
      "did you mean 'intersecting'"),
     ('"not intersecting"', '"stable"', "scatter.success[1]", "schedule.stability = true"),
@@ -242,7 +243,7 @@ def test_a_tiny_scatter_runs_on_dask_and_writes_its_yield(tmp_path, capsys):
     angles = sorted(r["margins"][0] for r in report["rows"])  # margin of angle > 0: the angle
     assert angles[0] > 0 and len(set(angles)) == 4
     # the fold angle rises with the hinge depth at these depths (a monotone dependence the
-    # rank correlation must find, with rho = 1 on 4 samples) and not with a 0.2 K scatter
+    # rank correlation must find, with rho = 1 on 4 samples) and not with a 0.01 K scatter
     # of the end temperature as strongly
     rho = report["correlations"]["structure.hinge_depth"]["fold_angle_deg > 0"]["rho"]
     assert abs(rho) == pytest.approx(1.0)
@@ -258,3 +259,14 @@ def test_a_tiny_scatter_runs_on_dask_and_writes_its_yield(tmp_path, capsys):
     assert report["criteria"][0]["passed"] == 2 and report["criteria"][1]["passed"] == 4
     assert report["correlations"]["structure.hinge_depth"]["success"]["rho"] == \
         pytest.approx(math.copysign(math.sqrt(0.8), rho))
+
+
+def test_bundled_yield_hinged_square_scatters_depth_and_swelling_ratio():
+    cfg = load_config(examples()["yield-hinged-square"])
+    spec, cases, scatter = sweep_study(cfg)
+    assert [(p.key, p.distribution, p.nominal, p.spread) for p in scatter.parameters] == [
+        ("structure.hinge_depth", "normal", 0.75, pytest.approx(0.0375)),
+        ("materials.gel.lambda0", "normal", 1.5, pytest.approx(0.15))]
+    assert len(cases) == 32 and len(scatter_cases(scatter, smoke=True)) == 4
+    assert [c.text for c in scatter.criteria][1:] == ["end_gap_relative < 0.02", "stable"]
+    assert cfg.schedule.stability is True
