@@ -133,24 +133,34 @@ def _facet_selection(mesh: Mesh, facets: np.ndarray, names, field: str) -> np.nd
     return mask
 
 
-@lru_cache(maxsize=None)
-def _kernels(dim: int, gel_w=gel_energy):
-    """Jitted functions of the mixed element in ``dim`` dimensions with the gel energy
-    ``gel_w`` (one per chi law; shared by every mesh)."""
+def _point_functions(dim: int, gel_w):
+    """(density, state) at one quadrature point: the step's functional ``pi(z, T, p, C_n,
+    M_n, dt)`` of ``z = (F, mu, Grad mu)``, and the (content, mobility) at the in-plane
+    deformation gradient ``Fq`` (what a step takes from the state at its start)."""
     d2 = dim * dim
 
     def density(z, T, p, content_n, mobility_n, dt):
         F = embed(z[:d2].reshape(dim, dim), dim)
         return step_density(F, z[d2], z[d2 + 1:], T, p, content_n, mobility_n, dt, gel_w)
 
-    def ok(z, T, p):
-        return gel_admissible(embed(z[:d2].reshape(dim, dim), dim), T, p)
-
     def state(Fq, p, diffusivity):
         F = embed(Fq, dim)
         T = p["t_ref"]  # the content does not depend on T (T_ref: s = 1 exactly)
         return (solvent_content(F, T, p, gel_w),
                 mobility(F, T, p, diffusivity, dim, gel_w))
+
+    return density, state
+
+
+@lru_cache(maxsize=None)
+def _kernels(dim: int, gel_w=gel_energy):
+    """Jitted functions of the mixed element in ``dim`` dimensions with the gel energy
+    ``gel_w`` (one per chi law; shared by every mesh)."""
+    d2 = dim * dim
+    density, state = _point_functions(dim, gel_w)
+
+    def ok(z, T, p):
+        return gel_admissible(embed(z[:d2].reshape(dim, dim), dim), T, p)
 
     def cells(f, per_qp_axes, per_cell_axes):
         return jax.vmap(jax.vmap(f, in_axes=per_qp_axes), in_axes=per_cell_axes)
@@ -212,6 +222,34 @@ def _kernels(dim: int, gel_w=gel_energy):
         return v_content(F, p)
 
     return MixedKernels(energy, assemble, start, content)
+
+
+@lru_cache(maxsize=None)
+def _work_kernel(dim: int, gel_w=gel_energy):
+    """Per cell, the gradient of the residual's work ``lambda . r_e`` of one step with
+    respect to (the cell's displacements at the step's start, its parameters, its
+    diffusivity); vmapped over cells and jitted. The work is ``sum_q dV dpi/dz . dz(lambda)``
+    (z is affine in (u, mu), so ``dz(lambda)`` is z of the adjoint without the identity),
+    with the start's content and mobility computed inside from ``un_e``: what the
+    kinetic adjoint (:mod:`hydrofold.solvers.kinetics_adjoint`) needs."""
+    d2 = dim * dim
+    density, state = _point_functions(dim, gel_w)
+    at_points = jax.vmap(jax.grad(density), in_axes=(0, None, None, 0, 0, None))
+    states = jax.vmap(state, in_axes=(0, None, None))
+
+    def work(u_e, mu_e, lu_e, lmu_e, un_e, dN, Bm, dV, T, p, diffusivity, dt):
+        q = dN.shape[0]
+        F = jnp.eye(dim) + jnp.einsum("ai,qaJ->qiJ", u_e, dN)
+        z = jnp.concatenate([F.reshape(q, d2), jnp.einsum("qyb,b->qy", Bm, mu_e)], axis=-1)
+        dz = jnp.concatenate([jnp.einsum("ai,qaJ->qiJ", lu_e, dN).reshape(q, d2),
+                              jnp.einsum("qyb,b->qy", Bm, lmu_e)], axis=-1)
+        content_n, mobility_n = states(jnp.eye(dim) + jnp.einsum("ai,qaJ->qiJ", un_e, dN),
+                                       p, diffusivity)
+        G = at_points(z, T, p, content_n, mobility_n, dt)
+        return jnp.sum(dV * jnp.sum(G * dz, axis=-1))
+
+    grad = jax.grad(work, argnums=(4, 9, 10))
+    return jax.jit(jax.vmap(grad, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, 0, 0, None)))
 
 
 class MixedGel:
@@ -491,6 +529,31 @@ class MixedGel:
             ok = lower >= 0
             data += np.bincount(lower[ok], k_e[ok], minlength=pat.nnz)
         return r[:n_dofs], r[n_dofs:], pat.matrix(data)
+
+    def residual_work_gradients(self, u: np.ndarray, mu: np.ndarray, lam_u: np.ndarray,
+                                lam_mu: np.ndarray, u_start: np.ndarray, T: float, dt: float
+                                ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """The derivatives of ``lambda . r`` (r the gel's part of the step's gradient over all
+        displacement dofs and mu nodes, at ``u``, ``mu``, ``T``, ``dt``, from the state
+        ``u_start`` ``(n_dofs,)`` at the step's start) for the fixed adjoint ``lam_u``
+        ``(n_dofs,)``, ``lam_mu`` ``(n_mu,)``: with respect to ``u_start`` ``(n_dofs,)``
+        (through the content and mobility of :meth:`start`), to every parameter of every gel
+        cell ``{name: (n_cells,)}`` (the cells in the order of :attr:`cells`) and to each
+        cell's diffusivity ``(n_cells,)``. JAX (:func:`_work_kernel`); the adjoint of a kinetic
+        path (:mod:`hydrofold.solvers.kinetics_adjoint`)."""
+        n = self.cells.size
+        u_e, mu_e = self._cells_of(u, mu)
+        lu_e = np.asarray(lam_u, float).reshape(-1, self.dim)[self._conn]
+        lu_e[n:] = 0.0  # the padding repeats cell 0 (with zero weight: zero anyway)
+        lmu_e = np.asarray(lam_mu, float)[self._cell_mu]
+        lmu_e[n:] = 0.0
+        d_un, d_p, d_D = _work_kernel(self.dim, self._energy)(
+            u_e, mu_e, jnp.asarray(lu_e), jnp.asarray(lmu_e), self._cells_of(u_start),
+            self._dN, self._Bm, self._dV, float(T), self._params, self._diffusivity, float(dt))
+        out = np.zeros((self.mesh.n_nodes, self.dim))
+        np.add.at(out, self._conn[:n], np.asarray(d_un)[:n])
+        return (out.ravel(), {k: np.asarray(v)[:n] for k, v in d_p.items()},
+                np.asarray(d_D)[:n])
 
     # ---------------------------------------------------------------- output
     def nodal_mu(self, mu: np.ndarray) -> np.ndarray:

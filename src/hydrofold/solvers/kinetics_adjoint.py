@@ -1,0 +1,334 @@
+"""The discrete adjoint of a swelling-kinetics path: gradients of an objective of the states
+of a backward-Euler path (:mod:`hydrofold.solvers.kinetics`) with respect to material
+parameters, one linear solve per step, backwards in time.
+
+The path is ``y_0, y_1, ..., y_N`` (``y_n = x_n``, the monolithic free unknowns (u, mu) at
+``t_n``): ``y_0`` the equilibrium at the initial temperature (``R_0(u_0, p) = 0``, the
+static residual over the free displacements; mu uniform at the bath's value, no unknown),
+and each step the saddle point ``R_n(y_n; u_{n-1}, p) = 0`` of the step's functional, whose
+content ``C_{n-1}`` and mobility ``M_{n-1}`` are those of the state at its start: step
+``n + 1`` depends on ``y_n`` through ``u_n`` alone (``KineticProblem.begin_step``). For
+``J = sum_k j_k(y_{n_k})``::
+
+    K_N lambda_N = -dJ/dy_N
+    K_n lambda_n = -dJ/dy_n - (dR_{n+1}/du_n)^T lambda_{n+1}       (n = N-1, ..., 0)
+    dJ/dp = dJ/dp|explicit + sum_n lambda_n . dR_n/dp
+
+``K_n`` is the exact tangent of step n at its converged state (symmetric indefinite: the
+mobility is frozen over a step; factorized as the forward solver does, PARDISO's
+Bunch-Kaufman or SuperLU, :mod:`hydrofold.solvers.factor`); ``K_0`` its displacement block
+at the initial temperature (the static tangent: at mu uniform at the bath's value the mixed
+element's displacement residual is the equilibrium's). The cross term
+``(dR_{n+1}/du_n)^T lambda_{n+1}`` and the gel's ``lambda . dR/dp`` are one JAX gradient of
+the gel cells' residual work (:meth:`hydrofold.assembly.mixed.MixedGel.
+residual_work_gradients`: the start's content and mobility recomputed inside from
+``u_n``); the passive polymers' ``lambda . dR/dp`` comes from
+:class:`~hydrofold.assembly.sensitivity.ResidualSensitivity` of the passive model (the
+equilibrium adjoint's). Steps after the last state the objective reads have ``lambda = 0``
+and cost nothing.
+
+What is held fixed (the gradient is that of the *discrete* path):
+
+- the step sizes: the accepted times ``t_n`` are numbers, not functions of p (a path whose
+  steps were cut or grown by the step control is differentiated along the times it took; a
+  finite difference must follow the same times: :func:`follow_times`);
+- the contact barrier's stiffness and activation distance (the adapted numbers of each
+  converged step are re-adopted before its tangent is assembled, never differentiated):
+  exact for a fixed ``ContactOptions.stiffness``;
+- the gels' ``mu`` (the bath's chemical potential, with the schedule's shift): it sets the
+  immersed values and the initial state, and it is not a parameter here. A gel whose ``mu``
+  is derived (``mu = None``: stress free at T_ref, a function of ``lambda0`` and the chi
+  law) gets the partial derivatives at fixed ``mu``; ``entropic`` and ``t_ref`` are left out.
+
+Gel parameters returned: the energy's (``nv``, ``lambda0`` and the chi law's, ``a0 ... b1``
+for Cai & Suo's) and ``diffusivity`` (through the mobility); passive: every parameter of the
+material (NeoHookean: ``shear_modulus``, ``lame_lambda``; Young's modulus by the chain rule,
+both linear in E). Per cell, as :class:`hydrofold.solvers.adjoint.Sensitivities`.
+
+Cost (``tests/test_kinetics_adjoint.py``'s bilayer, 9 quad9 cells, 8 steps, SuperLU or
+PARDISO on 2 shared cores, JAX compiled beforehand): the forward path ~0.5 s, the backward
+sweep ~0.15 s (one factorization and one JAX work gradient per step, against the forward's
+~4 Newton iterations per step): about 0.3 of the forward path. The first backward sweep
+compiles the work kernel (~3 s).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, replace
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..assembly import ElasticEnergy
+from ..assembly.mixed import kinetic_regions
+from ..assembly.sensitivity import ResidualSensitivity
+from ..errors import ConfigError
+from .factor import SymmetricFactorization
+from .kinetics import KineticProblem, KineticResult, KineticStep, simulate_kinetics
+from .newton import NewtonOptions
+from .potential import adopt_terms
+from .schedules import TimeSchedule
+
+log = logging.getLogger(__name__)
+
+__all__ = ["KineticAdjoint", "KineticAdjointStats", "KineticPath", "KineticSensitivities",
+           "follow_times", "trapezoid_weights"]
+
+#: Gel parameters that are not differentiated (see the module docstring).
+_HELD = ("mu", "entropic", "t_ref")
+
+
+@dataclass(frozen=True)
+class KineticPath:
+    """The converged steps of a kinetic path: ``times`` ``(N + 1,)`` (``times[0]`` the
+    schedule's start, the initial equilibrium), ``states`` (the monolithic ``x_n``
+    ``(n_free,)`` of each), ``adapted`` (the numbers the energy terms adapted for each solve,
+    re-adopted for its tangent), with the ``problem`` and ``schedule`` that made them. Step
+    ``n``'s data (the content and mobility at ``t_{n-1}``) is recomputed from ``states[n-1]``
+    by ``problem.begin_step``, exactly as the forward path computed it."""
+
+    problem: KineticProblem
+    schedule: TimeSchedule
+    times: np.ndarray
+    states: tuple[np.ndarray, ...]
+    adapted: tuple[Mapping[str, float], ...]
+    forward_s: float = 0.0
+
+    @classmethod
+    def from_result(cls, result: KineticResult) -> KineticPath:
+        """The path of :func:`~hydrofold.solvers.kinetics.simulate_kinetics`'s ``result``
+        (every converged step, outputs or not); it must start at the initial equilibrium
+        (not a resumed run)."""
+        steps = result.steps
+        if not steps or steps[0].record.index != 0 or \
+                steps[0].time != result.schedule.start:
+            raise ConfigError("adjoint", "the kinetic adjoint needs the whole path from the "
+                              "initial equilibrium (not a resumed run)")
+        return cls(result.problem, result.schedule,
+                   np.array([st.time for st in steps], float),
+                   tuple(np.array(st.continuation.x, float) for st in steps),
+                   tuple(dict(st.continuation.adapted or {}) for st in steps),
+                   result.wall_time_s)
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+    def fields(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(full displacement ``(n_dofs,)``, mu over all mu nodes ``(n_mu,)``) of step n."""
+        gel = self.problem.gel
+        return gel.split(self.states[n], gel.bath(self.schedule.bath_at(self.times[n])))
+
+    def step(self, n: int) -> KineticStep:
+        """The data of step ``n >= 1`` (from ``t_{n-1}`` to ``t_n``)."""
+        return self.problem.begin_step(self.states[n - 1], self.times[n - 1], self.times[n],
+                                       self.schedule)
+
+
+def follow_times(problem: KineticProblem, schedule: TimeSchedule, times: Sequence[float],
+                 newton_options: NewtonOptions = NewtonOptions()) -> KineticPath:
+    """The kinetic path of ``problem`` along ``schedule`` with its steps at exactly ``times``
+    (after ``schedule.start``, up to ``schedule.stop``; the schedule's breakpoints are added,
+    every step lands on them): :func:`~hydrofold.solvers.kinetics.simulate_kinetics` with
+    every time an output and steps as long as the schedule. Raises ConfigError when a step had
+    to be cut (its times would not be the ones asked for). The fixed list is what a finite
+    difference of a whole path needs: the adjoint holds the times fixed."""
+    span = schedule.stop - schedule.start
+    wanted = sorted({float(t) for t in times} | set(schedule.breakpoints) | {schedule.stop})
+    if wanted[0] <= schedule.start or wanted[-1] > schedule.stop:
+        raise ConfigError("times", f"the times must lie in ({schedule.start:g}, "
+                          f"{schedule.stop:g}]")
+    fixed = replace(schedule, outputs=tuple(wanted),
+                    steps=replace(schedule.steps, initial_step=span, max_step=span, grow=1.0))
+    path = KineticPath.from_result(simulate_kinetics(problem, fixed, newton_options))
+    if len(path.times) != len(wanted) + 1 or not np.allclose(path.times[1:], wanted,
+                                                             rtol=0.0, atol=1e-12 * span):
+        raise ConfigError("times", f"the path took {len(path.times) - 1} steps, not the "
+                          f"{len(wanted)} asked for (a step was cut)")
+    return path
+
+
+def trapezoid_weights(times: np.ndarray) -> np.ndarray:
+    """Weights ``w_n`` of the trapezoidal rule over the path's ``times``: a time-integrated
+    objective ``int j(y(t)) dt ~ sum_n w_n j(y_n)`` is a sum of state terms (its gradient
+    ``w_n dj/dy_n`` at every step)."""
+    t = np.asarray(times, float)
+    w = np.zeros(t.size)
+    dt = np.diff(t)
+    w[:-1] += 0.5 * dt
+    w[1:] += 0.5 * dt
+    return w
+
+
+@dataclass(frozen=True)
+class KineticSensitivities:
+    """``sum_n lambda_n . dR_n/dp``: ``parameters`` ``{region: {parameter: (n_cells_region,)}}``
+    (in the order of the region's cells) for the gel regions (the energy's parameters and
+    ``diffusivity``) and the passive ones (their materials' parameters); ``multipliers``
+    the ``lambda_n`` ``(n_free,)`` of every step (zeros after the objective's last)."""
+
+    parameters: Mapping[str, Mapping[str, np.ndarray]]
+    multipliers: tuple[np.ndarray, ...]
+
+
+@dataclass
+class KineticAdjointStats:
+    """Wall time (s) of the backward sweep: step data and tangent assembly, factorization
+    and solve, the residual work gradients (gel by JAX, passive); ``steps``: adjoint solves
+    done."""
+
+    tangent_s: float = 0.0
+    solve_s: float = 0.0
+    sensitivity_s: float = 0.0
+    steps: int = 0
+
+    @property
+    def total_s(self) -> float:
+        return self.tangent_s + self.solve_s + self.sensitivity_s
+
+
+class KineticAdjoint:
+    """The backward sweep over a :class:`KineticPath` (see the module docstring)."""
+
+    def __init__(self, path: KineticPath):
+        self.path = path
+        problem = path.problem
+        self.problem = problem
+        self.gel = problem.gel
+        model = problem.model
+        owner = model.material_of_cell()
+        names = list(model.materials)
+        # the gel cells of each gel region, in the order MixedGel concatenates them
+        self._gel_regions: list[tuple[str, slice]] = []
+        start = 0
+        for region in kinetic_regions(model):
+            n = int(np.sum(owner == names.index(region)))
+            self._gel_regions.append((region, slice(start, start + n)))
+            start += n
+        passive = [t for t in problem.terms if isinstance(t, ElasticEnergy)]
+        self._passive = ResidualSensitivity(passive[0].model) if passive else None
+        self._factor = SymmetricFactorization("indefinite", problem.solver.name,
+                                              inertia=False)
+        self.stats = KineticAdjointStats()
+
+    # ---------------------------------------------------------------- pieces
+    def _free(self, du: np.ndarray | None, dmu: np.ndarray | None) -> np.ndarray:
+        """A gradient over the full fields (u over all dofs, mu over all mu nodes) restricted
+        to the monolithic free unknowns."""
+        gel, dofs = self.gel, self.problem.dofs
+        out = np.zeros(self.problem.n_free)
+        if du is not None:
+            out[:gel.n_free_u] = np.asarray(du, float)[dofs.free]
+        if dmu is not None:
+            out[gel.n_free_u:] = np.asarray(dmu, float)[gel.free_mu]
+        return out
+
+    def _solve(self, K, rhs: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        lam = self._factor.factor(K, self.problem.solver.storage).solve(
+            rhs, rtol=1e-12, refinements=3)
+        self.stats.solve_s += time.perf_counter() - t0
+        self.stats.steps += 1
+        return lam
+
+    def _tangent(self, n: int):
+        """Step n's exact tangent at its converged state (step 0: the static tangent over the
+        free displacements at the initial temperature)."""
+        path, problem = self.path, self.problem
+        t0 = time.perf_counter()
+        adopt_terms(problem.terms, path.adapted[n])
+        if n == 0:
+            u0, _ = path.fields(0)
+            step = KineticStep(float(path.times[0]), 1.0, path.schedule.load(path.times[0]),
+                               self.gel.start(u0), self.gel.bath(
+                                   path.schedule.bath_at(path.times[0])), None, None)
+        else:
+            step = path.step(n)
+        _, K = problem.gradient_and_tangent(path.states[n], step, projected=False)
+        if n == 0:
+            m = self.gel.n_free_u
+            K = K[:m][:, :m]
+        self.stats.tangent_s += time.perf_counter() - t0
+        return step, K
+
+    def _work(self, n: int, step: KineticStep, lam: np.ndarray, out: dict) -> np.ndarray:
+        """Adds ``lambda_n . dR_n/dp`` to ``out``; returns ``d(lambda_n . R_n)/du_{n-1}`` over
+        the free displacements (zeros for n = 0)."""
+        t0 = time.perf_counter()
+        path, gel = self.path, self.gel
+        u, mu = path.fields(n)
+        lam_u = np.zeros(self.problem.dofs.n_dofs)
+        lam_u[self.problem.dofs.free] = lam[:gel.n_free_u]
+        lam_mu = np.zeros(gel.n_mu)
+        if n > 0:
+            lam_mu[gel.free_mu] = lam[gel.n_free_u:]
+        u_start = path.fields(n - 1)[0] if n > 0 else u
+        T = step.load.temperature
+        d_un, d_p, d_D = gel.residual_work_gradients(u, mu, lam_u, lam_mu, u_start, T,
+                                                     step.dt)
+        for region, cells in self._gel_regions:
+            acc = out.setdefault(region, {})
+            for k, v in d_p.items():
+                if k not in _HELD:
+                    acc[k] = acc.get(k, 0.0) + v[cells]
+            acc["diffusivity"] = acc.get("diffusivity", 0.0) + d_D[cells]
+        if self._passive is not None:
+            for region, d in self._passive.parameters(u, T, lam_u).items():
+                acc = out.setdefault(region, {})
+                for k, v in d.items():
+                    acc[k] = acc.get(k, 0.0) + v
+        self.stats.sensitivity_s += time.perf_counter() - t0
+        return d_un[self.problem.dofs.free] if n > 0 else np.zeros(gel.n_free_u)
+
+    # ---------------------------------------------------------------- the sweep
+    def sensitivities(self, dJ: Mapping[int, tuple[np.ndarray | None, np.ndarray | None]]
+                      ) -> KineticSensitivities:
+        """``sum_n lambda_n . dR_n/dp`` for the objective whose gradient at step ``n`` is
+        ``dJ[n] = (dJ/du_n over all dofs (n_dofs,) or None, dJ/dmu_n over all mu nodes
+        (n_mu,) or None)`` (steps not in ``dJ`` contribute nothing of their own; at the
+        prescribed dofs and the immersed mu nodes the gradient is ignored: those values are
+        data). ``dJ/dp = explicit + sum_n lambda_n . dR_n/dp``; the mu part of ``dJ[0]`` is
+        ignored (mu_0 is the bath's)."""
+        path = self.path
+        N = len(path) - 1
+        for n in dJ:
+            if not 0 <= n <= N:
+                raise ConfigError("adjoint", f"step {n} is not on the path (0 ... {N})")
+        m = self.gel.n_free_u
+        out: dict[str, dict[str, np.ndarray]] = {}
+        lams = [np.zeros(self.problem.n_free) for _ in range(N + 1)]
+        cross = np.zeros(m)  # d(lambda_{n+1} . R_{n+1})/du_n over the free displacements
+        last = max(dJ) if dJ else -1
+        for n in range(min(last, N), -1, -1):
+            rhs = -self._free(*dJ.get(n, (None, None)))
+            rhs[:m] -= cross
+            if n == 0:
+                rhs = rhs[:m]
+            if not np.any(rhs):
+                cross = np.zeros(m)
+                continue
+            step, K = self._tangent(n)
+            lam = self._solve(K, rhs)
+            cross = self._work(n, step, lam, out)
+            lams[n][:lam.size] = lam
+        return KineticSensitivities(self._complete(out), tuple(lams))
+
+    def _complete(self, out: dict) -> dict:
+        """Zeros for every region and parameter the sweep did not reach."""
+        model = self.problem.model
+        owner = model.material_of_cell()
+        names = list(model.materials)
+        full: dict[str, dict[str, np.ndarray]] = {}
+        gel_regions = {r for r, _ in self._gel_regions}
+        for region, material in model.materials.items():
+            n = int(np.sum(owner == names.index(region)))
+            if region in gel_regions:
+                keys = [k for k in material.parameters() if k not in _HELD] + ["diffusivity"]
+            elif self._passive is not None:
+                keys = list(material.parameters())
+            else:
+                continue
+            full[region] = {k: np.asarray(out.get(region, {}).get(k, np.zeros(n)), float)
+                            for k in keys}
+        return full
