@@ -1,0 +1,155 @@
+"""The discrete adjoint of a kinetic path (hydrofold.solvers.kinetics_adjoint) against central
+finite differences of the whole path along the same fixed times.
+
+The bilayer: plane strain, quad9, 3 x 3 cells on [0, 3] x [0, 1], the gel under a passive
+neo-Hookean layer, clamped at the left end, every free gel facet immersed; cooled from 300 K
+by a ramp to 294 K at t = 4, then held, over 8 fixed steps to t = 6 (the ramp's end is a
+breakpoint the steps land on). Then the same strip upside down (the gel on top), bent down
+onto a floor: the contact barrier (fixed stiffness) active from step 3 on. The objective reads the tip's rise at two steps and mu at an
+interface node (a free mu node) at a third, so that both parts of the multipliers and the
+cross term between steps (the start's content and mobility) carry it.
+"""
+
+import numpy as np
+import pytest
+
+from hydrofold.materials import NeoHookean, lame_from_young
+from hydrofold.materials.gel import PNIPAMGel
+from hydrofold.mesh import grid
+from hydrofold.model import Clamp, ContactOptions, Model
+from hydrofold.solvers import History, KineticProblem, NewtonOptions, TimeSchedule
+from hydrofold.solvers.kinetics_adjoint import KineticAdjoint, follow_times
+
+# mu given: a derived (stress-free) mu would move with nv, lambda0 and the chi law, and the
+# adjoint holds the bath's mu fixed (see the module docstring)
+MU = PNIPAMGel.pnipam().chemical_potential
+BASE = {"E": 0.05, "diffusivity": 1.0, "nv": 0.01, "lambda0": 1.5, "a0": -12.947}
+TIGHT = NewtonOptions(rtol=1e-13, atol=1e-15)
+TIMES = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0)
+SCHEDULE = TimeSchedule(stop=6.0, temperature=History(((0.0, 300.0), (4.0, 294.0))))
+TOL = 1e-6
+
+
+def bilayer(contact=False, **values):
+    v = {**BASE, **values}
+    gel = PNIPAMGel.pnipam(mu=MU, diffusivity=v["diffusivity"], nv=v["nv"],
+                           lambda0=v["lambda0"], a0=v["a0"])
+    polymer = NeoHookean(E=v["E"], nu=0.3)
+    mesh = grid([[0.0, 3.0], [0.0, 0.5, 1.0]], [3, [2, 1]], "quad9")
+    if not contact:
+        return Model(mesh, {"y0": gel, "y1": polymer}, [Clamp("left")])
+    # the gel on top: it swells on cooling and bends the strip down onto a floor
+    floor = ContactOptions(floor=((0.0, -0.55), (0.0, 1.0)), dhat=0.1, stiffness=1e-2)
+    return Model(mesh, {"y0": polymer, "y1": gel}, [Clamp("left")], contact=floor)
+
+
+class Objective:
+    """J = u_y(tip, step 3) + u_y(tip, step 7) + 100 mu(interface node, step 5)."""
+
+    def __init__(self, model, problem):
+        pts = model.mesh.points
+        tip = int(np.argmin(np.sum((pts - [3.0, 1.0]) ** 2, axis=1)))
+        self.dof = 2 * tip + 1
+        node = int(np.argmin(np.sum((pts - [2.0, 0.5]) ** 2, axis=1)))
+        gel = problem.gel
+        self.mu_node = int(gel.mu_index[node])
+        assert self.mu_node in gel.free_mu  # an interface node: sealed, mu is an unknown
+        self.n_dofs, self.n_mu = model.dofs.n_dofs, gel.n_mu
+
+    def value(self, path):
+        return (path.fields(3)[0][self.dof] + path.fields(7)[0][self.dof]
+                + 100.0 * path.fields(5)[1][self.mu_node])
+
+    def gradient(self):
+        du = np.zeros(self.n_dofs)
+        du[self.dof] = 1.0
+        dmu = np.zeros(self.n_mu)
+        dmu[self.mu_node] = 100.0
+        return {3: (du, None), 7: (du, None), 5: (None, dmu)}
+
+
+def path_of(contact=False, **values):
+    model = bilayer(contact, **values)
+    problem = KineticProblem(model, linear_solver="superlu")
+    return model, problem, follow_times(problem, SCHEDULE, TIMES, TIGHT)
+
+
+def gradients(sens, contact=False):
+    """The region totals of dJ/dp: Young's modulus of the polymer (both Lame parameters are
+    linear in E) and the gel's parameters."""
+    gel, polymer = ("y1", "y0") if contact else ("y0", "y1")
+    p = sens.parameters
+    G, lam = lame_from_young(1.0, 0.3)
+    out = {"E": float(np.sum(p[polymer]["shear_modulus"]) * G
+                      + np.sum(p[polymer]["lame_lambda"]) * lam)}
+    out.update({k: float(np.sum(p[gel][k])) for k in BASE if k != "E"})
+    return out
+
+
+def central_difference(objective, name, contact=False):
+    # lambda0 on the floor: the difference's truncation error at 1e-4 is 2e-6
+    h = {"a0": 1e-5, "lambda0": 1.5e-5}.get(name, 1e-4 * abs(BASE[name]))
+    plus = objective.value(path_of(contact, **{name: BASE[name] + h})[2])
+    minus = objective.value(path_of(contact, **{name: BASE[name] - h})[2])
+    return (plus - minus) / (2.0 * h)
+
+
+@pytest.fixture(scope="module")
+def free_strip():
+    model, problem, path = path_of()
+    objective = Objective(model, problem)
+    adjoint = KineticAdjoint(path)
+    sens = adjoint.sensitivities(objective.gradient())
+    return objective, path, gradients(sens), {}
+
+
+@pytest.mark.parametrize("name", list(BASE))
+def test_path_gradient_matches_central_differences(free_strip, name):
+    """dJ/dE of the polymer, dJ/dD of the gel (through the mobility only) and the gel's Nv,
+    lambda0 and chi's A0: the adjoint against central differences of the whole path."""
+    objective, path, grad, fd = free_strip
+    assert np.allclose(path.times, (0.0,) + TIMES)
+    fd[name] = central_difference(objective, name)
+    assert abs(fd[name]) > 1e-3
+    assert grad[name] == pytest.approx(fd[name], rel=TOL)
+
+
+class WithoutCrossTerm(KineticAdjoint):
+    """The sweep with (dR_{n+1}/du_n)^T lambda_{n+1} dropped: every step as if it were an
+    equilibrium of its own."""
+
+    def _work(self, n, step, lam, out):
+        super()._work(n, step, lam, out)
+        return np.zeros(self.gel.n_free_u)
+
+
+def test_the_cross_term_between_steps_carries_the_history(free_strip):
+    """Without the cross term the gradient is wrong by far more than the tolerance: the test
+    above can fail."""
+    objective, path, grad, fd = free_strip
+    wrong = gradients(WithoutCrossTerm(path).sensitivities(objective.gradient()))
+    for name in ("E", "diffusivity"):
+        exact = fd.get(name) or central_difference(objective, name)
+        assert abs(wrong[name] - exact) > 1e-2 * abs(exact), name
+
+
+@pytest.fixture(scope="module")
+def on_the_floor():
+    model, problem, path = path_of(contact=True)
+    objective = Objective(model, problem)
+    contact = problem.terms[-1]
+    assert contact.name == "contact"
+    active = [contact.n_active(path.fields(n)[0]) for n in range(len(path))]
+    assert active[:3] == [0, 0, 0] and min(active[3:]) > 0
+    sens = KineticAdjoint(path).sensitivities(objective.gradient())
+    return objective, path, gradients(sens, contact=True)
+
+
+@pytest.mark.parametrize("name", list(BASE))
+def test_path_gradient_with_the_contact_floor_active(on_the_floor, name):
+    """The bilayer pressed onto the floor by its own swelling: the barrier's exact Hessian
+    in every step's tangent."""
+    objective, path, grad = on_the_floor
+    fd = central_difference(objective, name, contact=True)
+    assert abs(fd) > 1e-3
+    assert grad[name] == pytest.approx(fd, rel=TOL)
