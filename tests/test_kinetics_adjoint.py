@@ -20,10 +20,10 @@ from hydrofold.model import Clamp, ContactOptions, Model
 from hydrofold.solvers import History, KineticProblem, NewtonOptions, TimeSchedule
 from hydrofold.solvers.kinetics_adjoint import KineticAdjoint, follow_times
 
-# mu given: a derived (stress-free) mu would move with nv, lambda0 and the chi law, and the
-# adjoint holds the bath's mu fixed (see the module docstring)
+# mu given: the gel parameters' gradients are partial derivatives at fixed mu, and mu's
+# (a shift of the bath) is one of its own; a derived mu is chained (the last test)
 MU = PNIPAMGel.pnipam().chemical_potential
-BASE = {"E": 0.05, "diffusivity": 1.0, "nv": 0.01, "lambda0": 1.5, "a0": -12.947}
+BASE = {"E": 0.05, "diffusivity": 1.0, "nv": 0.01, "lambda0": 1.5, "a0": -12.947, "mu": MU}
 TIGHT = NewtonOptions(rtol=1e-13, atol=1e-15)
 TIMES = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0)
 SCHEDULE = TimeSchedule(stop=6.0, temperature=History(((0.0, 300.0), (4.0, 294.0))))
@@ -32,7 +32,7 @@ TOL = 1e-6
 
 def bilayer(contact=False, **values):
     v = {**BASE, **values}
-    gel = PNIPAMGel.pnipam(mu=MU, diffusivity=v["diffusivity"], nv=v["nv"],
+    gel = PNIPAMGel.pnipam(mu=v["mu"], diffusivity=v["diffusivity"], nv=v["nv"],
                            lambda0=v["lambda0"], a0=v["a0"])
     polymer = NeoHookean(E=v["E"], nu=0.3)
     mesh = grid([[0.0, 3.0], [0.0, 0.5, 1.0]], [3, [2, 1]], "quad9")
@@ -82,15 +82,16 @@ def gradients(sens, contact=False):
     G, lam = lame_from_young(1.0, 0.3)
     out = {"E": float(np.sum(p[polymer]["shear_modulus"]) * G
                       + np.sum(p[polymer]["lame_lambda"]) * lam)}
-    out.update({k: float(np.sum(p[gel][k])) for k in BASE if k != "E"})
+    out.update({k: float(np.sum(p[gel][k])) for k in BASE if k not in ("E", "mu")})
+    out["mu"] = sens.bath
     return out
 
 
-def central_difference(objective, name, contact=False):
+def central_difference(objective, name, contact=False, **fixed):
     # lambda0 on the floor: the difference's truncation error at 1e-4 is 2e-6
-    h = {"a0": 1e-5, "lambda0": 1.5e-5}.get(name, 1e-4 * abs(BASE[name]))
-    plus = objective.value(path_of(contact, **{name: BASE[name] + h})[2])
-    minus = objective.value(path_of(contact, **{name: BASE[name] - h})[2])
+    h = {"a0": 1e-5, "lambda0": 1.5e-5, "mu": 1e-6}.get(name, 1e-4 * abs(BASE[name]))
+    plus = objective.value(path_of(contact, **fixed, **{name: BASE[name] + h})[2])
+    minus = objective.value(path_of(contact, **fixed, **{name: BASE[name] - h})[2])
     return (plus - minus) / (2.0 * h)
 
 
@@ -105,8 +106,9 @@ def free_strip():
 
 @pytest.mark.parametrize("name", list(BASE))
 def test_path_gradient_matches_central_differences(free_strip, name):
-    """dJ/dE of the polymer, dJ/dD of the gel (through the mobility only) and the gel's Nv,
-    lambda0 and chi's A0: the adjoint against central differences of the whole path."""
+    """dJ/dE of the polymer, dJ/dD of the gel (through the mobility only), the gel's Nv,
+    lambda0 and chi's A0 at fixed mu, and mu (the bath's: the immersed values and the
+    initial equilibrium): the adjoint against central differences of the whole path."""
     objective, path, grad, fd = free_strip
     assert np.allclose(path.times, (0.0,) + TIMES)
     fd[name] = central_difference(objective, name)
@@ -153,3 +155,18 @@ def test_path_gradient_with_the_contact_floor_active(on_the_floor, name):
     fd = central_difference(objective, name, contact=True)
     assert abs(fd) > 1e-3
     assert grad[name] == pytest.approx(fd, rel=TOL)
+
+
+@pytest.mark.parametrize("name", ["lambda0", "a0"])
+def test_a_derived_mu_chains_through_the_bath(name):
+    """mu = None (stress free at T_ref: it moves with lambda0 and A0): the total derivative
+    is the partial one plus the bath's times dmu/dp."""
+    model, problem, path = path_of(mu=None)
+    objective = Objective(model, problem)
+    grad = gradients(KineticAdjoint(path).sensitivities(objective.gradient()))
+    h = 1e-6
+    mu = [PNIPAMGel.pnipam(**{name: BASE[name] + s * h}).stress_free_mu() for s in (1, -1)]
+    total = grad[name] + grad["mu"] * (mu[0] - mu[1]) / (2.0 * h)
+    fd = central_difference(objective, name, mu=None)
+    assert abs(grad["mu"] * (mu[0] - mu[1]) / (2.0 * h)) > 0.1 * abs(fd)  # the chain matters
+    assert total == pytest.approx(fd, rel=TOL)

@@ -227,11 +227,12 @@ def _kernels(dim: int, gel_w=gel_energy):
 @lru_cache(maxsize=None)
 def _work_kernel(dim: int, gel_w=gel_energy):
     """Per cell, the gradient of the residual's work ``lambda . r_e`` of one step with
-    respect to (the cell's displacements at the step's start, its parameters, its
-    diffusivity); vmapped over cells and jitted. The work is ``sum_q dV dpi/dz . dz(lambda)``
-    (z is affine in (u, mu), so ``dz(lambda)`` is z of the adjoint without the identity),
-    with the start's content and mobility computed inside from ``un_e``: what the
-    kinetic adjoint (:mod:`hydrofold.solvers.kinetics_adjoint`) needs."""
+    respect to (the cell's mu at its corners, its displacements at the step's start, its
+    parameters, its diffusivity); vmapped over cells and jitted. The work is
+    ``sum_q dV dpi/dz . dz(lambda)`` (z is affine in (u, mu), so ``dz(lambda)`` is z of the
+    adjoint without the identity), with the start's content and mobility computed inside
+    from ``un_e``: what the kinetic adjoint (:mod:`hydrofold.solvers.kinetics_adjoint`)
+    needs."""
     d2 = dim * dim
     density, state = _point_functions(dim, gel_w)
     at_points = jax.vmap(jax.grad(density), in_axes=(0, None, None, 0, 0, None))
@@ -248,7 +249,7 @@ def _work_kernel(dim: int, gel_w=gel_energy):
         G = at_points(z, T, p, content_n, mobility_n, dt)
         return jnp.sum(dV * jnp.sum(G * dz, axis=-1))
 
-    grad = jax.grad(work, argnums=(4, 9, 10))
+    grad = jax.grad(work, argnums=(1, 4, 9, 10))
     return jax.jit(jax.vmap(grad, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, 0, 0, None)))
 
 
@@ -532,27 +533,31 @@ class MixedGel:
 
     def residual_work_gradients(self, u: np.ndarray, mu: np.ndarray, lam_u: np.ndarray,
                                 lam_mu: np.ndarray, u_start: np.ndarray, T: float, dt: float
-                                ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+                                ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray],
+                                           np.ndarray]:
         """The derivatives of ``lambda . r`` (r the gel's part of the step's gradient over all
         displacement dofs and mu nodes, at ``u``, ``mu``, ``T``, ``dt``, from the state
         ``u_start`` ``(n_dofs,)`` at the step's start) for the fixed adjoint ``lam_u``
-        ``(n_dofs,)``, ``lam_mu`` ``(n_mu,)``: with respect to ``u_start`` ``(n_dofs,)``
-        (through the content and mobility of :meth:`start`), to every parameter of every gel
-        cell ``{name: (n_cells,)}`` (the cells in the order of :attr:`cells`) and to each
-        cell's diffusivity ``(n_cells,)``. JAX (:func:`_work_kernel`); the adjoint of a kinetic
-        path (:mod:`hydrofold.solvers.kinetics_adjoint`)."""
+        ``(n_dofs,)``, ``lam_mu`` ``(n_mu,)``: with respect to the field ``mu`` ``(n_mu,)``
+        (the immersed nodes' share is what a shift of the bath does), to ``u_start``
+        ``(n_dofs,)`` (through the content and mobility of :meth:`start`), to every parameter
+        of every gel cell ``{name: (n_cells,)}`` (the cells in the order of :attr:`cells`)
+        and to each cell's diffusivity ``(n_cells,)``. JAX (:func:`_work_kernel`); the adjoint
+        of a kinetic path (:mod:`hydrofold.solvers.kinetics_adjoint`)."""
         n = self.cells.size
         u_e, mu_e = self._cells_of(u, mu)
         lu_e = np.asarray(lam_u, float).reshape(-1, self.dim)[self._conn]
         lu_e[n:] = 0.0  # the padding repeats cell 0 (with zero weight: zero anyway)
         lmu_e = np.asarray(lam_mu, float)[self._cell_mu]
         lmu_e[n:] = 0.0
-        d_un, d_p, d_D = _work_kernel(self.dim, self._energy)(
+        d_mu, d_un, d_p, d_D = _work_kernel(self.dim, self._energy)(
             u_e, mu_e, jnp.asarray(lu_e), jnp.asarray(lmu_e), self._cells_of(u_start),
             self._dN, self._Bm, self._dV, float(T), self._params, self._diffusivity, float(dt))
         out = np.zeros((self.mesh.n_nodes, self.dim))
         np.add.at(out, self._conn[:n], np.asarray(d_un)[:n])
-        return (out.ravel(), {k: np.asarray(v)[:n] for k, v in d_p.items()},
+        field = np.bincount(self._cell_mu[:n].ravel(), np.asarray(d_mu)[:n].ravel(),
+                            minlength=self.n_mu)
+        return (field, out.ravel(), {k: np.asarray(v)[:n] for k, v in d_p.items()},
                 np.asarray(d_D)[:n])
 
     # ---------------------------------------------------------------- output

@@ -35,10 +35,15 @@ What is held fixed (the gradient is that of the *discrete* path):
 - the contact barrier's stiffness and activation distance (the adapted numbers of each
   converged step are re-adopted before its tangent is assembled, never differentiated):
   exact for a fixed ``ContactOptions.stiffness``;
-- the gels' ``mu`` (the bath's chemical potential, with the schedule's shift): it sets the
-  immersed values and the initial state, and it is not a parameter here. A gel whose ``mu``
-  is derived (``mu = None``: stress free at T_ref, a function of ``lambda0`` and the chi
-  law) gets the partial derivatives at fixed ``mu``; ``entropic`` and ``t_ref`` are left out.
+- the gels' ``mu`` in the per-cell parameters: it sets the immersed values, the initial
+  state and the offsets between gels of different bath mu (``hydrofold.assembly.mixed``),
+  not the energy of a step (the field replaces it), so the parameter gradients are partial
+  derivatives at fixed ``mu``, and the derivative with respect to a uniform shift of every
+  gel's ``mu`` is :attr:`KineticSensitivities.bath` (with one gel's ``mu`` that is the
+  derivative with respect to it). A gel whose ``mu`` is derived (``mu = None``: stress free
+  at T_ref, a function of ``lambda0`` and the chi law) chains the two: ``dJ/dlambda0 =
+  partial + bath * dmu/dlambda0`` (``tests/test_kinetics_adjoint.py`` checks it). Per-gel
+  shifts of several gels of different ``mu``, ``entropic`` and ``t_ref`` are left out.
 
 Gel parameters returned: the energy's (``nv``, ``lambda0`` and the chi law's, ``a0 ... b1``
 for Cai & Suo's) and ``diffusivity`` (through the mobility); passive: every parameter of the
@@ -165,10 +170,14 @@ def trapezoid_weights(times: np.ndarray) -> np.ndarray:
 class KineticSensitivities:
     """``sum_n lambda_n . dR_n/dp``: ``parameters`` ``{region: {parameter: (n_cells_region,)}}``
     (in the order of the region's cells) for the gel regions (the energy's parameters and
-    ``diffusivity``) and the passive ones (their materials' parameters); ``multipliers``
-    the ``lambda_n`` ``(n_free,)`` of every step (zeros after the objective's last)."""
+    ``diffusivity``) and the passive ones (their materials' parameters); ``bath``: with
+    respect to a uniform shift of every gel's ``mu`` (each gel's bath chemical potential,
+    the schedule's bath history on top of it: the immersed values at every step and the
+    initial equilibrium move with it); ``multipliers`` the ``lambda_n`` ``(n_free,)`` of
+    every step (zeros after the objective's last; step 0's over the displacements only)."""
 
     parameters: Mapping[str, Mapping[str, np.ndarray]]
+    bath: float
     multipliers: tuple[np.ndarray, ...]
 
 
@@ -265,8 +274,11 @@ class KineticAdjoint:
             lam_mu[gel.free_mu] = lam[gel.n_free_u:]
         u_start = path.fields(n - 1)[0] if n > 0 else u
         T = step.load.temperature
-        d_un, d_p, d_D = gel.residual_work_gradients(u, mu, lam_u, lam_mu, u_start, T,
-                                                     step.dt)
+        d_mu, d_un, d_p, d_D = gel.residual_work_gradients(u, mu, lam_u, lam_mu, u_start, T,
+                                                           step.dt)
+        # a shift of every gel's mu moves the immersed values of step n, and at step 0 the
+        # uniform field the equilibrium stands in
+        self._bath += float(np.sum(d_mu[gel.immersed] if n > 0 else d_mu))
         for region, cells in self._gel_regions:
             acc = out.setdefault(region, {})
             for k, v in d_p.items():
@@ -299,6 +311,7 @@ class KineticAdjoint:
         out: dict[str, dict[str, np.ndarray]] = {}
         lams = [np.zeros(self.problem.n_free) for _ in range(N + 1)]
         cross = np.zeros(m)  # d(lambda_{n+1} . R_{n+1})/du_n over the free displacements
+        self._bath = 0.0
         last = max(dJ) if dJ else -1
         for n in range(min(last, N), -1, -1):
             rhs = -self._free(*dJ.get(n, (None, None)))
@@ -312,7 +325,7 @@ class KineticAdjoint:
             lam = self._solve(K, rhs)
             cross = self._work(n, step, lam, out)
             lams[n][:lam.size] = lam
-        return KineticSensitivities(self._complete(out), tuple(lams))
+        return KineticSensitivities(self._complete(out), self._bath, tuple(lams))
 
     def _complete(self, out: dict) -> dict:
         """Zeros for every region and parameter the sweep did not reach."""
