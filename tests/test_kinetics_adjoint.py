@@ -10,6 +10,8 @@ interface node (a free mu node) at a third, so that both parts of the multiplier
 cross term between steps (the start's content and mobility) carry it.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -17,8 +19,10 @@ from hydrofold.materials import NeoHookean, lame_from_young
 from hydrofold.materials.gel import PNIPAMGel
 from hydrofold.mesh import grid
 from hydrofold.model import Clamp, ContactOptions, Model
-from hydrofold.solvers import History, KineticProblem, NewtonOptions, TimeSchedule
-from hydrofold.solvers.kinetics_adjoint import KineticAdjoint, follow_times
+from hydrofold.solvers import (ContinuationOptions, History, KineticProblem, NewtonOptions,
+                               TimeSchedule, simulate_kinetics)
+from hydrofold.solvers.kinetics_adjoint import (KineticAdjoint, KineticPath, follow_times,
+                                                trapezoid_weights)
 
 # mu given: the gel parameters' gradients are partial derivatives at fixed mu, and mu's
 # (a shift of the bath) is one of its own; a derived mu is chained (the last test)
@@ -68,10 +72,10 @@ class Objective:
         return {3: (du, None), 7: (du, None), 5: (None, dmu)}
 
 
-def path_of(contact=False, **values):
+def path_of(contact=False, times=TIMES, **values):
     model = bilayer(contact, **values)
     problem = KineticProblem(model, linear_solver="superlu")
-    return model, problem, follow_times(problem, SCHEDULE, TIMES, TIGHT)
+    return model, problem, follow_times(problem, SCHEDULE, times, TIGHT)
 
 
 def gradients(sens, contact=False):
@@ -170,3 +174,34 @@ def test_a_derived_mu_chains_through_the_bath(name):
     fd = central_difference(objective, name, mu=None)
     assert abs(grad["mu"] * (mu[0] - mu[1]) / (2.0 * h)) > 0.1 * abs(fd)  # the chain matters
     assert total == pytest.approx(fd, rel=TOL)
+
+
+def test_time_integral_along_a_path_of_the_step_control():
+    """A path of simulate_kinetics with its own step control (grown steps) recorded by
+    KineticPath.from_result, J = int u_y(tip) dt by the trapezoidal rule over its steps (the
+    initial equilibrium's share included), against differences of paths on its times."""
+    model = bilayer()
+    problem = KineticProblem(model, linear_solver="superlu")
+    steps = ContinuationOptions(initial_step=0.2, grow=1.5, max_step=1.5)
+    result = simulate_kinetics(problem, replace(SCHEDULE, steps=steps), TIGHT)
+    path = KineticPath.from_result(result)
+    times = path.times[1:]
+    assert len(set(np.round(np.diff(path.times), 9))) > 3  # the steps grew
+    dof = Objective(model, problem).dof
+    w = trapezoid_weights(path.times)
+
+    def value(p):
+        return sum(w[n] * p.fields(n)[0][dof] for n in range(len(p)))
+
+    dJ = {}
+    for n in range(len(path)):
+        du = np.zeros(model.dofs.n_dofs)
+        du[dof] = w[n]
+        dJ[n] = (du, None)
+    grad = gradients(KineticAdjoint(path).sensitivities(dJ))
+    assert value(path) == pytest.approx(value(path_of(times=times)[2]), rel=1e-10)
+    for name in ("E", "diffusivity"):
+        h = 1e-4 * BASE[name]
+        fd = (value(path_of(times=times, **{name: BASE[name] + h})[2])
+              - value(path_of(times=times, **{name: BASE[name] - h})[2])) / (2.0 * h)
+        assert grad[name] == pytest.approx(fd, rel=TOL), name
