@@ -50,11 +50,16 @@ for Cai & Suo's) and ``diffusivity`` (through the mobility); passive: every para
 material (NeoHookean: ``shear_modulus``, ``lame_lambda``; Young's modulus by the chain rule,
 both linear in E). Per cell, as :class:`hydrofold.solvers.adjoint.Sensitivities`.
 
-Cost (``tests/test_kinetics_adjoint.py``'s bilayer, 9 quad9 cells, 8 steps, SuperLU or
-PARDISO on 2 shared cores, JAX compiled beforehand): the forward path ~0.5 s, the backward
-sweep ~0.15 s (one factorization and one JAX work gradient per step, against the forward's
-~4 Newton iterations per step): about 0.3 of the forward path. The first backward sweep
-compiles the work kernel (~3 s).
+Cost (``tests/test_kinetics_adjoint.py``'s bilayer: 9 quad9 cells, 88 unknowns (84
+displacements, 4 free mu), 8 fixed steps to t = 6, the objective reading steps 3, 5 and 7;
+Newton to rtol 1e-13; medians of 4 runs after the kernels were compiled, 2 shared cores):
+forward path 0.33 s (SuperLU) / 0.29 s (PARDISO), backward sweep 0.054 s / 0.060 s, a ratio of
+0.16 / 0.21; on the contact floor 0.47 s against 0.075 s (0.16). The sweep is one tangent
+assembly, one factorization and one JAX work gradient per step (the forward takes five to eight
+Newton iterations per step at these tolerances, each an assembly and a factorization, and
+factorizes the diffusion matrix once per step, which the sweep repeats in ``begin_step``), and
+the steps after the objective's last cost nothing. The first sweep of a session compiles the
+work kernel (about 3 s here; cached on disk with the other kernels, ``hydrofold._jax``).
 """
 
 from __future__ import annotations
