@@ -1,7 +1,7 @@
 """Energy terms summed into the total potential, factorizations (``factor``) and linear
 solvers, Newton with energy line search, continuation with an explicit state; the schedules
 followed (``schedules``: load or temperature, and time); swelling kinetics in time
-(``kinetics``, ``saddle``)."""
+(``kinetics``, ``saddle``) and its discrete adjoint (``kinetics_adjoint``)."""
 
 from .._lazy import attach
 
@@ -15,5 +15,7 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "newton": ["NewtonOptions", "NewtonResult", "newton"],
     "potential": ["EnergyTerm", "TotalPotential", "build_potential"],
     "kinetics": ["KineticProblem", "KineticResult", "KineticStepState", "simulate_kinetics"],
+    "kinetics_adjoint": ["KineticAdjoint", "KineticPath", "KineticSensitivities",
+                         "follow_times"],
     "schedules": ["History", "Schedule", "TimeSchedule"],
 })
