@@ -1,13 +1,16 @@
 """The discrete adjoint of a kinetic path (hydrofold.solvers.kinetics_adjoint) against central
 finite differences of the whole path along the same fixed times.
 
-The bilayer: plane strain, quad9, 3 x 3 cells on [0, 3] x [0, 1], the gel under a passive
-neo-Hookean layer, clamped at the left end, every free gel facet immersed; cooled from 300 K
-by a ramp to 294 K at t = 4, then held, over 8 fixed steps to t = 6 (the ramp's end is a
-breakpoint the steps land on). Then the same strip upside down (the gel on top), bent down
-onto a floor: the contact barrier (fixed stiffness) active from step 3 on. The objective reads the tip's rise at two steps and mu at an
-interface node (a free mu node) at a third, so that both parts of the multipliers and the
-cross term between steps (the start's content and mobility) carry it.
+The bilayer: plane strain, quad9, 3 x 3 cells on [0, 3] x [0, 1], the gel (two rows, y < 0.5)
+under a passive neo-Hookean layer (one row), clamped at the left end, every free gel facet
+immersed; cooled from 300 K by a ramp to 294 K at t = 4, then held, over 8 fixed steps to
+t = 6 (the ramp's end is a breakpoint the steps land on). Then the strip with the gel on top
+(the polymer's two rows below), bent down onto a floor: the contact barrier (fixed
+stiffness) active from step 3 on. The objective reads the tip's rise at two steps and mu at
+an interface node (a free mu node) at a third, so that both parts of the multipliers and the
+cross term between steps (the start's content and mobility) carry it. Also: the sweep
+without the cross term is wrong, a derived (stress-free) mu chained through the bath's
+derivative, and a time integral along a path of the step control.
 """
 
 from dataclasses import replace
