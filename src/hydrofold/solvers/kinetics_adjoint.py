@@ -95,7 +95,8 @@ class KineticPath:
     """The converged steps of a kinetic path: ``times`` ``(N + 1,)`` (``times[0]`` the
     schedule's start, the initial equilibrium), ``states`` (the monolithic ``x_n``
     ``(n_free,)`` of each), ``adapted`` (the numbers the energy terms adapted for each solve,
-    re-adopted for its tangent), with the ``problem`` and ``schedule`` that made them. Step
+    re-adopted for its tangent), with the ``problem`` and ``schedule`` that made them and the
+    forward path's wall time ``forward_s`` (s, the initial equilibrium included). Step
     ``n``'s data (the content and mobility at ``t_{n-1}``) is recomputed from ``states[n-1]``
     by ``problem.begin_step``, exactly as the forward path computed it."""
 
