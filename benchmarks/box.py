@@ -1,13 +1,16 @@
 """The `box` example (Guo, Li & Zhou 2013, Fig. 4): where the time of a full run goes.
 
 Runs the bundled `box` run file (1,044 hex27 cells, 31,788 unknowns, contact on; ``--smoke``:
-the builder's smoke size) through :func:`hydrofold.run.runner.run` into a temporary folder,
+the builder's smoke size; ``--example starfish``: another bundled example, the star-fish of
+Fig. 2 with 440 hex27 and no contact) through :func:`hydrofold.run.runner.run` into a temporary folder,
 timing the parts of the work by wrapping the functions that do them, and prints the wall time,
 the Newton iterations and steps, and a table of the parts (seconds, share of the run, calls).
 The numba kernels are loaded from their on-disk cache (a first run after an edit of
 ``assembly/cpu.py`` compiles them: run twice). Run:
 
-    python benchmarks/box.py [--smoke] [--assembly N] [--json]
+    python benchmarks/box.py [--example NAME] [--smoke] [--assembly N] [--json] [--out DIR]
+
+``--out DIR`` keeps the run folder (to compare its ``summary.json`` with another checkout's).
 
 ``--assembly N`` also times N tangent assemblies at the run's last state with the material
 groups stacked into one kernel call and with one call per group (the same process, so the
@@ -34,6 +37,7 @@ from hydrofold.run.build import build_structure
 from hydrofold.run.bundled import resolve_run_file
 from hydrofold.run.config import load_config
 from hydrofold.run.runner import run
+from hydrofold.solvers.driver import EquilibriumSolver
 from hydrofold.solvers.linear import PardisoSolver
 
 TIMERS: dict[str, float] = defaultdict(float)
@@ -69,11 +73,17 @@ PARTS = [
     ("contact: collision build (ipctk)", ContactTerm, "_state"),
     ("contact: CCD step bound (ipctk)", ContactTerm, "max_step"),
     ("contact: barrier Hessian (ipctk)", ContactTerm, "barrier_hessian"),
+    ("stability analysis at outputs", EquilibriumSolver, "stability"),
     ("shape measures", folder, "shape_measures"),  # as the folder calls it
     ("output series (XDMF, cell fields)", folder.RunFolder, "write_series_step"),
     ("checkpoint", folder.RunFolder, "checkpoint"),
-    ("frames and GIF", pictures.RunPictures, "frame"),
-    ("frames and GIF", folder.RunFolder, "finish"),
+    ("summary.json", folder.RunFolder, "write_summary"),
+    ("GIF's steps (animation.npz)", folder.RunFolder, "record_step"),
+    ("frames during the run", pictures.RunPictures, "frame"),
+    ("frames during the run", pictures.RunPictures, "wait"),  # (drawn off the path)
+    ("frames redrawn at the end", pictures.RunPictures, "redraw_frames"),
+    ("interpolated GIF", pictures.RunPictures, "gif"),
+    ("final.vtu and the rest of the end", folder.RunFolder, "finish"),
 ]
 
 
@@ -83,10 +93,10 @@ def instrument() -> None:
             setattr(owner, attr, timed(name, getattr(owner, attr)))
 
 
-def assembly_ratio(x_free: np.ndarray, smoke: bool, repeats: int) -> dict:
+def assembly_ratio(example: str, x_free: np.ndarray, smoke: bool, repeats: int) -> dict:
     """Median seconds of one exact tangent assembly, stacked and per group, at the free dofs
     ``x_free``."""
-    model = build_structure(load_config(resolve_run_file("box")), smoke=smoke).model
+    model = build_structure(load_config(resolve_run_file(example)), smoke=smoke).model
     u = model.dofs.full(x_free)
     out = {}
     results = {}
@@ -110,30 +120,38 @@ def assembly_ratio(x_free: np.ndarray, smoke: bool, repeats: int) -> dict:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--example", default="box", help="the bundled example (default box)")
     ap.add_argument("--smoke", action="store_true", help="the builder's smoke size")
+    ap.add_argument("--out", default=None, help="keep the run folder here")
     ap.add_argument("--assembly", type=int, default=0, metavar="N",
                     help="also time N assemblies stacked and per group at the last state")
     ap.add_argument("--json", action="store_true", help="one JSON object instead of a table")
     args = ap.parse_args()
     instrument()
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = args.out or scratch
         t0 = time.perf_counter()
-        summary = run(resolve_run_file("box"), tmp, smoke=args.smoke)
+        summary = run(resolve_run_file(args.example), tmp, smoke=args.smoke)
         wall = time.perf_counter() - t0
         with open(f"{tmp}/summary.json") as f:
             steps = json.load(f)["steps"]
         with np.load(f"{tmp}/{resume.CHECKPOINT}") as ck:
             x_last = np.array(ck["x"])  # the free dofs of the last converged step
+    # finish() draws the frames again and the GIF: its row is the rest of it
+    end = "final.vtu and the rest of the end"
+    if end in TIMERS:
+        TIMERS[end] -= (TIMERS.get("frames redrawn at the end", 0.0)
+                        + TIMERS.get("interpolated GIF", 0.0))
     iterations = sum(s["newton_iterations"] or 0 for s in steps)
-    result = {"smoke": args.smoke, "status": summary.status, "wall_s": wall,
+    result = {"example": args.example, "smoke": args.smoke, "status": summary.status, "wall_s": wall,
               "steps": len(steps), "newton_iterations": iterations,
               "parts": {k: {"s": TIMERS[k], "calls": COUNTS[k]} for k in TIMERS}}
     if args.assembly:
-        result["assembly"] = assembly_ratio(x_last, args.smoke, args.assembly)
+        result["assembly"] = assembly_ratio(args.example, x_last, args.smoke, args.assembly)
     if args.json:
         print(json.dumps(result, indent=1))
         return
-    print(f"box{' (smoke)' if args.smoke else ''}: {summary.status} in {wall:.1f} s; "
+    print(f"{args.example}{' (smoke)' if args.smoke else ''}: {summary.status} in {wall:.1f} s; "
           f"{result['steps']} steps, {iterations} Newton iterations")
     accounted = 0.0
     for name, t in sorted(TIMERS.items(), key=lambda kv: -kv[1]):

@@ -10,6 +10,7 @@ from hydrofold.mesh import rectangle
 from hydrofold.model import Clamp, LoadState, Model
 from hydrofold.solvers import NewtonOptions, pardiso_available, solve_static
 from hydrofold.solvers.potential import build_potential
+from hydrofold.solvers.driver import DIRECT_SOLVERS, EquilibriumSolver
 from hydrofold.solvers.stability import IndefiniteFactorization, analyse
 
 
@@ -77,3 +78,34 @@ def test_stability_of_a_prestressed_state_matches_dense_eigenvalues(storage):
     st2 = analyse(shifted, storage, k=3)
     assert st2.negative == 2 and not st2.stable
     assert st2.eigenvalues == pytest.approx(_nearest_zero(w - shift, 3), rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["superlu", "pardiso"])
+def test_solver_stability_from_its_cholesky_matches_the_indefinite_analysis(name):
+    """EquilibriumSolver.stability takes a positive definite tangent's eigenvalues from the
+    linear solver's own Cholesky factorization (one factorization, no indefinite one): the
+    same eigenvalues as analyse() and the dense ones; an indefinite tangent still gets its
+    inertia from analyse()."""
+    if name == "pardiso" and not pardiso_available():
+        pytest.skip("MKL PARDISO not available")
+    model = _prestressed_block()
+    pot = build_potential(model)
+    u, res = solve_static(pot, 296.0, newton_options=NewtonOptions(rtol=1e-10))
+    assert res.converged
+    solver = EquilibriumSolver(pot, linear_solver=name)
+    assert isinstance(solver.linear, DIRECT_SOLVERS)
+    storage = solver.linear.storage
+    _, K = pot.gradient_and_tangent(u.ravel(), LoadState(296.0, 1.0), False, storage)
+    full = K.toarray() if storage == "full" else (K + sp.triu(K, 1).T).toarray()
+    w = np.linalg.eigvalsh(full)
+    before = solver.linear.stats.factorizations
+    st = solver.stability(None, 296.0, None, K=K, storage=storage)
+    assert solver.linear.stats.factorizations == before + 1  # the Cholesky, nothing else
+    assert st.stable and st.negative == 0
+    assert st.eigenvalues == pytest.approx(np.sort(w)[:4], rel=1e-8)
+    assert st.eigenvalues == pytest.approx(analyse(K, storage, k=4).eigenvalues, rel=1e-8)
+    shift = 0.5 * (w[1] + w[2])
+    shifted = sp.csr_matrix(K - shift * sp.identity(K.shape[0], format="csr"))
+    st2 = solver.stability(None, 296.0, None, K=shifted, storage=storage)
+    assert st2.negative == 2 and not st2.stable
+    assert st2.eigenvalues == pytest.approx(_nearest_zero(w - shift, 4), rel=1e-7, abs=1e-12)

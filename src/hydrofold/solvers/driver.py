@@ -17,14 +17,17 @@ from ..model import LoadState, Model
 from .arclength import ArcLengthOptions, PathEvent, PathFunctions, arclength
 from .continuation import (ContinuationState, StepRecord,
                            continuation)
-from .linear import NotPositiveDefinite, make_linear_solver
+from .linear import NotPositiveDefinite, PardisoSolver, SuperLUSolver, make_linear_solver
 from .newton import NewtonOptions, NewtonResult, newton
 from .potential import TotalPotential, build_potential
 from .schedules import Schedule
 from .snaps import TrendPoint, is_snap, locate_fold, released, trend_point
-from .stability import Stability, analyse
+from .stability import Stability, analyse, lowest_of_positive_definite
 
 log = logging.getLogger(__name__)
+
+#: linear solvers whose factorization is exact (a Cholesky): stability() may use it
+DIRECT_SOLVERS = (PardisoSolver, SuperLUSolver)
 
 
 @dataclass
@@ -191,6 +194,21 @@ class EquilibriumSolver:
             storage = self.linear.storage
             _, K = pot.gradient_and_tangent(pot.full_vector(x, load.load_factor), load,
                                             False, storage)
+        if storage == self.linear.storage and isinstance(self.linear, DIRECT_SOLVERS):
+            # A Cholesky factorization that succeeds proves the tangent positive definite
+            # (no negative eigenvalue: stable), and its lowest eigenvalues then cost a few
+            # back substitutions on it. The solver's own handle keeps the ordering of the
+            # Newton solves, where analyse() makes a new indefinite factorization (symbolic
+            # analysis included) and refines each of its solves: on the star-fish at full
+            # size (15,009 unknowns) 0.6-0.7 s an output against 2.3 s
+            # (benchmarks/README.md, "box.py").
+            try:
+                fac = self.linear.factorize(K)
+            except NotPositiveDefinite:
+                pass  # indefinite or singular: the inertia and the eigenvalues by analyse()
+            else:
+                return lowest_of_positive_definite(K, storage, fac.solve, k, tol=1e-10,
+                                                   ncv=max(2 * k + 1, 20))
         return analyse(K, storage, k)
 
     def path_tangent(self, schedule: Schedule, value: float, x: np.ndarray

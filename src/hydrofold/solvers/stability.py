@@ -123,12 +123,13 @@ def analyse(K: sp.spmatrix, storage: str = "full", k: int = 4, tol: float = 1e-9
 
 
 def lowest_of_positive_definite(K: sp.spmatrix, storage: str, solve, k: int = 1,
-                                tol: float = 1e-6) -> Stability:
+                                tol: float = 1e-6, ncv: int | None = None) -> Stability:
     """The stability of a positive definite ``K`` (CSR in ``storage``) whose factorization is
     at hand (``solve``: ``b -> K^-1 b``, e.g. the Cholesky factor that just solved with it):
     its ``k`` lowest eigenvalues by shift-invert Lanczos at zero on that factorization (a few
     back substitutions, no new factorization; relative tolerance ``tol``, a fixed start
-    vector so that the same matrix gives the same numbers), no negative eigenvalue."""
+    vector so that the same matrix gives the same numbers; ``ncv`` Lanczos vectors, default
+    ``max(2k + 1, 8)``), no negative eigenvalue."""
     n = K.shape[0]
     if n <= k + 1:
         w = np.linalg.eigvalsh(full_symmetric(K, storage).toarray())
@@ -138,5 +139,5 @@ def lowest_of_positive_definite(K: sp.spmatrix, storage: str, solve, k: int = 1,
     op = spla.LinearOperator((n, n), matvec=solve, dtype=float)
     v0 = 1.0 + 0.1 * np.cos(np.arange(n, dtype=float))
     w = spla.eigsh(A, k=k, sigma=0.0, which="LM", OPinv=op, v0=v0, tol=tol,
-                   ncv=min(n, max(2 * k + 1, 8)), return_eigenvectors=False)
+                   ncv=min(n, ncv or max(2 * k + 1, 8)), return_eigenvectors=False)
     return Stability(tuple(float(v) for v in np.sort(w)), 0, True)
