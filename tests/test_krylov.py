@@ -9,7 +9,7 @@ from hydrofold.mesh import box
 from hydrofold.model import Clamp, LoadState, Model, Prescribed
 from hydrofold.solvers import (ContinuationOptions, ContinuationState, EquilibriumSolver,
                                NewtonOptions, Schedule, build_potential, continuation, simulate)
-from hydrofold.solvers.continuation import predictions
+from hydrofold.solvers.continuation import AT_AIM, predictions
 from hydrofold.solvers.linear import (KrylovSolver, make_linear_solver, pardiso_available,
                                       preconditioned_cg, symmetric_matvec)
 from hydrofold.solvers.newton import NewtonResult, forcing_term
@@ -160,7 +160,7 @@ def test_hermite_predictor_is_exact_on_a_quadratic_path():
 def test_step_control_scales_steps_to_the_target_iterations():
     """A solve whose iterations grow with the step: the steps settle about where they take
     the target; a step over the target shrinks by target / iterations (at least by cut), one
-    at the target grows by grow^(1/4), one under it by grow."""
+    at the target grows by grow^AT_AIM (1/2), one under it by grow."""
     def solve(value, last, guess):
         h = abs(value - last.value)
         return NewtonResult(guess, True, int(np.ceil(h / 0.05)), 0.0, 0.0, [1.0])
@@ -173,11 +173,12 @@ def test_step_control_scales_steps_to_the_target_iterations():
         if len(sizes) == 6:
             break
     # 0.5 K takes 10 iterations: cut by 0.5 (the floor), then 0.25 -> 5 its -> x0.8, 0.2 ->
-    # exactly 4 -> x1.5^(1/4), 0.221 -> 5 -> x0.8, ...
+    # exactly 4 -> x1.5^(1/2), 0.245 -> 5 -> x0.8, ...
     assert sizes[0] == pytest.approx(0.25)
     assert sizes[1] == pytest.approx(0.2)
-    assert sizes[2] == pytest.approx(0.2 * 1.5**0.25)
-    assert sizes[3] == pytest.approx(0.2 * 1.5**0.25 * 0.8)
+    assert AT_AIM == 0.5
+    assert sizes[2] == pytest.approx(0.2 * 1.5**0.5)
+    assert sizes[3] == pytest.approx(0.2 * 1.5**0.5 * 0.8)
     assert all(0.15 < s < 0.25 for s in sizes[1:])  # about where a step takes 4
 
 

@@ -32,6 +32,14 @@ log = logging.getLogger(__name__)
 #: The Newton iterations an equilibrium step aims at (the 2D bilayer 300 -> 290 K: 5.7
 #: iterations per step against 11.3 with the grow-after-easy rule, benchmarks/bilayer.py).
 DEFAULT_TARGET_ITERATIONS = 4
+#: A step that took exactly the aimed iterations grows by ``grow ** AT_AIM``. In 3D a
+#: converged step takes 4 iterations from the Hermite predictor however short it is (the
+#: floor sits at the aim), so this growth alone sets the step sizes there: with 1/4 the
+#: full-size star-fish took 19 steps of exactly 4 iterations (73 in all), with 1/2 15 steps
+#: and 57, the box 24 steps and 103 against 18 and 80, both to the same shape (1e-8); the 2D
+#: bilayer, whose floor is 3, 17 steps either way (98 and 102 iterations). benchmarks/README.md,
+#: "box.py".
+AT_AIM = 0.5
 
 
 @dataclass(frozen=True)
@@ -230,10 +238,11 @@ def step_factor(options: ContinuationOptions, aim: int, result: NewtonResult) ->
     Newton iterations (0: no aim).
 
     With an aim, on a smooth potential (``result.smooth``): ``grow`` under the aim,
-    ``grow^(1/4)`` at it (a converged solve takes a few iterations however short the step:
-    the box at full size sat at 4 iterations and 0.14 K steps when a step at the aim kept its
-    size), ``max(cut, aim / iterations)`` over it. Without an aim, or where the solution has
-    contact pairs within reach, the older rule: ``grow`` after at most ``easy_iterations``,
+    ``grow^AT_AIM`` (``grow^(1/2)``) at it (a converged solve takes a few iterations however
+    short the step: the box at full size sat at 4 iterations and 0.14 K steps when a step at
+    the aim kept its size, and grew too slowly at ``grow^(1/4)``; :data:`AT_AIM`),
+    ``max(cut, aim / iterations)`` over it. Without an aim, or where the solution has contact
+    pairs within reach, the older rule: ``grow`` after at most ``easy_iterations``,
     else the step is kept; only a failure cuts it.
 
     Why contact is different: aiming at an iteration count assumes a shorter step takes
@@ -246,7 +255,7 @@ def step_factor(options: ContinuationOptions, aim: int, result: NewtonResult) ->
     minimum, 0.008 K, where the next hard step could not be cut (the run failed at 296.66 K)."""
     its = result.iterations
     if aim and result.smooth:
-        return (options.grow if its < aim else options.grow ** 0.25 if its == aim else
+        return (options.grow if its < aim else options.grow ** AT_AIM if its == aim else
                 max(options.cut, aim / its))
     return options.grow if its <= options.easy_iterations else 1.0
 
