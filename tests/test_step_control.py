@@ -17,7 +17,7 @@ def result(iterations, smooth=True):
 
 
 @pytest.mark.parametrize("iterations, smooth, factor", [
-    (2, True, 1.5), (4, True, 1.5 ** 0.25), (8, True, 0.5), (5, True, 0.8),
+    (2, True, 1.5), (4, True, 1.5 ** 0.5), (8, True, 0.5), (5, True, 0.8),
     (2, False, 1.5), (5, False, 1.5), (6, False, 1.0), (40, False, 1.0)])
 def test_step_factor_aims_only_where_the_potential_is_smooth(iterations, smooth, factor):
     opts = ContinuationOptions()
