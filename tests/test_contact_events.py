@@ -282,8 +282,9 @@ def test_a_path_resumed_in_contact_goes_on_as_the_uninterrupted_one():
     model follows the rest of the path bit for bit; the same state without its adapted
     numbers (a checkpoint of before) goes on with the initial kappa, another path."""
     st = BUILDERS["layered_beam"](length=30.0, cells_along=30, contact=True)
-    # to 293 K: kappa is raised at 293.7 K (twice by the end), so steps in contact follow
-    sched = Schedule("temperature", 300.0, 293.0, steps=ContinuationOptions(initial_step=1.0))
+    # to 293 K from steps of 0.5 K: kappa is raised at 296.2 K and again at 293.8 K, so steps
+    # in contact follow the first raise
+    sched = Schedule("temperature", 300.0, 293.0, steps=ContinuationOptions(initial_step=0.5))
     pot = _doubling_potential(st.model)
     whole = simulate(pot, sched, linear_solver="superlu")
     term = pot.term("contact")
@@ -294,7 +295,10 @@ def test_a_path_resumed_in_contact_goes_on_as_the_uninterrupted_one():
     assert term.n_active(pot.full_vector(start.continuation.x, 1.0)) > 0
     assert start.record.value > 293.0
     state = ContinuationState.from_arrays(start.continuation.to_arrays())
-    assert state.adapted == start.continuation.adapted
+    # (the minimum distance is NaN where no pair was within reach at the solve's start)
+    assert state.adapted.keys() == start.continuation.adapted.keys()
+    assert all(np.array_equal(state.adapted[k], start.continuation.adapted[k], equal_nan=True)
+               for k in state.adapted)
     resumed = simulate(_doubling_potential(st.model), sched, linear_solver="superlu",
                        state=state)
     assert resumed.steps[-1].temperature == whole.steps[-1].temperature == 293.0

@@ -157,12 +157,13 @@ def test_box_smoke():
 def test_swiss_roll_smoke():
     built, out = run("swiss_roll")
     final = out[284.0]
-    # regression: 1.55 turns, inner radius 0.823, layer gap 0.036 (min 0.010) at smoke size
-    # (a strip 10 long; 1.50 turns and radius 0.887 with the step control of before e795400,
-    # which took other steps through the contact events: the rolled state depends on the path
-    # by which the turns slid onto each other); the full example (30 long) rolls past two turns
-    assert final["turns"] == pytest.approx(1.55, abs=0.05)
-    assert final["inner_radius"] == pytest.approx(0.823, rel=0.05)
+    # regression: 1.50 turns, inner radius 0.888, layer gap 0.21 (min 0.090) at smoke size (a
+    # strip 10 long; 1.55 turns and radius 0.823 while a step at the aimed iterations grew by
+    # grow^(1/4) instead of grow^(1/2), which took other steps into the contact events: the
+    # rolled state depends on the path by which the turns slid onto each other); the full
+    # example (24 long) rolls past two turns
+    assert final["turns"] == pytest.approx(1.50, abs=0.05)
+    assert final["inner_radius"] == pytest.approx(0.888, rel=0.05)
     assert 0.0 < final["layer_gap_min"] <= final["layer_gap"] < 0.5
     assert not final["intersecting"] and final["min_surface_distance"] > 0.0
     turns = [out[T]["turns"] for T in sorted(out, reverse=True)]
