@@ -302,3 +302,34 @@ def test_ctrl_c_in_a_sweep_exits_130_and_a_rerun_goes_on(tmp_path, capsys, monke
     assert len(ran) == 2  # the first case was not run again
     with open(out / "sweep.csv") as f:
         assert [r["status"] for r in csv.DictReader(f)] == ["completed", "completed"]
+
+
+def test_the_teardown_keeps_the_nannys_kill_warning_off_the_console(caplog):
+    """A worker slow to exit at the end of a sweep is killed by its nanny with a warning; the
+    results are all in, so the warning is not the sweep's last console line, while an error
+    still is, and the logger's level is restored."""
+    import logging
+
+    from hydrofold.run import sweep as module
+
+    nanny = logging.getLogger("distributed.nanny")
+
+    class Cluster:
+        def close(self):
+            nanny.warning("Worker process still alive after 4.0 seconds, killing")
+            nanny.error("a real failure")
+
+    class Client:
+        closed = False
+
+        def close(self):
+            Client.closed = True
+
+    before = nanny.level
+    with caplog.at_level(logging.INFO):
+        nanny.setLevel(before)  # caplog set the root's level only
+        module._close(Client(), Cluster())
+    messages = [r.getMessage() for r in caplog.records if r.name == "distributed.nanny"]
+    assert Client.closed
+    assert messages == ["a real failure"]
+    assert nanny.level == before

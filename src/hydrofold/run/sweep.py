@@ -342,9 +342,24 @@ def _run_pending(pending, data, source, base_dir, out, smoke, spec, rows, total,
             if outcome["status"] == "interrupted":  # Ctrl-C reached the worker's run
                 raise KeyboardInterrupt
     finally:
+        _close(client, cluster)
+
+
+def _close(client, cluster) -> None:
+    """Close the client and the LocalCluster (None: a cluster the sweep did not start).
+
+    Every result is in by now: a worker process that takes more than Dask's 4 s to exit (on a
+    loaded machine) is killed, harmlessly, and the nanny's warning about it would be the
+    sweep's last console line; its logger is quiet for the teardown only."""
+    nanny = logging.getLogger("distributed.nanny")
+    level = nanny.level
+    nanny.setLevel(logging.ERROR)
+    try:
         client.close()
         if cluster is not None:
             cluster.close()
+    finally:
+        nanny.setLevel(level)
 
 
 def _columns(result: SweepResult) -> list[str]:
