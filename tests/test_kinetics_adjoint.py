@@ -208,3 +208,74 @@ def test_time_integral_along_a_path_of_the_step_control():
         fd = (value(path_of(times=times, **{name: BASE[name] + h})[2])
               - value(path_of(times=times, **{name: BASE[name] - h})[2])) / (2.0 * h)
         assert grad[name] == pytest.approx(fd, rel=TOL), name
+
+
+# ---------------------------------------------------------------- reference coordinates
+def moved_path(field, s, contact=False):
+    """The path of the bilayer whose reference nodes are moved by ``s * field(X)``."""
+    model = bilayer(contact)
+    mesh = model.mesh
+    moved = replace(model, mesh=replace(mesh, points=mesh.points + s * field(mesh.points)))
+    problem = KineticProblem(moved, linear_solver="superlu")
+    return moved, problem, follow_times(problem, SCHEDULE, TIMES, TIGHT)
+
+
+#: Fields dX/ds: the strip's length (x stretched, 3 -> 3 + s), the thickness (every layer
+#: scaled: the gel's depth moves with it) and a smooth distortion of every cell (curved
+#: edges, the clamped nodes moved too).
+FIELDS = {
+    "length": lambda X: np.column_stack([X[:, 0] / 3.0, 0.0 * X[:, 1]]),
+    "thickness": lambda X: np.column_stack([0.0 * X[:, 0], X[:, 1]]),
+    "distortion": lambda X: 0.2 * np.column_stack([np.sin(2.0 * X[:, 0] + X[:, 1]),
+                                                   np.cos(X[:, 0] - 3.0 * X[:, 1])]),
+}
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["free", "floor"])
+def coordinate_gradient(request):
+    contact = request.param
+    model, problem, path = moved_path(FIELDS["length"], 0.0, contact)
+    objective = Objective(model, problem)
+    sens = KineticAdjoint(path).sensitivities(objective.gradient(), coordinates=True)
+    return contact, objective, sens.coordinates
+
+
+@pytest.mark.parametrize("name", list(FIELDS))
+def test_coordinate_gradient_matches_central_differences(coordinate_gradient, name):
+    """dJ/ds = sum_nodes dJ/dX . dX/ds (the gel's residual through dN/dX and dV of both
+    interpolations, the start's content and mobility; the passive polymer's; the contact
+    barrier's on the floor) against central differences of whole paths on the moved mesh."""
+    contact, objective, dJdX = coordinate_gradient
+    X = bilayer(contact).mesh.points
+    adjoint = float(np.sum(dJdX * FIELDS[name](X)))
+    h = 1e-4
+    plus = objective.value(moved_path(FIELDS[name], h, contact)[2])
+    minus = objective.value(moved_path(FIELDS[name], -h, contact)[2])
+    fd = (plus - minus) / (2.0 * h)
+    assert abs(fd) > 1e-3
+    assert adjoint == pytest.approx(fd, rel=TOL)
+
+
+class WithoutGelCoordinates(KineticAdjoint):
+    """The sweep with the gel's share of dR/dX left out (only the passive and contact
+    terms'): what a design would get by reusing the equilibrium adjoint's coordinate work."""
+
+    def _work(self, n, step, lam, out):
+        saved = self.gel.residual_work_coordinates
+        self.gel.residual_work_coordinates = lambda *a: np.zeros(self.problem.mesh.points.shape)
+        try:
+            return super()._work(n, step, lam, out)
+        finally:
+            self.gel.residual_work_coordinates = saved
+
+
+def test_the_gel_share_of_the_coordinate_gradient_matters():
+    """Without the gel's dR/dX the coordinate gradient is far off: the test above can
+    fail."""
+    model, problem, path = moved_path(FIELDS["thickness"], 0.0)
+    objective = Objective(model, problem)
+    exact = KineticAdjoint(path).sensitivities(objective.gradient(), coordinates=True)
+    wrong = WithoutGelCoordinates(path).sensitivities(objective.gradient(), coordinates=True)
+    V = FIELDS["thickness"](model.mesh.points)
+    a, b = float(np.sum(exact.coordinates * V)), float(np.sum(wrong.coordinates * V))
+    assert abs(a - b) > 0.1 * abs(a)

@@ -57,6 +57,7 @@ from ..mesh.mesh import Mesh, boundary_facets
 from ..model import Model
 from .elastic import padded_size
 from .qp import embed
+from .sensitivity import det_inverse
 from .sparse import SparsePattern, build_pattern
 
 log = logging.getLogger(__name__)
@@ -224,15 +225,11 @@ def _kernels(dim: int, gel_w=gel_energy):
     return MixedKernels(energy, assemble, start, content)
 
 
-@lru_cache(maxsize=None)
-def _work_kernel(dim: int, gel_w=gel_energy):
-    """Per cell, the gradient of the residual's work ``lambda . r_e`` of one step with
-    respect to (the cell's mu at its corners, its displacements at the step's start, its
-    parameters, its diffusivity); vmapped over cells and jitted. The work is
-    ``sum_q dV dpi/dz . dz(lambda)`` (z is affine in (u, mu), so ``dz(lambda)`` is z of the
-    adjoint without the identity), with the start's content and mobility computed inside
-    from ``un_e``: what the kinetic adjoint (:mod:`hydrofold.solvers.kinetics_adjoint`)
-    needs."""
+def _step_work(dim: int, gel_w):
+    """``work(u_e, mu_e, lu_e, lmu_e, un_e, dN, Bm, dV, T, p, diffusivity, dt)``: the work
+    ``lambda . r_e`` of one cell's residual of one step, ``sum_q dV dpi/dz . dz(lambda)`` (z
+    is affine in (u, mu), so ``dz(lambda)`` is z of the adjoint without the identity), with
+    the start's content and mobility computed inside from ``un_e``."""
     d2 = dim * dim
     density, state = _point_functions(dim, gel_w)
     at_points = jax.vmap(jax.grad(density), in_axes=(0, None, None, 0, 0, None))
@@ -249,8 +246,39 @@ def _work_kernel(dim: int, gel_w=gel_energy):
         G = at_points(z, T, p, content_n, mobility_n, dt)
         return jnp.sum(dV * jnp.sum(G * dz, axis=-1))
 
-    grad = jax.grad(work, argnums=(1, 4, 9, 10))
+    return work
+
+
+@lru_cache(maxsize=None)
+def _work_kernel(dim: int, gel_w=gel_energy):
+    """Per cell, the gradient of the residual's work ``lambda . r_e`` of one step
+    (:func:`_step_work`) with respect to (the cell's mu at its corners, its displacements at
+    the step's start, its parameters, its diffusivity); vmapped over cells and jitted: what
+    the kinetic adjoint (:mod:`hydrofold.solvers.kinetics_adjoint`) needs."""
+    grad = jax.grad(_step_work(dim, gel_w), argnums=(1, 4, 9, 10))
     return jax.jit(jax.vmap(grad, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, 0, 0, None)))
+
+
+@lru_cache(maxsize=None)
+def _coordinate_work_kernel(dim: int, gel_w=gel_energy):
+    """Per cell, the gradient of the step's residual work (:func:`_step_work`) with respect
+    to the cell's reference coordinates ``Xe`` ``(npe, dim)``: the u element's Jacobian
+    ``dX/dxi`` gives ``dN/dX`` of both interpolations (the linear mu element shares the
+    cell's geometry) and ``dV = det(dX/dxi) w_q``, so every X dependence of a step's
+    residual, the start's content and mobility included, moves with ``Xe``. Vmapped over
+    cells and jitted; for designs that move the mesh along a kinetic path."""
+    work = _step_work(dim, gel_w)
+
+    def moved(Xe, u_e, mu_e, lu_e, lmu_e, un_e, dN_ref, Nm, dNm_ref, w, T, p, diffusivity,
+              dt):
+        det, inv = det_inverse(jnp.einsum("ai,qaj->qij", Xe, dN_ref))
+        dN = jnp.einsum("qaj,qji->qai", dN_ref, inv)
+        dNm = jnp.einsum("qaj,qji->qai", dNm_ref, inv)
+        Bm = jnp.concatenate([Nm[:, None, :], jnp.swapaxes(dNm, 1, 2)], axis=1)
+        return work(u_e, mu_e, lu_e, lmu_e, un_e, dN, Bm, det * w, T, p, diffusivity, dt)
+
+    return jax.jit(jax.vmap(jax.grad(moved), in_axes=(0, 0, 0, 0, 0, 0, None, None, None,
+                                                      None, None, 0, 0, None)))
 
 
 class MixedGel:
@@ -324,6 +352,10 @@ class MixedGel:
                              np.swapaxes(dNm, 2, 3)], axis=2)  # (c, q, 1 + dim, nc)
         self.n_qp = rule.n_qp
         self._Nm, self._dNm, self._dV_raw = Nm, dNm, dV
+        # the reference element's arrays, for the derivative in the reference coordinates
+        self._dN_ref = jnp.asarray(dN_ref)
+        self._dNm_ref = jnp.asarray(linear.shape_gradients(rule.points))
+        self._weights = jnp.asarray(rule.weights, dtype=float)
 
         # padded copies for the jitted kernels (padding repeats cell 0 with zero weight)
         # padded cell counts are compiled once each: small meshes share one size, at least
@@ -336,6 +368,7 @@ class MixedGel:
         pad[:n] = np.arange(n)
         self._n_pad = n_pad
         self._conn = conn[pad]
+        self._Xe = jnp.asarray(Xe[pad])
         self._cell_mu = cell_mu[pad]
         self._dN = jnp.asarray(dN[pad])
         self._Bm = jnp.asarray(Bm[pad])
@@ -559,6 +592,27 @@ class MixedGel:
                             minlength=self.n_mu)
         return (field, out.ravel(), {k: np.asarray(v)[:n] for k, v in d_p.items()},
                 np.asarray(d_D)[:n])
+
+    def residual_work_coordinates(self, u: np.ndarray, mu: np.ndarray, lam_u: np.ndarray,
+                                  lam_mu: np.ndarray, u_start: np.ndarray, T: float, dt: float
+                                  ) -> np.ndarray:
+        """``d(lambda . r)/dX`` ``(n_nodes, dim)``: the derivative of the gel's residual work
+        of one step (as :meth:`residual_work_gradients`, the same arguments) with respect to
+        the reference coordinates of the mesh's nodes, at fixed ``u``, ``mu``, ``u_start``
+        (JAX, :func:`_coordinate_work_kernel`)."""
+        n = self.cells.size
+        u_e, mu_e = self._cells_of(u, mu)
+        lu_e = np.asarray(lam_u, float).reshape(-1, self.dim)[self._conn]
+        lu_e[n:] = 0.0
+        lmu_e = np.asarray(lam_mu, float)[self._cell_mu]
+        lmu_e[n:] = 0.0
+        dX = _coordinate_work_kernel(self.dim, self._energy)(
+            self._Xe, u_e, mu_e, jnp.asarray(lu_e), jnp.asarray(lmu_e),
+            self._cells_of(u_start), self._dN_ref, jnp.asarray(self._Nm), self._dNm_ref,
+            self._weights, float(T), self._params, self._diffusivity, float(dt))
+        out = np.zeros((self.mesh.n_nodes, self.dim))
+        np.add.at(out, self._conn[:n], np.asarray(dX)[:n])
+        return out
 
     # ---------------------------------------------------------------- output
     def nodal_mu(self, mu: np.ndarray) -> np.ndarray:

@@ -45,6 +45,18 @@ What is held fixed (the gradient is that of the *discrete* path):
   partial + bath * dmu/dlambda0`` (``tests/test_kinetics_adjoint.py`` checks it). Per-gel
   shifts of several gels of different ``mu``, ``entropic`` and ``t_ref`` are left out.
 
+Reference coordinates (``sensitivities(..., coordinates=True)``): ``sum_n lambda_n .
+dR_n/dX`` ``(n_nodes, dim)``, for a design whose lengths move the mesh (chained with the
+builder's ``dX/dv``, :mod:`hydrofold.design`). The gel's part is one more JAX gradient of the
+same cell work with the geometry computed inside from the cell's nodes (``dN/dX`` of the u
+and the mu interpolations and ``dV`` from the u element's Jacobian, the start's content and
+mobility through them: :meth:`hydrofold.assembly.mixed.MixedGel.residual_work_coordinates`);
+the passive polymers' and the contact barrier's are the equilibrium adjoint's
+(:func:`hydrofold.solvers.adjoint.coordinate_work`). Gravity is not taken (ConfigError).
+``tests/test_kinetics_adjoint.py`` checks a stretch, a thickening and a smooth distortion of
+the bilayer's mesh against central differences of whole paths (relative errors 2e-10 to 9e-9,
+with and without the floor).
+
 Gel parameters returned: the energy's (``nv``, ``lambda0`` and the chi law's, ``a0 ... b1``
 for Cai & Suo's) and ``diffusivity`` (through the mobility); passive: every parameter of the
 material (NeoHookean: ``shear_modulus``, ``lame_lambda``; Young's modulus by the chain rule,
@@ -71,12 +83,13 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..assembly import ElasticEnergy
+from ..assembly import ElasticEnergy, GravityPotential
 from ..assembly.mixed import kinetic_regions
 from ..assembly.sensitivity import ResidualSensitivity
 from ..errors import ConfigError
 from .factor import SymmetricFactorization
 from .kinetics import KineticProblem, KineticResult, KineticStep, simulate_kinetics
+from .adjoint import EquilibriumState, coordinate_work
 from .newton import NewtonOptions
 from .potential import adopt_terms
 from .schedules import TimeSchedule
@@ -180,11 +193,14 @@ class KineticSensitivities:
     respect to a uniform shift of every gel's ``mu`` (each gel's bath chemical potential,
     the schedule's bath history on top of it: the immersed values at every step and the
     initial equilibrium move with it); ``multipliers`` the ``lambda_n`` ``(n_free,)`` of
-    every step (zeros after the objective's last; step 0's over the displacements only)."""
+    every step (zeros after the objective's last; step 0's over the displacements only);
+    ``coordinates``: with respect to the reference coordinates of the nodes ``(n_nodes,
+    dim)`` (None when not asked for)."""
 
     parameters: Mapping[str, Mapping[str, np.ndarray]]
     bath: float
     multipliers: tuple[np.ndarray, ...]
+    coordinates: np.ndarray | None = None
 
 
 @dataclass
@@ -296,19 +312,37 @@ class KineticAdjoint:
                 acc = out.setdefault(region, {})
                 for k, v in d.items():
                     acc[k] = acc.get(k, 0.0) + v
+        if self._coords is not None:
+            # the gel's residual through dN/dX and dV of both interpolations (the start's
+            # content and mobility too); the passive polymers' and the contact barrier's as
+            # the equilibrium adjoint takes them (step 0 is an equilibrium of the same terms)
+            self._coords += gel.residual_work_coordinates(u, mu, lam_u, lam_mu, u_start, T,
+                                                          step.dt)
+            state = EquilibriumState(u, step.load)
+            for term in self.problem.terms:
+                self._coords += coordinate_work(term, self._passive, state, lam_u)
         self.stats.sensitivity_s += time.perf_counter() - t0
         return d_un[self.problem.dofs.free] if n > 0 else np.zeros(gel.n_free_u)
 
     # ---------------------------------------------------------------- the sweep
-    def sensitivities(self, dJ: Mapping[int, tuple[np.ndarray | None, np.ndarray | None]]
-                      ) -> KineticSensitivities:
+    def sensitivities(self, dJ: Mapping[int, tuple[np.ndarray | None, np.ndarray | None]],
+                      coordinates: bool = False) -> KineticSensitivities:
         """``sum_n lambda_n . dR_n/dp`` for the objective whose gradient at step ``n`` is
         ``dJ[n] = (dJ/du_n over all dofs (n_dofs,) or None, dJ/dmu_n over all mu nodes
         (n_mu,) or None)`` (steps not in ``dJ`` contribute nothing of their own; at the
         prescribed dofs and the immersed mu nodes the gradient is ignored: those values are
         data). ``dJ/dp = explicit + sum_n lambda_n . dR_n/dp``; the mu part of ``dJ[0]`` is
-        ignored (mu_0 is the bath's)."""
+        ignored (mu_0 is the bath's). With ``coordinates``, also ``sum_n lambda_n .
+        dR_n/dX`` over the reference coordinates of the nodes (what a design that moves the
+        mesh chains with its ``dX/dv``; the objective's own ``dJ/dX`` is the caller's)."""
         path = self.path
+        self._coords = None
+        if coordinates:
+            if any(isinstance(t, GravityPotential) for t in self.problem.terms):
+                raise ConfigError("gravity", "the kinetic adjoint's derivative in the "
+                                  "reference coordinates does not take gravity; switch "
+                                  "gravity off for a design that moves the mesh in time")
+            self._coords = np.zeros(self.problem.mesh.points.shape)
         N = len(path) - 1
         for n in dJ:
             if not 0 <= n <= N:
@@ -331,7 +365,8 @@ class KineticAdjoint:
             lam = self._solve(K, rhs)
             cross = self._work(n, step, lam, out)
             lams[n][:lam.size] = lam
-        return KineticSensitivities(self._complete(out), self._bath, tuple(lams))
+        return KineticSensitivities(self._complete(out), self._bath, tuple(lams),
+                                    self._coords)
 
     def _complete(self, out: dict) -> dict:
         """Zeros for every region and parameter the sweep did not reach."""
