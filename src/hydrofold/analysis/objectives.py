@@ -11,9 +11,10 @@ Shipped terms (``docs/design.md``): :class:`NodeDistance` (chosen nodes to targe
 :class:`CurveDistance` (a line of nodes to a target curve, correspondence free: a symmetric
 soft-min point-to-polyline distance), :class:`TipPosition`, :class:`TipRotation`,
 :class:`FoldAngles` (the hinge angles of :func:`hydrofold.analysis.shapes.measure`, made
-differentiable) and :class:`ClosureGap` (the hinged beam's end gap). Lengths are normalised by
-the reference bounding-box diagonal ``L`` (distance terms are dimensionless mean squares),
-angles are in degrees.
+differentiable), :class:`FoldFraction` (the fraction of their fold chosen hinges have reached,
+for designs through time) and :class:`ClosureGap` (the hinged beam's end gap). Lengths are
+normalised by the reference bounding-box diagonal ``L`` (distance terms are dimensionless mean
+squares), angles are in degrees.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from ..errors import ConfigError
 from ..structures.structure import BeamGeometry, HingedBeamGeometry, Structure
 from .shapes import _region_boundary_segments, _stations
 
-__all__ = ["ClosureGap", "CurveDistance", "FoldAngles", "NodeDistance", "ObjectiveTerm",
+__all__ = ["FRACTION_MODES", "ClosureGap", "CurveDistance", "FoldAngles", "FoldFraction",
+           "NodeDistance", "ObjectiveTerm",
            "PreparedTerm", "TipPosition", "TipRotation", "beam_rotations", "evaluate",
            "line_nodes", "spiral"]
 
@@ -255,13 +257,41 @@ def _interpolated(values, stations_x, at, index):
     return values[index] + t * (values[index + 1] - values[index])
 
 
-def _fold_angles(x, X, d):
+def _hinge_angles(x, X, d):
+    """The hinge angles (deg) of a prepared hinged beam (``FoldAngles``' data)."""
     theta = jnp.degrees(beam_rotations(x, X, d["bottom"], d["top"], 0))
     xs = X[d["bottom"], 0]
     mids = 0.5 * (xs[d["edge_a"]] + xs[d["edge_b"]])
     rot = _interpolated(theta, xs, mids, d["bracket"])
-    angles = rot[1:] - rot[:-1]
-    return jnp.mean((angles - d["target"]) ** 2)
+    return rot[1:] - rot[:-1]
+
+
+def _fold_angles(x, X, d):
+    return jnp.mean((_hinge_angles(x, X, d) - d["target"]) ** 2)
+
+
+def _softplus(v, s):
+    """``s log(1 + exp(v / s))``: a smooth ``max(v, 0)`` (within ``s log 2``)."""
+    return s * jnp.logaddexp(0.0, v / s)
+
+
+def _fraction_short(x, X, d):
+    """``fraction - f_k`` of the chosen hinges, ``f_k = angle_k / target_k`` the fraction of
+    its fold hinge k has reached."""
+    f = _hinge_angles(x, X, d)[d["hinges"]] / d["target"][d["hinges"]]
+    return d["fraction"] - f
+
+
+def _fraction_at(x, X, d):
+    return jnp.mean(_fraction_short(x, X, d) ** 2)
+
+
+def _fraction_by(x, X, d):
+    return jnp.mean(_softplus(_fraction_short(x, X, d), d["softness"]) ** 2)
+
+
+def _fraction_until(x, X, d):
+    return jnp.mean(_softplus(-_fraction_short(x, X, d), d["softness"]) ** 2)
 
 
 @dataclass(frozen=True)
@@ -310,6 +340,54 @@ class FoldAngles:
         mids = 0.5 * (xs[np.asarray(d["edge_a"])] + xs[np.asarray(d["edge_b"])])
         rot = np.asarray(_interpolated(theta, xs, mids, np.asarray(d["bracket"])))
         return np.diff(rot)
+
+
+#: the modes of :class:`FoldFraction` and their functions (one compiled function each: the
+#: mode is not data)
+FRACTION_MODES = {"at": _fraction_at, "by": _fraction_by, "until": _fraction_until}
+
+
+@dataclass(frozen=True)
+class FoldFraction:
+    """How far the chosen hinges of a hinged beam have folded at a state, as fractions of
+    their target angle: ``f_k = angle_k / target_k``; with ``mode``
+
+    - ``"at"``: ``mean_k (f_k - fraction)^2`` (hinge k at ``fraction`` of its fold then);
+    - ``"by"``: ``mean_k softplus(fraction - f_k)^2``: at least ``fraction`` reached (a
+      smooth one-sided square, ``softplus(v) = s log(1 + e^(v/s))`` with ``s`` the
+      ``softness``, a fraction, default 0.02: about zero once reached, quadratic in the
+      shortfall);
+    - ``"until"``: ``mean_k softplus(f_k - fraction)^2``: not beyond ``fraction`` yet (an
+      order: this hinge waits).
+
+    ``temperature`` is the key of the state the term reads (on a time schedule, the time:
+    :class:`hydrofold.design.KineticDesignProblem`); ``hinges`` indices along the beam from
+    the clamp (default all); ``target`` (deg) one for all hinges or one per hinge."""
+
+    fraction: float
+    temperature: float
+    hinges: tuple[int, ...] | None = None
+    target: Any = 90.0
+    mode: str = "at"
+    softness: float = 0.02
+    weight: float = 1.0
+
+    def prepare(self, structure: Structure) -> PreparedTerm:
+        base = FoldAngles(self.target, self.temperature).prepare(structure)
+        n = int(base.data["target"].shape[0])
+        hinges = tuple(range(n)) if self.hinges is None else tuple(int(k) for k in self.hinges)
+        if not hinges or any(not 0 <= k < n for k in hinges):
+            raise ConfigError("objective.hinges", f"hinge indices lie in 0 ... {n - 1}, got "
+                              f"{list(hinges)}")
+        if self.mode not in FRACTION_MODES:
+            raise ConfigError("objective.mode", f"{self.mode!r} is not one of "
+                              f"{', '.join(FRACTION_MODES)}")
+        if not np.all(np.abs(np.asarray(base.data["target"])) > 0.0):
+            raise ConfigError("objective.target", "a fold fraction needs nonzero targets")
+        data = {**base.data, "hinges": jnp.asarray(hinges), "fraction": float(self.fraction),
+                "softness": float(self.softness)}
+        return PreparedTerm("fold_fraction", FRACTION_MODES[self.mode], data,
+                            self.temperature, self.weight)
 
 
 def _tip_rotation(x, X, d):
@@ -375,4 +453,4 @@ class ClosureGap:
 
 
 ObjectiveTerm = Union[NodeDistance, CurveDistance, TipPosition, TipRotation, FoldAngles,
-                      ClosureGap]
+                      ClosureGap, FoldFraction]

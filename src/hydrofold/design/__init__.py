@@ -18,13 +18,15 @@ table and writes the design's folder.
 
 from .check import TIGHT_NEWTON, GradientCheck, GradientCheckError
 from .optimize import FEASIBLE, NEAR_SINGULAR, OPTIMIZERS, DesignFailure, Optimization
+from .kinetic import KineticDesignProblem
 from .problem import DesignProblem, Evaluation, WarmStart
 from .variables import (CellField, DesignVariable, MaterialVariable, StructureVariable,
                         TotalVariation, VolumeFraction, density_filter, get_path,
                         neighbour_pairs, set_path)
 
 __all__ = ["CellField", "DesignFailure", "DesignProblem", "DesignVariable", "Evaluation",
-           "FEASIBLE", "GradientCheck", "GradientCheckError", "MaterialVariable",
+           "FEASIBLE", "GradientCheck", "GradientCheckError", "KineticDesignProblem",
+           "MaterialVariable",
            "NEAR_SINGULAR", "OPTIMIZERS", "Optimization", "StructureVariable", "TIGHT_NEWTON",
            "TotalVariation", "VolumeFraction", "WarmStart", "density_filter", "get_path",
            "neighbour_pairs", "set_path"]
