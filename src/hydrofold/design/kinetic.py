@@ -45,12 +45,16 @@ from ..solvers import KineticProblem, NewtonOptions, TimeSchedule, simulate_kine
 from ..solvers.kinetics_adjoint import (KineticAdjoint, KineticAdjointStats, KineticPath,
                                         follow_times)
 from ..structures import Structure
+from .check import TIGHT_NEWTON, GradientCheck, check_gradient
 from .problem import DesignProblem, Evaluation, _jax_value
 from .variables import CellField, MaterialVariable, StructureVariable
 
 log = logging.getLogger(__name__)
 
-__all__ = ["KineticDesignProblem"]
+__all__ = ["CHECK_STEPS", "KineticDesignProblem"]
+
+#: the steps of the gradient check's sweep for a design through time, largest first
+CHECK_STEPS = (1e-3, 3e-4, 1e-4)
 
 
 class KineticDesignProblem(DesignProblem):
@@ -188,15 +192,19 @@ class KineticDesignProblem(DesignProblem):
         if gradient:
             grad, stats = self._kinetic_gradient(z, values, structure, path, at, dJdx, dJdX)
         t2 = time.perf_counter()
-        states = {t: np.array(path.states[k]) for t, k in at.items()}
+        n_u = path.problem.n_free_u  # the free displacements (as an equilibrium design's)
+        states = {t: np.array(path.states[k][:n_u]) for t, k in at.items()}
         return Evaluation(z.copy(), total, grad, terms, np.zeros(0), np.zeros((0, self.n)),
                           "path", states, t1 - t0, t2 - t1, stats, None, {})
 
-    def objective_of(self, z: np.ndarray, structure: Structure,
-                     displacements: Mapping[float, np.ndarray]) -> tuple[float, dict]:
-        """The objective and its terms for given displacements ``(n_nodes, dim)`` per
-        objective time (a run's written states)."""
-        return super().objective_of(z, structure, displacements)
+    def check_gradient(self, z: np.ndarray | None = None, directions: int = 3, seed: int = 0,
+                       steps: Sequence[float] = CHECK_STEPS,
+                       newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6,
+                       warm=None) -> GradientCheck:
+        """As :meth:`DesignProblem.check_gradient` with fewer directions and steps by default
+        (every difference is two whole paths): 3 directions, steps 1e-3 ... 1e-4 (the
+        scaled variables; differences of paths on fixed times are smooth in them)."""
+        return check_gradient(self, z, directions, seed, steps, newton, tolerance, warm)
 
     def _kinetic_gradient(self, z, values, structure, path, at, dJdx, dJdX
                           ) -> tuple[np.ndarray, KineticAdjointStats]:

@@ -155,16 +155,21 @@ def follow_times(problem: KineticProblem, schedule: TimeSchedule, times: Sequenc
     """The kinetic path of ``problem`` along ``schedule`` with its steps at exactly ``times``
     (after ``schedule.start``, up to ``schedule.stop``; the schedule's breakpoints are added,
     every step lands on them): :func:`~hydrofold.solvers.kinetics.simulate_kinetics` with
-    every time an output and steps as long as the schedule. Raises ConfigError when a step had
-    to be cut (its times would not be the ones asked for). The fixed list is what a finite
+    every time an output and steps as long as the schedule. Raises ConvergenceError when a
+    step does not converge (it is not cut: its times would not be the ones asked for), and
+    ConfigError if the path took other steps all the same. The fixed list is what a finite
     difference of a whole path needs: the adjoint holds the times fixed."""
     span = schedule.stop - schedule.start
     wanted = sorted({float(t) for t in times} | set(schedule.breakpoints) | {schedule.stop})
     if wanted[0] <= schedule.start or wanted[-1] > schedule.stop:
         raise ConfigError("times", f"the times must lie in ({schedule.start:g}, "
                           f"{schedule.stop:g}]")
+    # a step that fails is not cut (a cut leaves the fixed times): the cut factor takes it
+    # below the least step, and the path stops there at once (ConvergenceError)
+    least = float(np.min(np.diff([schedule.start] + wanted)))
     fixed = replace(schedule, outputs=tuple(wanted),
-                    steps=replace(schedule.steps, initial_step=span, max_step=span, grow=1.0))
+                    steps=replace(schedule.steps, initial_step=span, max_step=span, grow=1.0,
+                                  min_step=0.5 * least, cut=1e-12))
     path = KineticPath.from_result(simulate_kinetics(problem, fixed, newton_options))
     if len(path.times) != len(wanted) + 1 or not np.allclose(path.times[1:], wanted,
                                                              rtol=0.0, atol=1e-12 * span):

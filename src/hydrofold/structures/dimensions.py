@@ -17,7 +17,8 @@ _LENGTHS = ("length", "thickness", "gel_thickness", "polymer_thickness", "passiv
             "hinge_depth", "lid_hinge_width", "lid_hinge_depth", "lid_length", "lid_offset",
             "wall_overhang", "clamp_length", "clamp_portion", "free_end", "floor_gap",
             "arm_length", "arm_width", "tip_width", "cell_size", "segments", "hinges",
-            "panel_length")
+            "panel_length", "thin_thickness", "thin_width", "thick_width", "thicknesses",
+            "widths")
 _MODULI = ("E_centre", "E_ends", "E_upper", "E_lower", "E_joint", "E_polymer", "E_tips",
            "passive_E")
 

@@ -28,6 +28,14 @@ __all__ = ["sequential_folding"]
 GEL_SHARE = 0.75
 
 
+def _per_hinge(name: str, values: Sequence[float], n: int) -> list[float]:
+    """One positive length per hinge."""
+    values = list(values)
+    if len(values) != n:
+        raise ConfigError(name, f"needs one value per hinge ({n}, as order), got {len(values)}")
+    return [positive(f"{name}[{k}]", v) for k, v in enumerate(values)]
+
+
 def _kinetic_schedule(stop: float) -> TimeSchedule:
     """A quench: 300 -> 284 K within half a time unit (fast against the hinges' diffusion
     times, about 2 and 8 units), held to ``stop``; outputs evenly spaced in log time."""
@@ -43,7 +51,9 @@ def sequential_folding(side: float = 10.0, thickness: float = 1.0,
                        thin_thickness: float = 0.5, thick_width: float = 2.9,
                        thin_width: float = 1.47, order: Sequence[str] = ("thin", "thick", "thin"),
                        E_polymer: float = 1.0, clamp_length: float = 4.0,
-                       free_end: float | None = None, cells_per_unit: int = 4,
+                       free_end: float | None = None,
+                       thicknesses: Sequence[float] | None = None,
+                       widths: Sequence[float] | None = None, cells_per_unit: int = 4,
                        cells_through: int = 4, cell_type: str = "quad9",
                        contact: bool | ContactOptions | Mapping | None = True,
                        stop: float = 40.0, smoke: bool = False) -> Structure:
@@ -59,6 +69,13 @@ def sequential_folding(side: float = 10.0, thickness: float = 1.0,
     free end ``free_end`` (default ``side + 0.3``) beyond the last hinge's centre lands on the
     clamped portion when every hinge has folded by 90 deg (contact holds it there).
 
+    ``thicknesses`` and ``widths`` (one per hinge, in ``order``; each optional) give every
+    hinge a bilayer thickness and a width of its own in place of its kind's: a hinge as
+    thick as the beam is not notched, a thinner one is notched from the top. Hinges of
+    different thicknesses have their own layers through the mesh (one row of cells each
+    where thin): a design that moves them (``design-sequence``) keeps the layers in the same
+    order.
+
     Default schedule (a :class:`~hydrofold.solvers.TimeSchedule`): 300 -> 284 K within half a
     time unit, held to ``stop``. Regions: ``gel``, ``hinge0``, ``hinge1``, ... (each gel
     insert), ``polymer``, ``panel0``, ... (full-thickness polymer between hinges),
@@ -69,11 +86,11 @@ def sequential_folding(side: float = 10.0, thickness: float = 1.0,
     if not t_thin < t:
         raise ConfigError("thin_thickness", f"{t_thin:g} is outside the allowed range (0, "
                           f"{t:g}) (below the beam thickness)")
-    widths = {"thin": positive("thin_width", thin_width),
-              "thick": positive("thick_width", thick_width)}
+    kind_widths = {"thin": positive("thin_width", thin_width),
+                   "thick": positive("thick_width", thick_width)}
     kinds = [str(k) for k in order]
     for i, k in enumerate(kinds):
-        if k not in widths:
+        if k not in kind_widths:
             raise ConfigError(f"order[{i}]", f"{k!r} is not one of 'thin', 'thick'")
     if not kinds:
         raise ConfigError("order", "needs at least one hinge")
@@ -83,9 +100,17 @@ def sequential_folding(side: float = 10.0, thickness: float = 1.0,
     if smoke:
         cells_per_unit, cells_through = 2, 2
     first = 0.5 * c + s
-    hinges = [(first + k * s, widths[kind], GEL_SHARE * (t if kind == "thick" else t_thin))
-              for k, kind in enumerate(kinds)]
     tops = [t if kind == "thick" else t_thin for kind in kinds]
+    each = [kind_widths[kind] for kind in kinds]
+    if thicknesses is not None:
+        tops = _per_hinge("thicknesses", thicknesses, len(kinds))
+        for k, v in enumerate(tops):
+            if not v <= t:
+                raise ConfigError(f"thicknesses[{k}]", f"{v:g} is outside the allowed range "
+                                  f"(0, {t:g}] (at most the beam thickness)")
+    if widths is not None:
+        each = _per_hinge("widths", widths, len(kinds))
+    hinges = [(first + k * s, each[k], GEL_SHARE * tops[k]) for k in range(len(kinds))]
     length = first + (len(kinds) - 1) * s + free
     for k, (pos, width, _) in enumerate(hinges):
         if pos - width / 2 <= c or (k and pos - width / 2 <= hinges[k - 1][0] + hinges[k - 1][1]

@@ -18,10 +18,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ...analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, NodeDistance,
-                                    TipPosition, TipRotation, spiral)
-from ...design import (CellField, DesignProblem, MaterialVariable, StructureVariable,
-                       TotalVariation, VolumeFraction, get_path, set_path)
+from ...analysis.objectives import (ClosureGap, CurveDistance, FoldAngles, FoldFraction,
+                                    NodeDistance, TipPosition, TipRotation, spiral)
+from ...design import (CellField, DesignProblem, KineticDesignProblem, MaterialVariable,
+                       StructureVariable, TotalVariation, VolumeFraction, get_path, set_path)
 from ...errors import ConfigError
 from ...materials import NeoHookean
 from ...materials.gel import PNIPAMGel
@@ -31,8 +31,10 @@ from ..build import build_structure, linear_solver, newton_options, schedule
 from ..bundled import resolve_run_file
 from ..config import (RunConfig, RunFileError, StructureSection, load_config)
 from ..gel_law import gel_table
-from .config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm, NodesTerm,
-                     TipPositionTerm, TipRotationTerm, TotalVariationTerm)
+from ..kinetics_file import solvent_boundary
+from .config import (ClosureGapTerm, CurveTerm, DesignSection, FoldAnglesTerm,
+                     FoldFractionTerm, NodesTerm, TipPositionTerm, TipRotationTerm,
+                     TotalVariationTerm)
 
 log = logging.getLogger(__name__)
 
@@ -145,10 +147,24 @@ def _run_target(cfg: RunConfig, name: str, temperature: float, smoke: bool, fiel
     raise cfg.error(f"{field}.run", f"{name!r} does not reach {temperature:g} K")
 
 
-def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: bool):
+def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: bool,
+               in_time: bool = False):
     terms, penalties = [], []
     for i, t in enumerate(section.objective):
         field = f"design.objective[{i}]"
+        if not isinstance(t, TotalVariationTerm):
+            wrong, right = ("temperature", "time") if in_time else ("time", "temperature")
+            if getattr(t, wrong) is not None:
+                raise cfg.error(f"{field}.{wrong}", f"a design on a "
+                                f"{'time' if in_time else 'temperature'} schedule reads its "
+                                f"states at a {right}: give {right} instead")
+            if isinstance(t, FoldFractionTerm) and not in_time:
+                raise cfg.error(f"{field}.type", "fold_fraction is a term of a design through "
+                                "time ([schedule] parameter = 'time')")
+            if in_time and isinstance(t, NodesTerm) and isinstance(t.target, dict) and \
+                    set(t.target) == {"run"}:
+                raise cfg.error(f"{field}.target", "a run's target is at a temperature; give "
+                                "the points on a time schedule")
         try:
             if isinstance(t, TotalVariationTerm):
                 penalties.append(TotalVariation(t.variable, t.weight, t.epsilon))
@@ -156,11 +172,11 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
                 nodes = (np.arange(base.mesh.n_nodes) if t.nodes is None
                          else base.mesh.nodes_of(t.nodes))
                 if isinstance(t.target, dict) and set(t.target) == {"run"}:
-                    target = _run_target(cfg, str(t.target["run"]), t.temperature, smoke,
+                    target = _run_target(cfg, str(t.target["run"]), t.at, smoke,
                                          f"{field}.target", nodes, base.mesh.n_nodes)
                 else:
                     target = _points(cfg, t.target, f"{field}.target")
-                terms.append(NodeDistance(target, t.temperature, t.nodes, t.weight))
+                terms.append(NodeDistance(target, t.at, t.nodes, t.weight))
             elif isinstance(t, CurveTerm):
                 axis = {"x": 0, "y": 1, "z": 2}.get(str(t.line[0]), t.line[0])
                 if isinstance(t.target, dict) and set(t.target) == {"spiral"}:
@@ -170,16 +186,20 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
                                     float(s.get("heading", 0.0)))
                 else:
                     target = _points(cfg, t.target, f"{field}.target")
-                terms.append(CurveDistance(target, t.temperature, (int(axis), float(t.line[1])),
+                terms.append(CurveDistance(target, t.at, (int(axis), float(t.line[1])),
                                            t.softness, t.weight, t.match_ends))
             elif isinstance(t, TipPositionTerm):
-                terms.append(TipPosition(t.nodes, t.target, t.temperature, t.weight))
+                terms.append(TipPosition(t.nodes, t.target, t.at, t.weight))
             elif isinstance(t, TipRotationTerm):
-                terms.append(TipRotation(t.target, t.temperature, t.weight))
+                terms.append(TipRotation(t.target, t.at, t.weight))
             elif isinstance(t, FoldAnglesTerm):
-                terms.append(FoldAngles(t.target, t.temperature, t.weight))
+                terms.append(FoldAngles(t.target, t.at, t.weight))
             elif isinstance(t, ClosureGapTerm):
-                terms.append(ClosureGap(t.temperature, t.weight, t.softness))
+                terms.append(ClosureGap(t.at, t.weight, t.softness))
+            elif isinstance(t, FoldFractionTerm):
+                terms.append(FoldFraction(t.fraction, t.at, None if t.hinges is None
+                                          else tuple(t.hinges), t.target, t.mode,
+                                          t.softness, t.weight))
         except (KeyError, TypeError, ValueError) as exc:
             raise cfg.error(f"{field}.target", f"cannot read the target: {exc}") from None
         except ConfigError as exc:
@@ -214,14 +234,26 @@ def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
 
     variables = _variables(cfg, section)
     base = build(params)
-    terms, penalties = _objective(cfg, section, base, smoke)
-    constraints = [VolumeFraction(c.variable, c.max) for c in section.constraints]
     sched = schedule(cfg, base)
-    if isinstance(sched, TimeSchedule):
-        raise cfg.error("schedule.parameter", "a design differentiates equilibrium states; "
-                        "time schedules (swelling kinetics) are not supported; allowed: "
-                        "'temperature', 'load'")
+    in_time = isinstance(sched, TimeSchedule)
+    terms, penalties = _objective(cfg, section, base, smoke, in_time)
+    constraints = [VolumeFraction(c.variable, c.max) for c in section.constraints]
+    if section.times is not None and not in_time:
+        raise cfg.error("design.times", "fixed step times are for a time schedule "
+                        "([schedule] parameter = 'time')")
     try:
+        if in_time:
+            for i, v in enumerate(section.variables):
+                if v.per_cell:
+                    raise cfg.error(f"design.variables[{i}].per_cell", "a design through "
+                                    "time takes scalar variables (no per-cell fields)")
+            if penalties or constraints:
+                raise cfg.error("design.constraints" if constraints else "design.objective",
+                                "a design through time takes no total variation or volume "
+                                "constraints (they act on per-cell fields)")
+            return KineticDesignProblem(build, params, variables, terms, sched,
+                                        newton_options(cfg), linear_solver(cfg),
+                                        section.times, solvent_boundary(cfg))
         return DesignProblem(build, params, variables, terms, penalties, constraints,
                              sched, newton_options(cfg), linear_solver(cfg),
                              warm_start=section.warm_start)
@@ -257,6 +289,16 @@ def best_run_file(cfg: RunConfig, problem: DesignProblem, values: Mapping[str, A
         else:
             data.setdefault("materials", {})[v.region] = _material_table(
                 structure.model.materials[v.region])
+    if isinstance(problem, KineticDesignProblem):
+        # the path on the design's fixed step times: every step an output, as long as the
+        # schedule lets it (hydrofold run follows the same steps, so that its states are
+        # the design's), to the objective's last time
+        times = problem.step_times
+        span = times[-1] - problem.schedule.start
+        table = dict(data.get("schedule", {}))
+        table.update(stop=float(times[-1]), outputs=[float(t) for t in times],
+                     initial_step=float(span), max_step=float(span), grow=1.0)
+        data["schedule"] = table
     contact = structure.model.contact
     if contact is not None and contact.enabled:
         table = dict(data.get("contact", {}))

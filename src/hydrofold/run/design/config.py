@@ -32,8 +32,15 @@
 
     [[design.objective]]      # one table per term, summed
     type = "nodes"            # nodes | curve | tip_position | tip_rotation | fold_angles |
-    temperature = 284.0       # closure_gap | total_variation
+    temperature = 284.0       # closure_gap | fold_fraction | total_variation
     target = { run = "heart" }
+
+On a time schedule (swelling kinetics, ``[schedule] parameter = "time"``) the design is one
+through time (:class:`~hydrofold.design.KineticDesignProblem`): each term names the ``time``
+of the state it reads instead of a temperature; ``fold_fraction`` (``fraction``, ``hinges``,
+``target``, ``mode = "at" | "by" | "until"``, ``softness``) is how far hinges have folded
+then; ``[design] times`` optionally fixes the path's step times (default: the starting
+design's accepted ones).
 
     [[design.constraints]]
     type = "volume_fraction"
@@ -124,8 +131,24 @@ class VariableSection(_Section):
 
 
 class _Term(_Section):
-    temperature: Annotated[Positive, InUnits("temperature")]
+    """A term reads the state at ``temperature`` (a temperature schedule) or at ``time`` (a
+    time schedule: swelling kinetics, a design through time); exactly one of them."""
+
+    temperature: Annotated[Positive, InUnits("temperature")] | None = None
+    time: Annotated[Positive, InUnits("time")] | None = None
     weight: Positive = 1.0
+
+    @model_validator(mode="after")
+    def _one_key(self):
+        if (self.temperature is None) == (self.time is None):
+            raise PydanticCustomError("term_key", "give temperature (a temperature schedule) "
+                                      "or time (a time schedule), one of them")
+        return self
+
+    @property
+    def at(self) -> float:
+        """The temperature (K) or the time of the state the term reads."""
+        return float(self.temperature if self.temperature is not None else self.time)
 
 
 class NodesTerm(_Term):
@@ -163,6 +186,15 @@ class ClosureGapTerm(_Term):
     softness: Positive | None = None
 
 
+class FoldFractionTerm(_Term):
+    type: Literal["fold_fraction"]
+    fraction: Number(0.0, 2.0, low_incl=False)
+    hinges: list[Integer(0)] | None = None
+    target: Numbers(scalar_ok=True) = 90.0
+    mode: Literal["at", "by", "until"] = "at"
+    softness: Positive = 0.02
+
+
 class TotalVariationTerm(_Section):
     type: Literal["total_variation"]
     variable: str
@@ -171,7 +203,8 @@ class TotalVariationTerm(_Section):
 
 
 ObjectiveSection = Annotated[Union[NodesTerm, CurveTerm, TipPositionTerm, TipRotationTerm,
-                                   FoldAnglesTerm, ClosureGapTerm, TotalVariationTerm],
+                                   FoldAnglesTerm, ClosureGapTerm, FoldFractionTerm,
+                                   TotalVariationTerm],
                              Field(discriminator="type")]
 
 
@@ -189,6 +222,7 @@ class DesignSection(_Section):
     variables: Annotated[list[VariableSection], Field(min_length=1)]
     objective: Annotated[list[ObjectiveSection], Field(min_length=1)]
     constraints: list[VolumeFractionSection] = []
+    times: Annotated[list[Positive], InUnits("time")] | None = None
 
 
 def design_section(cfg: RunConfig) -> DesignSection:

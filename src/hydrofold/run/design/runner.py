@@ -43,7 +43,7 @@ import tomli_w
 from ..._threads import set_threads
 from ...analysis.objectives import CurveDistance, NodeDistance
 from ...design import (DesignFailure, DesignProblem, Evaluation, GradientCheckError,
-                       Optimization, WarmStart)
+                       KineticDesignProblem, Optimization, WarmStart)
 from ...errors import ConfigError, HydrofoldError
 from ...solvers.stability import Stability
 from ...io.atomic import atomic_path, write_json_atomic, write_text_atomic
@@ -479,7 +479,7 @@ class _Design:
             for T in p.temperatures:
                 near = np.flatnonzero(np.abs(frames.values - T) <= 1e-6)
                 if not near.size:
-                    raise ConfigError("best", f"best/ wrote no state at {T:g} K")
+                    raise ConfigError("best", f"best/ wrote no state at {T:g}")
                 states[T] = frames.displacements[near[-1]]
             value, terms = p.objective_of(best.z, structure, states)
         except ConfigError as exc:
@@ -518,7 +518,8 @@ class _Design:
         kinds = [m.kind for m in model.materials.values()]
         contact = model.contact
         floor = contact.floor if contact is not None and contact.enabled else None
-        common = dict(floor=floor, result_title=f"design at {T:g} K")
+        at = f"t = {T:g}" if isinstance(p, KineticDesignProblem) else f"{T:g} K"
+        common = dict(floor=floor, result_title=f"design at {at}")
         path = self.record.out / "target.png"
         if isinstance(term, NodeDistance) and term.nodes is None:
             plot_target_and_result(structure.mesh, u, ids, names, kinds, path,
@@ -534,7 +535,7 @@ class _Design:
             plot_target_and_result(structure.mesh, u, ids, names, kinds, path,
                                    target_displacement=u0, target_mesh=start.mesh,
                                    target_material_ids=start.model.material_of_cell(),
-                                   target_title=f"start at {T:g} K", overlay=False, **common)
+                                   target_title=f"start at {at}", overlay=False, **common)
 
 
 def _toml_ready(value):
