@@ -21,7 +21,8 @@ against the expectations without running anything.
 The expressions of ``examples.toml`` are evaluated with ``final`` (the summary's
 ``final_measures``), ``summary``, ``measures`` (the summary's measures at every output),
 ``at(value)`` (the measures of the output at a parameter value or time), ``design``
-(``design.json``), ``best`` (the final measures of ``best/summary.json``), ``sweep`` (the rows
+(``design.json``), ``best`` (the final measures of ``best/summary.json``), ``best_at(value)``
+(the measures of ``best/``'s output at a parameter value or time), ``sweep`` (the rows
 of ``sweep.csv``), ``case(**columns)`` (the row of ``sweep.csv`` with those values),
 ``scatter`` (``yield.json`` of a ``[scatter]`` study) and
 ``fraction_time(key, index, fraction)`` (the time at which measure ``key[index]`` first
@@ -139,6 +140,15 @@ def fraction_time(summary: dict, key: str, index: int, fraction: float) -> float
     return math.nan
 
 
+def _output_at(summary: dict, value: float) -> dict:
+    """The measures of the output at the parameter value or time ``value``."""
+    for m in summary.get("measures") or []:
+        v = m.get("time", m.get("value"))
+        if v is not None and abs(float(v) - value) <= 1e-9 * max(1.0, abs(value)):
+            return m
+    raise KeyError(f"no output at {value}")
+
+
 def namespace(out: Path) -> dict:
     """The names the checks' expressions see (module docstring)."""
     ns: dict = {"math": math, "abs": abs, "min": min, "max": max, "len": len, "all": all,
@@ -150,14 +160,7 @@ def namespace(out: Path) -> dict:
         ns["final"] = summary.get("final_measures") or {}
         ns["measures"] = summary.get("measures") or []
 
-        def at(value, summary=summary):
-            for m in summary.get("measures") or []:
-                v = m.get("time", m.get("value"))
-                if v is not None and abs(float(v) - value) <= 1e-9 * max(1.0, abs(value)):
-                    return m
-            raise KeyError(f"no output at {value}")
-
-        ns["at"] = at
+        ns["at"] = lambda value, s=summary: _output_at(s, value)
         ns["fraction_time"] = lambda key, index, fraction, s=summary: fraction_time(
             s, key, index, fraction)
         ns["equilibrium_at"] = lambda value, s=summary: _equilibrium_at(s, value)
@@ -166,7 +169,9 @@ def namespace(out: Path) -> dict:
         ns["design"] = json.loads(design_file.read_text())
         best = out / "best" / "summary.json"
         if best.exists():
-            ns["best"] = json.loads(best.read_text()).get("final_measures") or {}
+            best_summary = json.loads(best.read_text())
+            ns["best"] = best_summary.get("final_measures") or {}
+            ns["best_at"] = lambda value, s=best_summary: _output_at(s, value)
     yield_file = out / "yield.json"
     if yield_file.exists():
         ns["scatter"] = json.loads(yield_file.read_text())

@@ -24,7 +24,7 @@ from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem
 from hydrofold.solvers.stability import Stability
 from hydrofold.structures import BUILDERS
 
-DESIGNS = ["design-field", "design-heart", "design-hinges"]
+DESIGNS = ["design-field", "design-heart", "design-hinges", "design-sequence"]
 
 
 def check_folder(out, status=("completed", "max_iterations", "stopped")):

@@ -74,5 +74,11 @@ def test_names_the_checks_see(tmp_path):
     assert ns["fraction_time"]("angle", 0, 0.8) == pytest.approx(1.8)
     assert ns["at"](2.0)["angle"] == [80.0]
     assert ns["equilibrium_at"](1.0)["angle"] == [95.0]
+    # a design's best run: its outputs by time
+    (tmp_path / "design.json").write_text(json.dumps({"status": "completed"}))
+    (tmp_path / "best").mkdir()
+    (tmp_path / "best" / "summary.json").write_text(json.dumps(summary))
+    ns = check.namespace(tmp_path)
+    assert ns["best_at"](1.0)["angle"] == [40.0] and ns["best"] == {"angle": [90.0]}
     with pytest.raises(KeyError):
         ns["at"](2.5)
