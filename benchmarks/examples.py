@@ -22,7 +22,9 @@ The expressions of ``examples.toml`` are evaluated with ``final`` (the summary's
 ``final_measures``), ``summary``, ``measures`` (the summary's measures at every output),
 ``at(value)`` (the measures of the output at a parameter value or time), ``design``
 (``design.json``), ``best`` (the final measures of ``best/summary.json``), ``best_at(value)``
-(the measures of ``best/``'s output at a parameter value or time), ``sweep`` (the rows
+(the measures of ``best/``'s output at a parameter value or time), ``best_time_of(key, index,
+value)`` (the time at which ``best/``'s measure ``key[index]`` first reaches ``value``,
+interpolated linearly between outputs), ``sweep`` (the rows
 of ``sweep.csv``), ``case(**columns)`` (the row of ``sweep.csv`` with those values),
 ``scatter`` (``yield.json`` of a ``[scatter]`` study) and
 ``fraction_time(key, index, fraction)`` (the time at which measure ``key[index]`` first
@@ -140,6 +142,19 @@ def fraction_time(summary: dict, key: str, index: int, fraction: float) -> float
     return math.nan
 
 
+def _time_of(summary: dict, key: str, index: int, value: float) -> float:
+    """The time at which measure ``key[index]`` first reaches ``value`` (linear between
+    outputs; NaN if it never does)."""
+    rows = [m for m in summary["measures"] if "time" in m]
+    times = [float(m["time"]) for m in rows]
+    values = [float(m[key][index]) for m in rows]
+    for k in range(1, len(values)):
+        if values[k] >= value > values[k - 1]:
+            return times[k - 1] + (value - values[k - 1]) * (times[k] - times[k - 1]) / (
+                values[k] - values[k - 1])
+    return math.nan
+
+
 def _output_at(summary: dict, value: float) -> dict:
     """The measures of the output at the parameter value or time ``value``."""
     for m in summary.get("measures") or []:
@@ -172,6 +187,8 @@ def namespace(out: Path) -> dict:
             best_summary = json.loads(best.read_text())
             ns["best"] = best_summary.get("final_measures") or {}
             ns["best_at"] = lambda value, s=best_summary: _output_at(s, value)
+            ns["best_time_of"] = lambda key, index, value, s=best_summary: _time_of(
+                s, key, index, value)
     yield_file = out / "yield.json"
     if yield_file.exists():
         ns["scatter"] = json.loads(yield_file.read_text())

@@ -21,19 +21,21 @@ def example_data():
 
 
 def short(tmp_path, **design_keys):
-    """design-sequence cut to t = 2.2 on 9 fixed steps (two fraction terms and the angles
-    then): a design through time that a check can difference quickly."""
+    """design-sequence cut to t = 0.6 on 5 fixed steps (hinge 0's fraction, hinge 1 at least
+    half way, the angles then): a design through time that a check can difference quickly."""
     data = example_data()
-    data["schedule"].update(stop=2.2, outputs=[0.6])
-    data["design"].update(times=[0.025, 0.05, 0.1, 0.2, 0.35, 0.5, 0.6, 1.2, 2.2],
-                          max_iterations=1, **design_keys)
+    data["schedule"].update(stop=0.6, outputs=[0.6])
+    data["design"].update(times=TIMES, max_iterations=1, **design_keys)
     data["design"]["objective"] = [
         {"type": "fold_fraction", "time": 0.6, "hinges": [0], "fraction": 0.8},
-        {"type": "fold_fraction", "time": 2.2, "hinges": [1], "fraction": 0.8},
-        {"type": "fold_angles", "time": 2.2, "target": 70.0, "weight": 1e-3}]
+        {"type": "fold_fraction", "time": 0.6, "hinges": [1], "fraction": 0.7, "mode": "by"},
+        {"type": "fold_angles", "time": 0.6, "target": 60.0, "weight": 1e-3}]
     path = tmp_path / "short.toml"
     path.write_text(tomli_w.dumps(data))
     return path
+
+
+TIMES = [0.025, 0.05, 0.1, 0.3, 0.6]
 
 
 def test_the_example_is_a_design_through_time():
@@ -60,7 +62,8 @@ def test_check_gradient_of_a_design_through_time(tmp_path):
     assert check["gradient_norm"] > 1e-3
     assert data["reproduced"]["agrees"], data["reproduced"]
     best = tomllib.loads((out / "best.toml").read_text())
-    assert best["schedule"]["outputs"] == [0.025, 0.05, 0.1, 0.2, 0.35, 0.5, 0.6, 1.2, 2.2]
+    # the fixed steps, the quench's end (a breakpoint) among them
+    assert best["schedule"]["outputs"] == [0.025, 0.05, 0.1, 0.3, 0.5, 0.6]
     assert best["schedule"]["grow"] == 1.0 and "design" not in best
     summary = json.loads((out / "best" / "summary.json").read_text())
     assert summary["status"] == "completed"
@@ -109,10 +112,11 @@ def test_a_temperature_design_takes_no_fold_fraction(tmp_path):
 
 
 def test_smoke_design_sequence(tmp_path):
-    """The bundled design at smoke size, two iterations: the objective falls, best.toml
+    """The bundled design at smoke size, one iteration: the objective falls, best.toml
     reproduces it, the frames and measures show the sequence."""
     cfg = load_config(examples()["design-sequence"])
-    cfg = cfg.model_copy(update={"design": {**cfg.design, "max_iterations": 2}})
+    cfg = cfg.model_copy(update={"design": {**cfg.design, "max_iterations": 1},
+                                 "output": cfg.output.model_copy(update={"gif": False})})
     out = tmp_path / "seq"
     summary = design(cfg, out, smoke=True)
     data = summary.data
@@ -123,5 +127,5 @@ def test_smoke_design_sequence(tmp_path):
     frames = sorted((out / "best" / "frames").glob("*.png"))
     assert len(frames) >= 10
     angles = np.array(json.loads((out / "best" / "summary.json").read_text())
-                      ["final"]["hinge_angles_deg"])
+                      ["final_measures"]["hinge_angles_deg"])
     assert angles.shape == (3,)

@@ -80,5 +80,6 @@ def test_names_the_checks_see(tmp_path):
     (tmp_path / "best" / "summary.json").write_text(json.dumps(summary))
     ns = check.namespace(tmp_path)
     assert ns["best_at"](1.0)["angle"] == [40.0] and ns["best"] == {"angle": [90.0]}
+    assert ns["best_time_of"]("angle", 0, 60.0) == pytest.approx(1.5)
     with pytest.raises(KeyError):
         ns["at"](2.5)

@@ -54,7 +54,7 @@ log = logging.getLogger(__name__)
 __all__ = ["CHECK_STEPS", "KineticDesignProblem"]
 
 #: the steps of the gradient check's sweep for a design through time, largest first
-CHECK_STEPS = (1e-3, 3e-4, 1e-4)
+CHECK_STEPS = (1e-3, 3e-4, 1e-4, 3e-5)
 
 
 class KineticDesignProblem(DesignProblem):
@@ -89,6 +89,7 @@ class KineticDesignProblem(DesignProblem):
                               "take gravity; switch it off")
         self._fixed = None if times is None else self._checked_times(times)
         self.initial_forward_s = 0.0
+        self._recent: dict[tuple[bytes, str], Evaluation] = {}
 
     # ------------------------------------------------------------------ set-up
     def _temperatures(self) -> tuple[float, ...]:
@@ -115,7 +116,8 @@ class KineticDesignProblem(DesignProblem):
 
     def _checked_times(self, times: Sequence[float]) -> tuple[float, ...]:
         sched = self._path_schedule()
-        out = sorted({float(t) for t in times} | set(self.temperatures))
+        out = sorted({float(t) for t in times} | set(self.temperatures)
+                     | {float(b) for b in sched.breakpoints if sched.start < b < sched.stop})
         for t in out:
             if not sched.start < t <= sched.stop:
                 raise ConfigError("design.times", f"{t:g} is outside the allowed range "
@@ -169,6 +171,20 @@ class KineticDesignProblem(DesignProblem):
         backward sweep); ``warm`` is ignored (every design follows its path from the
         start)."""
         z = np.asarray(z, dtype=float)
+        # the last designs' evaluations answer again (the runner's pictures ask for the start
+        # and the best design after the optimiser had them: each would be a whole path)
+        key = (z.tobytes(), repr(newton or self.newton))
+        cached = self._recent.get(key)
+        if cached is not None and (cached.gradient is not None or not gradient):
+            return cached
+        ev = self._evaluate(z, gradient, newton)
+        self._recent[key] = ev
+        while len(self._recent) > 8:
+            self._recent.pop(next(iter(self._recent)))
+        return ev
+
+    def _evaluate(self, z: np.ndarray, gradient: bool, newton: NewtonOptions | None
+                  ) -> Evaluation:
         self.step_times  # noqa: B018 (fixed before the clock of this design's path)
         t0 = time.perf_counter()
         values = self.values(z)
@@ -202,7 +218,7 @@ class KineticDesignProblem(DesignProblem):
                        newton: NewtonOptions = TIGHT_NEWTON, tolerance: float = 1e-6,
                        warm=None) -> GradientCheck:
         """As :meth:`DesignProblem.check_gradient` with fewer directions and steps by default
-        (every difference is two whole paths): 3 directions, steps 1e-3 ... 1e-4 (the
+        (every difference is two whole paths): 3 directions, steps 1e-3 ... 3e-5 (the
         scaled variables; differences of paths on fixed times are smooth in them)."""
         return check_gradient(self, z, directions, seed, steps, newton, tolerance, warm)
 
