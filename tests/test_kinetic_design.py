@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from hydrofold.analysis.objectives import FoldAngles, FoldFraction
+from hydrofold.analysis.objectives import evaluate as evaluate_term
 from hydrofold.design import KineticDesignProblem, MaterialVariable, StructureVariable
 from hydrofold.design import kinetic
 from hydrofold.errors import ConfigError
@@ -115,3 +116,29 @@ def test_a_fold_fraction_needs_known_hinges():
     with pytest.raises(ConfigError) as exc:
         problem(objective=[FoldFraction(0.5, 1.0, hinges=(2,))])
     assert exc.value.field == "objective.hinges"
+
+
+def test_fold_fraction_modes_against_the_hinge_angles():
+    """The three modes of FoldFraction against their formulas at the hinge angles of a
+    state (f = angle / 90: 'at' (f - F)^2, 'by' softplus(F - f)^2, 'until' softplus(f -
+    F)^2, softplus(v) = s log(1 + e^(v/s)))."""
+    p = problem(variables=VARIABLES[:1])
+    structure = p.structure(p.values(p.z0))
+    path = p.path(structure, p.newton)
+    X = structure.mesh.points
+    x = X + path.fields(4)[0].reshape(X.shape)  # t = 1
+    angles = FoldAngles.angles(FoldAngles(90.0, 1.0).prepare(structure), x, X)
+    f = angles / 90.0
+    assert 0.2 < f[1] < f[0] < 0.8
+
+    def softplus(v, s=0.02):
+        return s * np.log1p(np.exp(v / s))
+
+    for mode, F, expected in (("at", 0.4, np.mean((f - 0.4) ** 2)),
+                              ("by", 0.4, np.mean(softplus(0.4 - f) ** 2)),
+                              ("until", 0.4, np.mean(softplus(f - 0.4) ** 2)),
+                              ("by", 0.45, softplus(0.45 - f[1]) ** 2)):
+        hinges = (1,) if F == 0.45 else None
+        term = FoldFraction(F, 1.0, hinges=hinges, mode=mode).prepare(structure)
+        value = evaluate_term(term, x, X)[0]
+        assert value == pytest.approx(expected, rel=1e-10), mode

@@ -105,10 +105,6 @@ class KineticDesignProblem(DesignProblem):
                                   f"range ({sched.start:g}, {sched.stop:g}] (the schedule)")
         return tuple(times)
 
-    @property
-    def times_of_objective(self) -> tuple[float, ...]:
-        return self.temperatures
-
     def _path_schedule(self) -> TimeSchedule:
         last = self.temperatures[-1]
         outputs = tuple(t for t in self.temperatures[:-1])
