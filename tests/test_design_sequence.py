@@ -26,6 +26,7 @@ def short(tmp_path, **design_keys):
     data = example_data()
     data["schedule"].update(stop=0.6, outputs=[0.6])
     data["design"].update(times=TIMES, max_iterations=1, **design_keys)
+    data["output"].update(frames=False, gif=False)  # best/'s pictures: the example's test
     data["design"]["objective"] = [
         {"type": "fold_fraction", "time": 0.6, "hinges": [0], "fraction": 0.8},
         {"type": "fold_fraction", "time": 0.6, "hinges": [1], "fraction": 0.7, "mode": "by"},
@@ -116,7 +117,8 @@ def test_smoke_design_sequence(tmp_path):
     reproduces it, the frames and measures show the sequence."""
     cfg = load_config(examples()["design-sequence"])
     cfg = cfg.model_copy(update={"design": {**cfg.design, "max_iterations": 1},
-                                 "output": cfg.output.model_copy(update={"gif": False})})
+                                 "output": cfg.output.model_copy(update={"gif": False,
+                                                                         "dpi": 40.0})})
     out = tmp_path / "seq"
     summary = design(cfg, out, smoke=True)
     data = summary.data
