@@ -75,7 +75,7 @@ def test_check_gradient_of_a_design_through_time(tmp_path):
      "design.objective[0]"),
     (lambda d: d["design"]["objective"][0].update(time=None, temperature=290.0),
      "design.objective[0].temperature"),
-    (lambda d: d["design"]["objective"][0].update(hinges=[3]), "design.objective.hinges"),
+    (lambda d: d["design"]["objective"][0].update(hinges=[3]), "design.objective[0].hinges"),
     (lambda d: d["design"]["objective"][0].update(mode="around"),
      "design.objective[0].mode"),
     (lambda d: d["design"].update(times=[0.5, 20.0]), "design.times"),

@@ -206,11 +206,13 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
             if exc.field.startswith("design"):
                 raise
             raise cfg.error(field, exc.message) from None
-    for term in terms:  # fail here, not in the first iteration
+    # fail here, not in the first iteration; the error names the term's table
+    where = [i for i, t in enumerate(section.objective) if not isinstance(t, TotalVariationTerm)]
+    for i, term in zip(where, terms):
         try:
             term.prepare(base)
         except ConfigError as exc:
-            raise cfg.error(f"design.objective.{exc.field.split('.')[-1]}",
+            raise cfg.error(f"design.objective[{i}].{exc.field.split('.')[-1]}",
                             exc.message) from None
     return terms, penalties
 
