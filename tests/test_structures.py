@@ -422,3 +422,27 @@ def test_errors_name_the_keyword_the_builder_was_given():
             assert err.value.field == key, (name, key, err.value.field)
             checked += 1
     assert checked > 40  # every positive length and modulus of every builder
+
+
+def test_sequential_folding_takes_a_thickness_and_width_per_hinge():
+    """thicknesses / widths per hinge: each hinge's gel is three quarters of its own
+    thickness deep and its own width wide (the geometry the fold measures read), a hinge as
+    thick as the beam is not notched; wrong lengths and a hinge thicker than the beam are
+    one-line errors naming the field."""
+    build = BUILDERS["sequential_folding"]
+    s = build(side=4.0, clamp_length=2.0, free_end=2.0, order=["thin", "thin", "thick"],
+              thicknesses=[0.4, 0.7, 1.0], widths=[1.1, 2.0, 2.9], contact=False, smoke=True)
+    hinges = s.geometry.hinges
+    assert [w for _, w, _ in hinges] == [1.1, 2.0, 2.9]
+    assert [d for _, _, d in hinges] == pytest.approx([0.3, 0.525, 0.75])
+    X = s.mesh.points
+    for k, top in enumerate([0.4, 0.7, 1.0]):
+        pos, width, _ = hinges[k]
+        inside = np.abs(X[:, 0] - pos) < width / 2 - 1e-9
+        assert X[inside, 1].max() == pytest.approx(top)
+    for kwargs, field in ((dict(thicknesses=[0.4, 0.7]), "thicknesses"),
+                          (dict(thicknesses=[0.4, 1.2, 1.0]), "thicknesses[1]"),
+                          (dict(widths=[1.0, -2.0, 2.9]), "widths[1]")):
+        with pytest.raises(ConfigError) as exc:
+            build(order=["thin", "thin", "thick"], **kwargs)
+        assert exc.value.field == field
