@@ -49,6 +49,9 @@ def test_the_example_is_a_design_through_time():
         "thicknesses[0]", "thicknesses[1]", "widths[0]", "widths[1]", "widths[2]"]
 
 
+# 54-106 s here: the command's whole check (the API's gradient check through time,
+# tests/test_kinetic_design.py, stays in the default suite)
+@pytest.mark.slow
 def test_check_gradient_of_a_design_through_time(tmp_path):
     """``hydrofold design --smoke --check-gradient``: the adjoint through the kinetic path
     (five lengths that move the mesh) against differences of whole paths, to 1e-6; then one
