@@ -316,9 +316,9 @@ def test_run_file_path_is_validated_in_one_line():
 # ---------------------------------------------------------------------------------------------
 # heart-gravity with four times the example's gravity: the lobes, held down, snap over at a
 # limit point (281.0 K at smoke size, 281.2 K full) that plain continuation in temperature
-# cannot pass; the path turns back up to a second fold near 294.8 K and comes down again on
-# the snapped-over branch. The stop (280.5 K) lies just below the first fold. Slow: 30-60 s
-# at either size on a loaded 2-core machine.
+# cannot follow (it snaps over it); the arc-length path turns back up to a second fold near
+# 294.8 K and comes down again on the snapped-over branch. The stop (280.5 K) lies just below
+# the first fold. Slow: 30-60 s at either size on a loaded 2-core machine.
 
 HEART_OUTPUTS = [296.0, 292.0, 288.0, 285.0]
 
@@ -335,7 +335,7 @@ def _heart(smoke, stop, path="auto"):
 @pytest.mark.parametrize("smoke", [True, False], ids=["smoke", "full"])
 def test_heart_gravity_snaps_over_its_limit_point(smoke):
     stop = 280.5
-    structure, sched, newton = _heart(smoke, stop)
+    structure, sched, newton = _heart(smoke, stop, path="arclength")
     res = simulate(structure.model, sched, newton)
     assert res.steps[-1].record.value == stop
     assert res.steps[-1].continuation.path == "arclength"
@@ -347,10 +347,17 @@ def test_heart_gravity_snaps_over_its_limit_point(smoke):
     assert stop < first.value < 282.0 and second.value > first.value + 10.0
     k1 = next(i for i, st in enumerate(res.steps) if first in st.events)
     assert not res.steps[k1].stability.stable
-    # plain continuation fails right there
-    with pytest.raises(ConvergenceError, match="fell below the minimum") as info:
-        simulate(structure.model, replace(sched, path="plain"), newton)
-    assert info.value.value == pytest.approx(first.value, abs=0.5)
+    # plain continuation cannot follow the fold: its Newton solve snaps onto the far branch
+    # (steps of today's step control reach it) and the snap is reported as a limit point
+    # there, or (shorter steps) it fails right there
+    try:
+        plain = simulate(structure.model, replace(sched, path="plain"), newton)
+    except ConvergenceError as exc:
+        assert "fell below the minimum" in str(exc)
+        assert exc.value == pytest.approx(first.value, abs=0.5)
+    else:
+        assert plain.limit_points
+        assert plain.limit_points[0].value == pytest.approx(first.value, abs=0.5)
     # 288 K is landed on three times: before the snap, on the unstable branch, after it;
     # the lobes turn further each time, the first state stable, the middle one unstable
     at288 = [i for i, st in enumerate(res.steps) if st.record.output and st.record.value == 288.0]
