@@ -445,3 +445,49 @@ def test_a_best_run_that_does_not_reproduce_the_objective_is_a_failed_check():
     assert summary("completed", None).exit_code == 0  # no best run (nothing to compare)
     assert summary("failed", differs).exit_code == 1
     assert summary("interrupted", differs).exit_code == 130
+
+
+def test_lbfgsb_restarts_from_the_best_design_after_a_failed_line_search(monkeypatch):
+    """Where L-BFGS-B's line search fails (ABNORMAL: a piecewise-smooth objective, its
+    curvature pairs from another piece), the optimisation starts again from the best design so
+    far with a fresh memory, within the iteration budget, at most LBFGSB_RESTARTS times."""
+    from types import SimpleNamespace
+
+    import hydrofold.design.optimize as optimize
+
+    class Quadratic(Optimization):
+        def evaluate(self, z):
+            z = np.asarray(z, dtype=float).copy()
+            if z.tobytes() in self._cache:
+                return self._cache[z.tobytes()]
+            self.scale = 1.0
+            f = float(np.sum((z - 0.3) ** 2))
+            ev = optimize.Evaluation(z, f, 2.0 * (z - 0.3), {"f": f}, np.zeros(0),
+                                     np.zeros((0, z.size)), "path", {})
+            self.add(ev)
+            return ev
+
+    starts = []
+    real = optimize.scipy.optimize.minimize
+
+    def minimize(fun, z, **kwargs):
+        starts.append((np.array(z), kwargs["options"]["maxiter"]))
+        if len(starts) == 1:  # the first run wanders to 0.5 and its line search fails there
+            fun(np.array([0.6]))
+            kwargs["callback"](np.array([0.5]))
+            fun(np.array([0.5]))
+            return SimpleNamespace(success=False, message="ABNORMAL: ")
+        return real(fun, z, **kwargs)
+
+    monkeypatch.setattr(optimize.scipy.optimize, "minimize", minimize)
+    opt = Quadratic(SimpleNamespace(z0=np.array([0.9]), n=1))
+    status, _ = opt.run("lbfgsb", max_iterations=10)
+    assert status == "completed"
+    assert starts[1][0] == pytest.approx([0.5])  # the best design so far, not z0 or the last
+    assert starts[1][1] == 9  # the iterations left
+    assert opt.best().z == pytest.approx([0.3], abs=1e-6)
+    # without restarts the same run stops where the line search failed
+    starts.clear()
+    monkeypatch.setattr(optimize, "LBFGSB_RESTARTS", 0)
+    opt = Quadratic(SimpleNamespace(z0=np.array([0.9]), n=1))
+    assert opt.run("lbfgsb", max_iterations=10)[0] == "stopped" and len(starts) == 1

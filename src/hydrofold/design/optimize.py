@@ -71,6 +71,10 @@ def untrusted(ev: Evaluation, start: Evaluation | None) -> str:
     return ""
 
 
+#: restarts of L-BFGS-B from the best design after its line search fails (see _lbfgsb)
+LBFGSB_RESTARTS = 3
+
+
 class Optimization:
     """One optimisation of ``problem`` (see the module docstring).
 
@@ -204,11 +208,29 @@ class Optimization:
             self.iteration(z)
             n_done[0] += 1
 
-        res = scipy.optimize.minimize(
-            fun, p.z0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * p.n,
-            callback=callback, options={"maxiter": max_iterations, "ftol": tolerance,
-                                        "gtol": tolerance, "maxls": 30})
-        capped = n_done[0] >= max_iterations
+        z, restarts = p.z0, 0
+        while True:
+            res = scipy.optimize.minimize(
+                fun, z, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * p.n,
+                callback=callback, options={"maxiter": max_iterations - n_done[0],
+                                            "ftol": tolerance, "gtol": tolerance,
+                                            "maxls": 30})
+            capped = n_done[0] >= max_iterations
+            best = self.best()
+            if (res.success or capped or restarts >= LBFGSB_RESTARTS or best is None
+                    or "ABNORMAL" not in str(res.message)):
+                break
+            # The line search found no decrease along the quasi-Newton direction: where a
+            # contact or the mesh's cell counts change with the design, the objective is
+            # only piecewise smooth and the curvature pairs L-BFGS-B has gathered describe
+            # another piece. Start again from the best design with a fresh memory (a
+            # projected-gradient step first). Measured on design-hinges at full size: one run
+            # stopped so at iteration 3 (objective 4987), where others went on to 0.27.
+            restarts += 1
+            z = best.z
+            log.info("L-BFGS-B: %s; restarting from the best design so far (objective %.9g), "
+                     "restart %d of %d", res.message, best.objective, restarts,
+                     LBFGSB_RESTARTS)
         return ("completed" if res.success and not capped else
                 "max_iterations" if capped else "stopped"), str(res.message)
 
