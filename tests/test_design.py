@@ -7,11 +7,13 @@ import json
 import math
 import textwrap
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import tomli_w
 
+import hydrofold.design.optimize as optimize
 from hydrofold.cli import FLAGS, build_parser, main
 from hydrofold.run import build_structure, examples, load_config
 from hydrofold.analysis.objectives import FoldAngles
@@ -451,10 +453,6 @@ def test_lbfgsb_restarts_from_the_best_design_after_a_failed_line_search(monkeyp
     """Where L-BFGS-B's line search fails (ABNORMAL: a piecewise-smooth objective, its
     curvature pairs from another piece), the optimisation starts again from the best design so
     far with a fresh memory, within the iteration budget, at most LBFGSB_RESTARTS times."""
-    from types import SimpleNamespace
-
-    import hydrofold.design.optimize as optimize
-
     class Quadratic(Optimization):
         def evaluate(self, z):
             z = np.asarray(z, dtype=float).copy()

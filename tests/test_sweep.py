@@ -10,6 +10,7 @@ case fails in its worker).
 
 import csv
 import json
+import logging
 import math
 import os
 import textwrap
@@ -308,10 +309,6 @@ def test_the_teardown_keeps_the_nannys_kill_warning_off_the_console(caplog):
     """A worker slow to exit at the end of a sweep is killed by its nanny with a warning; the
     results are all in, so the warning is not the sweep's last console line, while an error
     still is, and the logger's level is restored."""
-    import logging
-
-    from hydrofold.run import sweep as module
-
     nanny = logging.getLogger("distributed.nanny")
 
     class Cluster:
