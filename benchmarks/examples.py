@@ -54,6 +54,8 @@ README = ROOT / "README.md"
 
 #: A run slower than this many times the README's time fails the check.
 TIME_FACTOR = 3.0
+#: lines of a failed example's log printed with its failure
+LOG_TAIL = 15
 
 NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 
@@ -305,6 +307,11 @@ def main(argv: list[str] | None = None) -> int:
             log(f"{'ok  ' if ok else 'FAIL'} {name}: {check['text']}: {how}")
             if not ok:
                 failures.append(f"{name}: {check['text']}: {how}")
+        if code != int(spec.get("exit", 0)) or not all(c["passed"] for c in entry["checks"]):
+            # the run's own last lines: a CI machine's temporary folder is gone afterwards
+            lines = (out / f"{name}.log").read_text(errors="replace").splitlines()
+            for line in lines[-LOG_TAIL:]:
+                log(f"     | {line}")
         stated = spec.get("time")
         if stated is not None:
             slow = wall > TIME_FACTOR * float(stated)

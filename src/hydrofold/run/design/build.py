@@ -217,9 +217,12 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
     return terms, penalties
 
 
-def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
+def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False,
+                   shifts: Mapping[str, tuple[float, float, float]] | None = None
                    ) -> DesignProblem:
-    """The :class:`DesignProblem` of a run file with a validated ``[design]`` table."""
+    """The :class:`DesignProblem` of a run file with a validated ``[design]`` table;
+    ``shifts``: ``(lower, upper, initial)`` of the named scalar variables in place of the
+    table's (a sample of a robust design, :mod:`hydrofold.run.design.robust`)."""
     params = cfg.structure.params() if cfg.structure is not None else {}
     # a file that asks for the smoke size itself (a smoke design's best.toml) is designed at it
     smoke = smoke or (cfg.structure is not None and cfg.structure.smoke)
@@ -234,7 +237,9 @@ def design_problem(cfg: RunConfig, section: DesignSection, smoke: bool = False
                                                    "smoke": cfg.structure.smoke, **p})
         return build_structure(cfg.model_copy(update={"structure": section}), smoke=smoke)
 
-    variables = _variables(cfg, section)
+    variables = [replace(v, lower=shifts[v.name][0], upper=shifts[v.name][1],
+                         initial=shifts[v.name][2]) if shifts and v.name in shifts else v
+                 for v in _variables(cfg, section)]
     base = build(params)
     sched = schedule(cfg, base)
     in_time = isinstance(sched, TimeSchedule)

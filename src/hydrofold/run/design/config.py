@@ -68,7 +68,7 @@ from ..config import GelSection, NeoHookeanSection, RunConfig, _from_validation
 from ..schema import (Conversion, InUnits, Integer, Number, Numbers, Positive, Real, _Section,
                       field_kinds)
 
-__all__ = ["DesignSection", "design_section", "parameter_kind"]
+__all__ = ["DesignSection", "RobustSection", "design_section", "parameter_kind"]
 
 #: material field -> its kind, of the sections that have it (for a region the run file does
 #: not give a material table of its own: the builder's)
@@ -214,6 +214,17 @@ class VolumeFractionSection(_Section):
     max: Number(0.0, 1.0, high_incl=True)
 
 
+class RobustSection(_Section):
+    """``[design.robust]``: the design's objective over a fixed sample of the run file's
+    ``[scatter]`` (:mod:`hydrofold.design.robust`)."""
+
+    samples: Integer(2) = 8
+    seed: Integer(0) = 0
+    method: Literal["latin_hypercube", "sobol"] = "latin_hypercube"
+    k: Number(0.0, 10.0, low_incl=True, high_incl=True) = 1.0
+    workers: Integer(1) | None = None
+
+
 class DesignSection(_Section):
     optimizer: Literal["lbfgsb", "mma"] = "lbfgsb"
     max_iterations: Integer(1) = 60
@@ -223,6 +234,7 @@ class DesignSection(_Section):
     objective: Annotated[list[ObjectiveSection], Field(min_length=1)]
     constraints: list[VolumeFractionSection] = []
     times: Annotated[list[Positive], InUnits("time")] | None = None
+    robust: RobustSection | None = None
 
 
 def design_section(cfg: RunConfig) -> DesignSection:

@@ -33,6 +33,7 @@ import logging
 import math
 import sys
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, TextIO
@@ -44,6 +45,7 @@ from ..._threads import set_threads
 from ...analysis.objectives import CurveDistance, NodeDistance
 from ...design import (DesignFailure, DesignProblem, Evaluation, GradientCheckError,
                        KineticDesignProblem, Optimization, WarmStart)
+from ...design.robust import RobustProblem
 from ...errors import ConfigError, HydrofoldError
 from ...solvers.stability import Stability
 from ...io.atomic import atomic_path, write_json_atomic, write_text_atomic
@@ -56,8 +58,11 @@ from ..summary import SUMMARY
 from ..progress import ProgressReporter
 from ..runner import QUIET
 from ..runner import run as run_file
+from ..scatter_spec import summary_line
+from ..sweep import sweep
 from .build import best_run_file, design_problem
 from .config import design_section
+from .robust import robust_problem
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +73,8 @@ CHECKPOINT = "checkpoint.npz"
 LOG_FILE = "design.log"
 #: the best design's run folder (of the run file ``best.toml``)
 BEST = "best"
+#: a robust design's yield measurements (``hydrofold sweep`` of the design's run file)
+YIELDS = {"start": "start-yield", "best": "best-yield"}
 #: the exit status of ``hydrofold design`` per status of ``design.json``: 3 where
 #: ``--check-gradient`` failed or could not be made (the design stops before optimising), and
 #: where ``best/`` does not reproduce the objective (``reproduced.agrees`` false)
@@ -92,6 +99,8 @@ class DesignSummary:
     def exit_code(self) -> int:
         code = EXIT_CODES.get(self.status, 1)
         reproduced = self.data.get("reproduced")
+        if code == 0 and (self.data.get("yield") or {}).get("error"):
+            return EXIT_CODES["check_failed"]  # a robust design's yields were not measured
         if code == 0 and reproduced is not None and not reproduced.get("agrees"):
             # best/ did not give the optimiser's objective back (or its run failed): the
             # design is written but not the one it claims, a failed self-check
@@ -255,21 +264,29 @@ def design(config_or_path: RunConfig | str | Path, out_dir: str | Path, resume: 
         raise ConfigError("resume", f"nothing to resume in {str(out)!r}: no {CHECKPOINT}")
     progress = progress or DesignProgress(quiet=True)
     problem = design_problem(cfg, section, smoke)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError("out_dir", f"cannot create the output folder {str(out)!r}: "
-                          f"{exc.strerror or exc}") from None
-    record = _Record(out, problem, _fingerprint(cfg, smoke))
-    if resume:
-        record.restore()
-    else:
-        for name in (DESIGN_JSON, CHECKPOINT, "best.toml", "history.png", "target.png"):
-            (out / name).unlink(missing_ok=True)
-        clear_outputs(out / BEST)  # an earlier design's best run (a resume continues it)
-    with run_log(out / LOG_FILE):
-        return _Design(cfg, section, problem, record, progress, smoke, resume).go(
-            check_gradient)
+    with ExitStack() as stack:
+        if section.robust is not None:
+            # the samples' problems (on Dask workers where there are several), built and
+            # checked before the output folder is touched; the cluster closes with the design
+            problem = stack.enter_context(robust_problem(cfg, section, problem, smoke))
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError("out_dir", f"cannot create the output folder {str(out)!r}: "
+                              f"{exc.strerror or exc}") from None
+        record = _Record(out, problem, _fingerprint(cfg, smoke))
+        if resume:
+            record.restore()
+        else:
+            for name in (DESIGN_JSON, CHECKPOINT, "best.toml", "start.toml", "history.png",
+                         "target.png"):
+                (out / name).unlink(missing_ok=True)
+            # an earlier design's best run (a resume continues it); a yield folder's sweep
+            # redoes the cases of another design itself
+            clear_outputs(out / BEST)
+        with run_log(out / LOG_FILE):
+            return _Design(cfg, section, problem, record, progress, smoke, resume).go(
+                check_gradient)
 
 
 class _Design:
@@ -279,6 +296,10 @@ class _Design:
                  progress: DesignProgress, smoke: bool, resume: bool = False):
         self.cfg, self.section, self.problem, self.record = cfg, section, problem, record
         self.progress, self.smoke, self.resume = progress, smoke, resume
+        # the design as drawn: a robust design's objective averages over samples of it,
+        # best.toml and best/ are of the design itself
+        self.robust = isinstance(problem, RobustProblem)
+        self.nominal = problem.nominal if self.robust else problem
 
     # ------------------------------------------------------------- the run
     def on_evaluation(self, ev: Evaluation) -> None:
@@ -384,6 +405,18 @@ class _Design:
                     log.warning("history.png failed: %s", exc)
             if runs_best:
                 data["reproduced"] = reproduced = self.write_best(best, values)
+                if self.robust:
+                    data["robust"] = self.robust_record(best)
+                    write_json_atomic(out / DESIGN_JSON, {**data, "status": "interrupted"})
+                    try:
+                        data["yield"] = self.yields(best)
+                        message = f"{message}; {self.yield_line(data['yield'])}".lstrip("; ")
+                    except HydrofoldError as exc:
+                        # the design stays written; what it was for was not measured
+                        text = f"the yields could not be measured: {exc}"
+                        log.warning("%s", text)
+                        data["yield"] = {"error": text}
+                        message = f"{message}; warning: {text}".lstrip("; ")
                 if reproduced["agrees"]:
                     message = (f"{message}; best/ reproduces the objective "
                                f"({reproduced['objective']:.6g})").lstrip("; ")
@@ -407,7 +440,7 @@ class _Design:
     def write_best(self, best: Evaluation, values: Mapping[str, Any]) -> dict[str, Any]:
         """``best.toml`` and its run ``best/``; returns ``design.json``'s ``reproduced``."""
         out = self.record.out
-        table = best_run_file(self.cfg, self.problem, values)
+        table = best_run_file(self.cfg, self.nominal, values)
         name = Path(self.cfg.source).name
         if self.smoke and "structure" in table:
             # what makes the design smoke size travels in the file, so that `hydrofold run
@@ -461,11 +494,17 @@ class _Design:
         forward path, from the run file ``best.toml``) beside the optimiser's; they agree
         within :data:`REPRODUCED_RTOL` of the design's objective (or of 1e-6 of the starting
         objective, for one that went to zero)."""
-        p = self.problem
+        p = self.nominal
         start = self.record.evaluations[self.record.iterations[0]].objective \
             if self.record.iterations else best.objective
-        tolerance = REPRODUCED_RTOL * max(abs(best.objective), 1e-6 * abs(start))
-        out = {"objective": None, "design_objective": best.objective, "difference": None,
+        expected = best.objective
+        if self.robust:
+            # best/ is the design as drawn: its objective is the nominal problem's at the
+            # best design (by its path, as best/ follows it), not the sample average
+            expected = p.evaluate(best.z, gradient=False).objective
+            start = p.evaluate(p.z0, gradient=False).objective
+        tolerance = REPRODUCED_RTOL * max(abs(expected), 1e-6 * abs(start))
+        out = {"objective": None, "design_objective": expected, "difference": None,
                "tolerance": tolerance, "agrees": False, "terms": {}, "warning": ""}
         try:
             if summary.status != "completed":
@@ -485,20 +524,69 @@ class _Design:
         except ConfigError as exc:
             out["warning"] = f"the best design's objective was not recomputed: {exc.message}"
             return out
-        diff = value - best.objective
+        diff = value - expected
         out.update(objective=value, difference=diff, terms=terms,
                    agrees=bool(abs(diff) <= tolerance))
         if not out["agrees"]:
             out["warning"] = (f"best/ does not reproduce the design's objective: "
-                              f"{value:.6g} from its run against {best.objective:.6g} "
+                              f"{value:.6g} from its run against {expected:.6g} "
                               f"(tolerance {tolerance:.2g}; another branch of the path?)")
         return out
+
+    def robust_record(self, best: Evaluation) -> dict[str, Any]:
+        """``design.json``'s ``robust``: the sample, ``k`` and the best design's sample
+        objectives, mean and standard deviation (and the starting design's)."""
+        p, robust = self.problem, self.section.robust
+        start = self.record.evaluations[self.record.iterations[0]]
+
+        def objectives(ev: Evaluation) -> dict[str, Any]:
+            return {"objective": ev.objective, "mean": ev.terms.get("mean"),
+                    "std": ev.terms.get("std"),
+                    "samples": [ev.terms.get(f"sample {i}") for i in range(len(p.samples))]}
+
+        return {"samples": len(p.samples), "seed": robust.seed, "method": robust.method,
+                "k": p.k, "inputs": p.inputs, "start": objectives(start),
+                "best": objectives(best)}
+
+    def yields(self, best: Evaluation) -> dict[str, Any]:
+        """The yield of the starting and of the best design on the ``[scatter]`` table's own
+        sample (``hydrofold sweep`` of ``start.toml`` and ``best.toml``), which the design
+        did not see."""
+        out, p = self.record.out, self.nominal
+        start_table = best_run_file(self.cfg, p, p.values(p.z0))
+        if self.smoke and "structure" in start_table:
+            start_table["structure"] = {**start_table["structure"], "smoke": True}
+        write_text_atomic(out / "start.toml", f"# the starting design of "
+                          f"{Path(self.cfg.source).name} (hydrofold design), for its yield\n"
+                          + tomli_w.dumps(_toml_ready(start_table)))
+        report: dict[str, Any] = {}
+        for which, folder in YIELDS.items():
+            self.progress.message(f"measuring the {which} design's yield ({which}.toml "
+                                  f"into {out / folder}) ...")
+            result = sweep(out / f"{which}.toml", out / folder,
+                           workers=self.section.robust.workers, smoke=self.smoke)
+            if result.interrupted:
+                raise KeyboardInterrupt
+            y = result.yield_report
+            report[which] = {"yield": y["yield"], "successes": y["successes"],
+                             "n_samples": y["n_samples"], "interval": y["interval"],
+                             "confidence": y["confidence"], "criteria": y["criteria"],
+                             "leading_parameters": y["leading_parameters"],
+                             "summary": summary_line(y)}
+            self.progress.message(f"{which} design: {summary_line(y)}")
+        return report
+
+    @staticmethod
+    def yield_line(report: Mapping[str, Any]) -> str:
+        s, b = report["start"], report["best"]
+        return (f"yield on a fresh sample: start {s['successes']}/{s['n_samples']}, best "
+                f"{b['successes']}/{b['n_samples']}")
 
     def picture(self, best_cfg: RunConfig, summary) -> None:
         """``target.png`` (2D): the target beside the best design at the first term's
         temperature; for a node or curve target the target itself, for other objectives
         (fold angles, tips, gaps) the starting design."""
-        p = self.problem
+        p = self.nominal
         best = self.best()
         if best is None or p.base.mesh.dim != 2:
             return
