@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 import tomli_w
 
+from hydrofold.analysis.objectives import FoldAngles, evaluate
 from hydrofold.cli import main
 from hydrofold.design.robust import RobustProblem, robust_value
 from hydrofold.run import examples, load_config
 from hydrofold.run.design import design, design_problem, design_section
 from hydrofold.run.design.robust import robust_problem
+from hydrofold.structures import BUILDERS
 
 SCATTER = {
     "samples": 8, "seed": 1, "method": "latin_hypercube",
@@ -161,3 +163,23 @@ def test_a_robust_design_measures_both_yields_on_a_fresh_sample(tmp_path):
         report = json.loads((out / f"{which}-yield" / "yield.json").read_text())
         assert report["seed"] == 1 and report["successes"] == y["successes"]
     assert (out / "start.toml").is_file() and "yield on a fresh sample" in summary.message
+
+
+def test_a_fold_angle_window_saturates_the_squared_error():
+    """fold_angles with a window w: w^2 (1 - exp(-e / w^2)) of the plain term's e, with the
+    gradient exp(-e / w^2) de (chain rule), e where small, w^2 far off."""
+    structure = BUILDERS["hinged_square"](smoke=True)
+    X = structure.mesh.points
+    rng = np.random.default_rng(0)
+    x = X + 0.02 * rng.standard_normal(X.shape)  # hinge angles of a degree or so
+    for target, w in ((1.0, 2.0), (1.0, 40.0), (90.0, 5.0)):
+        e, ge, gXe = evaluate(FoldAngles(target, 284.0).prepare(structure), x, X)
+        v, gv, gXv = evaluate(FoldAngles(target, 284.0, window=w).prepare(structure), x, X)
+        assert v == pytest.approx(w ** 2 * (1.0 - np.exp(-e / w ** 2)), rel=1e-12)
+        f = np.exp(-e / w ** 2)
+        np.testing.assert_allclose(gv, f * ge, rtol=1e-9, atol=1e-12 * np.abs(ge).max())
+        np.testing.assert_allclose(gXv, f * gXe, rtol=1e-9, atol=1e-12 * np.abs(gXe).max())
+        if w == 40.0:
+            assert v == pytest.approx(e, rel=1e-3)  # small errors: the plain term
+        if target == 90.0:
+            assert e > 8000 and v == pytest.approx(w ** 2, rel=1e-12)  # far off: w^2

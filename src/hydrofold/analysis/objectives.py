@@ -270,6 +270,13 @@ def _fold_angles(x, X, d):
     return jnp.mean((_hinge_angles(x, X, d) - d["target"]) ** 2)
 
 
+def _fold_angles_window(x, X, d):
+    """``w^2 (1 - exp(-e / w^2))`` of the mean squared error ``e``: ``e`` where it is small
+    against ``w^2``, ``w^2`` where the hinges are far off, whatever how far."""
+    w2 = d["window"] ** 2
+    return w2 * -jnp.expm1(-_fold_angles(x, X, d) / w2)
+
+
 def _softplus(v, s):
     """``s log(1 + exp(v / s))``: a smooth ``max(v, 0)`` (within ``s log 2``)."""
     return s * jnp.logaddexp(0.0, v / s)
@@ -296,13 +303,18 @@ def _fraction_until(x, X, d):
 
 @dataclass(frozen=True)
 class FoldAngles:
-    """``mean_i (angle_i - target_i)^2`` (deg^2) of the hinge angles of a hinged beam (the
-    rotation between neighbouring panels at their mid-points, as ``measure`` reports them);
-    ``target`` one angle for all hinges or one per hinge."""
+    """``e = mean_i (angle_i - target_i)^2`` (deg^2) of the hinge angles of a hinged beam
+    (the rotation between neighbouring panels at their mid-points, as ``measure`` reports
+    them); ``target`` one angle for all hinges or one per hinge. With a ``window`` ``w``
+    (deg) the term is ``w^2 (1 - exp(-e / w^2))``: ``e`` for hinges well within ``w`` of
+    their targets, ``w^2`` for hinges far off, so that a structure that folds wrong counts
+    once, not by how wrong (the mean over a scatter sample is then a smooth count of the
+    prints that miss, :mod:`hydrofold.design.robust`)."""
 
     target: Any
     temperature: float
     weight: float = 1.0
+    window: float | None = None
 
     def prepare(self, structure: Structure) -> PreparedTerm:
         geometry = structure.geometry
@@ -328,7 +340,15 @@ class FoldAngles:
         data = {"bottom": jnp.asarray(bottom), "top": jnp.asarray(top),
                 "edge_a": jnp.asarray(edge_a), "edge_b": jnp.asarray(edge_b),
                 "bracket": jnp.asarray(bracket), "target": jnp.asarray(target)}
-        return PreparedTerm("fold_angles", _fold_angles, data, self.temperature, self.weight)
+        if self.window is None:
+            return PreparedTerm("fold_angles", _fold_angles, data, self.temperature,
+                                self.weight)
+        if not self.window > 0:
+            raise ConfigError("objective.window", f"{self.window!r} is outside the allowed "
+                              "range: > 0 (deg)")
+        data["window"] = float(self.window)
+        return PreparedTerm("fold_angles", _fold_angles_window, data, self.temperature,
+                            self.weight)
 
     @staticmethod
     def angles(prepared: PreparedTerm, x: np.ndarray, X: np.ndarray) -> np.ndarray:

@@ -193,7 +193,7 @@ def _objective(cfg: RunConfig, section: DesignSection, base: Structure, smoke: b
             elif isinstance(t, TipRotationTerm):
                 terms.append(TipRotation(t.target, t.at, t.weight))
             elif isinstance(t, FoldAnglesTerm):
-                terms.append(FoldAngles(t.target, t.at, t.weight))
+                terms.append(FoldAngles(t.target, t.at, t.weight, t.window))
             elif isinstance(t, ClosureGapTerm):
                 terms.append(ClosureGap(t.at, t.weight, t.softness))
             elif isinstance(t, FoldFractionTerm):

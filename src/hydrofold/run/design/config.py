@@ -179,6 +179,7 @@ class TipRotationTerm(_Term):
 class FoldAnglesTerm(_Term):
     type: Literal["fold_angles"]
     target: Numbers(scalar_ok=True)
+    window: Positive | None = None
 
 
 class ClosureGapTerm(_Term):
