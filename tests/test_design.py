@@ -26,7 +26,7 @@ from hydrofold.run.design import (CHECKPOINT, EXIT_CODES, design, design_problem
 from hydrofold.solvers.stability import Stability
 from hydrofold.structures import BUILDERS
 
-DESIGNS = ["design-field", "design-heart", "design-hinges", "design-sequence"]
+DESIGNS = ["design-field", "design-heart", "design-hinges", "design-robust", "design-sequence"]
 
 
 def check_folder(out, status=("completed", "max_iterations", "stopped")):

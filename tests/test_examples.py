@@ -18,7 +18,8 @@ NAMES = ["heart", "heart-gravity", "figure-eight", "starfish", "hinged-square", 
          "swiss-roll", "heart-calibrated"]
 SWEEPS = ["sweep-hinge", "yield-hinged-square"]  # hydrofold sweep: tests/test_sweep.py,
 #   tests/test_scatter.py
-DESIGNS = ["design-heart", "design-hinges", "design-field", "design-sequence"]  # test_design*.py
+DESIGNS = ["design-heart", "design-hinges", "design-field", "design-sequence",
+           "design-robust"]  # test_design*.py, test_robust_design.py
 KINETIC = ["heart-kinetics", "sequential-folding"]  # tests/test_kinetics_run.py
 
 

@@ -183,3 +183,15 @@ def test_a_fold_angle_window_saturates_the_squared_error():
             assert v == pytest.approx(e, rel=1e-3)  # small errors: the plain term
         if target == 90.0:
             assert e > 8000 and v == pytest.approx(w ** 2, rel=1e-12)  # far off: w^2
+
+
+@pytest.mark.slow
+def test_design_robust_smoke_raises_the_yield_it_measures(tmp_path):
+    out = tmp_path / "robust"
+    summary = design(examples()["design-robust"], out, smoke=True)
+    assert summary.exit_code == 0, summary.message
+    record = json.loads((out / "design.json").read_text())
+    assert record["reproduced"]["agrees"]
+    assert record["objective"][-1] < record["objective"][0]
+    y = record["yield"]
+    assert y["start"]["n_samples"] == y["best"]["n_samples"] == 4
