@@ -21,7 +21,7 @@ from hydrofold.design import KineticDesignProblem, MaterialVariable, StructureVa
 from hydrofold.design import kinetic
 from hydrofold.errors import ConfigError
 from hydrofold.solvers import History, TimeSchedule
-from hydrofold.solvers.kinetics_adjoint import KineticAdjoint
+from hydrofold.solvers.kinetics_adjoint import CheckpointedPath, KineticAdjoint
 from hydrofold.structures import BUILDERS
 
 PARAMS = dict(side=3.0, clamp_length=1.0, order=["thin", "thick"], thin_width=0.8,
@@ -142,3 +142,21 @@ def test_fold_fraction_modes_against_the_hinge_angles():
         term = FoldFraction(F, 1.0, hinges=hinges, mode=mode).prepare(structure)
         value = evaluate_term(term, x, X)[0]
         assert value == pytest.approx(expected, rel=1e-10), mode
+
+
+def test_a_long_path_checkpoints_its_states_with_the_same_gradient(checked, monkeypatch):
+    """Above CHECKPOINT_ABOVE fixed steps the design's path keeps every ceil(sqrt(N))-th
+    state and the backward sweep recomputes the rest: the same objective and gradient as
+    the path that keeps every state (here forced on the 6-step path)."""
+    p, _ = checked
+    z = p.z0 + 0.05  # a design the fixture's cache does not answer
+    ref = p.evaluate(z)
+    assert not isinstance(p.path(p.structure(p.values(z)), p.newton), CheckpointedPath)
+    monkeypatch.setattr(kinetic, "CHECKPOINT_ABOVE", 0)
+    cut = problem()
+    path = cut.path(cut.structure(cut.values(z)), cut.newton)
+    assert path.segment == 3 and sorted(path.checkpoints) == [0, 3, 6]
+    ev = cut.evaluate(z)
+    assert ev.objective == pytest.approx(ref.objective, rel=1e-12)
+    np.testing.assert_allclose(ev.gradient, ref.gradient, rtol=1e-9,
+                               atol=1e-12 * np.abs(ref.gradient).max())

@@ -24,8 +24,8 @@ from hydrofold.mesh import grid
 from hydrofold.model import Clamp, ContactOptions, Model
 from hydrofold.solvers import (ContinuationOptions, History, KineticProblem, NewtonOptions,
                                TimeSchedule, simulate_kinetics)
-from hydrofold.solvers.kinetics_adjoint import (KineticAdjoint, KineticPath, follow_times,
-                                                trapezoid_weights)
+from hydrofold.solvers.kinetics_adjoint import (CheckpointedPath, KineticAdjoint, KineticPath,
+                                                follow_times, trapezoid_weights)
 
 # mu given: the gel parameters' gradients are partial derivatives at fixed mu, and mu's
 # (a shift of the bath) is one of its own; a derived mu is chained (the last test)
@@ -279,3 +279,30 @@ def test_the_gel_share_of_the_coordinate_gradient_matters():
     V = FIELDS["thickness"](model.mesh.points)
     a, b = float(np.sum(exact.coordinates * V)), float(np.sum(wrong.coordinates * V))
     assert abs(a - b) > 0.1 * abs(a)
+
+
+@pytest.mark.parametrize("contact", [False, True])
+def test_a_checkpointed_path_gives_the_same_gradient_with_bounded_memory(contact):
+    """A path that keeps every third state (CheckpointedPath) and recomputes the others in
+    segments for the backward sweep: the recomputed states are the stored path's bit for bit
+    (the resumed continuation takes the same steps), the sensitivities equal the stored
+    path's, and no more than two segments and the checkpoints are held at once."""
+    model = bilayer(contact)
+    problem = KineticProblem(model, linear_solver="superlu")
+    full = follow_times(problem, SCHEDULE, TIMES, TIGHT)
+    cut = follow_times(KineticProblem(model, linear_solver="superlu"), SCHEDULE, TIMES,
+                       TIGHT, segment=3)
+    assert isinstance(cut, CheckpointedPath) and cut.states == ()
+    assert sorted(cut.checkpoints) == [0, 3, 6] and len(cut) == len(full) == 9
+    np.testing.assert_array_equal(cut.times, full.times)
+    objective = Objective(model, problem)
+    a = KineticAdjoint(full).sensitivities(objective.gradient())
+    b = KineticAdjoint(cut).sensitivities(objective.gradient())
+    ga, gb = gradients(a, contact), gradients(b, contact)
+    for name in ga:
+        assert gb[name] == pytest.approx(ga[name], rel=1e-12, abs=1e-15), name
+    assert len(cut._held) <= 2 and b.multipliers == ()
+    # the objective's last state is step 7: segments 6 and 3 and 0 were recomputed once each
+    assert sorted(cut.recomputed) == [0, 3, 6]
+    for n in range(len(full)):
+        np.testing.assert_array_equal(cut.state(n), full.state(n))

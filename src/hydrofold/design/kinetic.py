@@ -30,6 +30,7 @@ constraints, gravity (ConfigError).
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import replace
 from typing import Any, Callable, Mapping, Sequence
@@ -51,10 +52,13 @@ from .variables import CellField, MaterialVariable, StructureVariable
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CHECK_STEPS", "KineticDesignProblem"]
+__all__ = ["CHECKPOINT_ABOVE", "CHECK_STEPS", "KineticDesignProblem"]
 
 #: the steps of the gradient check's sweep for a design through time, largest first
 CHECK_STEPS = (1e-3, 3e-4, 1e-4, 3e-5)
+#: a path of more fixed steps than this keeps every ceil(sqrt(N))-th state only (a
+#: CheckpointedPath: the backward sweep recomputes the others in segments)
+CHECKPOINT_ABOVE = 100
 
 
 class KineticDesignProblem(DesignProblem):
@@ -141,8 +145,13 @@ class KineticDesignProblem(DesignProblem):
         """The kinetic path of ``structure`` on the fixed step times; a ConvergenceError
         where a step could not be taken at its fixed size."""
         problem = KineticProblem(structure.model, self.boundary, self.linear_name)
+        n = len(self.step_times)
+        # a long path keeps every sqrt(N)-th state and recomputes the others in segments for
+        # the backward sweep (memory ~ 3 sqrt(N) states, one more forward path in time)
+        segment = None if n <= CHECKPOINT_ABOVE else int(math.ceil(math.sqrt(n)))
         try:
-            return follow_times(problem, self._path_schedule(), self.step_times, newton)
+            return follow_times(problem, self._path_schedule(), self.step_times, newton,
+                                segment)
         except ConfigError as exc:
             if exc.field != "times":
                 raise
@@ -205,7 +214,7 @@ class KineticDesignProblem(DesignProblem):
             grad, stats = self._kinetic_gradient(z, values, structure, path, at, dJdx, dJdX)
         t2 = time.perf_counter()
         n_u = path.problem.n_free_u  # the free displacements (as an equilibrium design's)
-        states = {t: np.array(path.states[k][:n_u]) for t, k in at.items()}
+        states = {t: np.array(path.state(k)[:n_u]) for t, k in at.items()}
         return Evaluation(z.copy(), total, grad, terms, np.zeros(0), np.zeros((0, self.n)),
                           "path", states, t1 - t0, t2 - t1, stats, None, {})
 

@@ -315,7 +315,8 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
                       on_step: Callable[[KineticStepState], None] | None = None,
                       on_iteration: Callable[[int, float], None] | None = None,
                       on_attempt: Callable[[float, float], None] | None = None,
-                      state: ContinuationState | None = None) -> KineticResult:
+                      state: ContinuationState | None = None,
+                      keep: Callable[[int], bool] | None = None) -> KineticResult:
     """Follow ``model`` along the time ``schedule``.
 
     Without ``state`` the path starts from the equilibrium at ``schedule.temperature.initial``
@@ -323,7 +324,9 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
     step 0); with a :class:`~hydrofold.solvers.continuation.ContinuationState` (a
     checkpoint's) it goes on from there exactly as the uninterrupted path would have.
     ``boundary`` (ignored when a problem is given) chooses the immersed surfaces.
-    ``on_step`` receives every converged step before the next begins.
+    ``on_step`` receives every converged step before the next begins; ``keep`` (None: all)
+    says which steps (by index) the result keeps, so that a long path need not hold every
+    state (the kinetic adjoint's checkpoints, :mod:`hydrofold.solvers.kinetics_adjoint`).
 
     Raises ConvergenceError (with the step and the time) when the step size falls below the
     minimum; every step converged before stays delivered.
@@ -336,9 +339,10 @@ def simulate_kinetics(model: Model | KineticProblem, schedule: TimeSchedule,
 
     def record(rec: StepRecord, cstate: ContinuationState):
         st = problem.step_state(rec, cstate, schedule)
-        result.steps.append(st)
-        if rec.output:
-            result.outputs.append(st)
+        if keep is None or keep(rec.index):
+            result.steps.append(st)
+            if rec.output:
+                result.outputs.append(st)
         if on_step is not None:
             on_step(st)
 

@@ -72,13 +72,19 @@ Newton iterations per step at these tolerances, each an assembly and a factoriza
 factorizes the diffusion matrix once per step, which the sweep repeats in ``begin_step``), and
 the steps after the objective's last cost nothing. The first sweep of a session compiles the
 work kernel (about 3 s here; cached on disk with the other kernels, ``hydrofold._jax``).
+
+Memory: a :class:`KineticPath` holds every state; a :class:`CheckpointedPath`
+(``follow_times(..., segment=m)``) holds every m-th step's continuation state and recomputes
+the others a segment at a time when the sweep first needs them (the resumed path takes the
+same steps: the same states bit for bit), so that about ``N / m + 2 m`` states are held for
+one more forward path (``docs/kinetics.md``, "Gradients through time").
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -90,14 +96,15 @@ from ..errors import ConfigError
 from .factor import SymmetricFactorization
 from .kinetics import KineticProblem, KineticResult, KineticStep, simulate_kinetics
 from .adjoint import EquilibriumState, coordinate_work
+from .continuation import ContinuationState
 from .newton import NewtonOptions
 from .potential import adopt_terms
 from .schedules import TimeSchedule
 
 log = logging.getLogger(__name__)
 
-__all__ = ["KineticAdjoint", "KineticAdjointStats", "KineticPath", "KineticSensitivities",
-           "follow_times", "trapezoid_weights"]
+__all__ = ["CheckpointedPath", "KineticAdjoint", "KineticAdjointStats", "KineticPath",
+           "KineticSensitivities", "follow_times", "trapezoid_weights"]
 
 #: Gel parameters that are not differentiated (see the module docstring).
 _HELD = ("mu", "entropic", "t_ref")
@@ -137,28 +144,86 @@ class KineticPath:
                    result.wall_time_s)
 
     def __len__(self) -> int:
-        return len(self.states)
+        return len(self.times)
+
+    def state(self, n: int) -> np.ndarray:
+        """The monolithic free unknowns ``x_n`` of step n."""
+        return self.states[n]
 
     def fields(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(full displacement ``(n_dofs,)``, mu over all mu nodes ``(n_mu,)``) of step n."""
         gel = self.problem.gel
-        return gel.split(self.states[n], gel.bath(self.schedule.bath_at(self.times[n])))
+        return gel.split(self.state(n), gel.bath(self.schedule.bath_at(self.times[n])))
 
     def step(self, n: int) -> KineticStep:
         """The data of step ``n >= 1`` (from ``t_{n-1}`` to ``t_n``)."""
-        return self.problem.begin_step(self.states[n - 1], self.times[n - 1], self.times[n],
+        return self.problem.begin_step(self.state(n - 1), self.times[n - 1], self.times[n],
                                        self.schedule)
 
 
+class _SegmentDone(Exception):
+    """Raised from a recomputation's step callback once its segment's last step is in."""
+
+
+@dataclass(frozen=True)
+class CheckpointedPath(KineticPath):
+    """A kinetic path that keeps the continuation state of every ``segment``-th step (step 0
+    included) and recomputes the others when they are asked for: the segment from the
+    checkpoint before them, resumed as the uninterrupted path would have gone on (the same
+    fixed times, predictor and adapted numbers: the same states, bit for bit), and held while
+    the backward sweep needs it (the last two segments). ``states`` is empty; memory holds
+    ``N / segment`` checkpoints and ``2 segment`` states instead of ``N``."""
+
+    checkpoints: Mapping[int, ContinuationState] = field(default_factory=dict)
+    segment: int = 1
+    newton_options: NewtonOptions = NewtonOptions()
+    _held: dict = field(default_factory=dict, compare=False, repr=False)
+    recomputed: list = field(default_factory=list, compare=False, repr=False)
+
+    def state(self, n: int) -> np.ndarray:
+        if n in self.checkpoints:
+            return self.checkpoints[n].x
+        k = (n // self.segment) * self.segment
+        if k not in self._held:
+            self._held[k] = self._recompute(k)
+            while len(self._held) > 2:
+                self._held.pop(next(iter(self._held)))
+        return self._held[k][n]
+
+    def _recompute(self, k: int) -> dict[int, np.ndarray]:
+        last = min(k + self.segment - 1, len(self.times) - 1)
+        out: dict[int, np.ndarray] = {}
+
+        def capture(st):
+            i = st.record.index
+            out[i] = np.array(st.continuation.x, float)
+            if abs(st.time - self.times[i]) > 1e-12 * max(1.0, abs(self.times[-1])):
+                raise ConfigError("adjoint", f"the recomputed step {i} ends at t = "
+                                  f"{st.time:g}, not at {self.times[i]:g}")
+            if i >= last:
+                raise _SegmentDone
+
+        try:
+            simulate_kinetics(self.problem, self.schedule, self.newton_options,
+                              on_step=capture, state=self.checkpoints[k],
+                              keep=lambda i: False)
+        except _SegmentDone:
+            pass
+        self.recomputed.append(k)
+        return out
+
+
 def follow_times(problem: KineticProblem, schedule: TimeSchedule, times: Sequence[float],
-                 newton_options: NewtonOptions = NewtonOptions()) -> KineticPath:
+                 newton_options: NewtonOptions = NewtonOptions(),
+                 segment: int | None = None) -> KineticPath:
     """The kinetic path of ``problem`` along ``schedule`` with its steps at exactly ``times``
     (after ``schedule.start``, up to ``schedule.stop``; the schedule's breakpoints are added,
     every step lands on them): :func:`~hydrofold.solvers.kinetics.simulate_kinetics` with
     every time an output and steps as long as the schedule. Raises ConvergenceError when a
     step does not converge (it is not cut: its times would not be the ones asked for), and
     ConfigError if the path took other steps all the same. The fixed list is what a finite
-    difference of a whole path needs: the adjoint holds the times fixed."""
+    difference of a whole path needs: the adjoint holds the times fixed. ``segment``: keep
+    only every ``segment``-th state (a :class:`CheckpointedPath`; None: every state)."""
     span = schedule.stop - schedule.start
     wanted = sorted({float(t) for t in times} | set(schedule.breakpoints) | {schedule.stop})
     if wanted[0] <= schedule.start or wanted[-1] > schedule.stop:
@@ -170,12 +235,36 @@ def follow_times(problem: KineticProblem, schedule: TimeSchedule, times: Sequenc
     fixed = replace(schedule, outputs=tuple(wanted),
                     steps=replace(schedule.steps, initial_step=span, max_step=span, grow=1.0,
                                   min_step=0.5 * least, cut=1e-12))
-    path = KineticPath.from_result(simulate_kinetics(problem, fixed, newton_options))
+    if segment is None:
+        path = KineticPath.from_result(simulate_kinetics(problem, fixed, newton_options))
+    else:
+        path = _checkpointed(problem, fixed, newton_options, int(segment))
     if len(path.times) != len(wanted) + 1 or not np.allclose(path.times[1:], wanted,
                                                              rtol=0.0, atol=1e-12 * span):
         raise ConfigError("times", f"the path took {len(path.times) - 1} steps, not the "
                           f"{len(wanted)} asked for (a step was cut)")
     return path
+
+
+def _checkpointed(problem: KineticProblem, schedule: TimeSchedule,
+                  newton_options: NewtonOptions, segment: int) -> CheckpointedPath:
+    if segment < 1:
+        raise ConfigError("segment", f"{segment} is outside the allowed range: >= 1 (steps "
+                          "between checkpoints)")
+    times, adapted, checkpoints = [], [], {}
+
+    def on_step(st):
+        i = st.record.index
+        times.append(float(st.time))
+        adapted.append(dict(st.continuation.adapted or {}))
+        if i % segment == 0:
+            checkpoints[i] = st.continuation
+
+    t0 = time.perf_counter()
+    simulate_kinetics(problem, schedule, newton_options, on_step=on_step,
+                      keep=lambda i: False)
+    return CheckpointedPath(problem, schedule, np.array(times, float), (), tuple(adapted),
+                            time.perf_counter() - t0, checkpoints, segment, newton_options)
 
 
 def trapezoid_weights(times: np.ndarray) -> np.ndarray:
@@ -198,9 +287,10 @@ class KineticSensitivities:
     respect to a uniform shift of every gel's ``mu`` (each gel's bath chemical potential,
     the schedule's bath history on top of it: the immersed values at every step and the
     initial equilibrium move with it); ``multipliers`` the ``lambda_n`` ``(n_free,)`` of
-    every step (zeros after the objective's last; step 0's over the displacements only);
-    ``coordinates``: with respect to the reference coordinates of the nodes ``(n_nodes,
-    dim)`` (None when not asked for)."""
+    every step (zeros after the objective's last; step 0's over the displacements only;
+    empty for a :class:`CheckpointedPath`, whose memory stays bounded); ``coordinates``:
+    with respect to the reference coordinates of the nodes ``(n_nodes, dim)`` (None when
+    not asked for)."""
 
     parameters: Mapping[str, Mapping[str, np.ndarray]]
     bath: float
@@ -281,7 +371,7 @@ class KineticAdjoint:
                                    path.schedule.bath_at(path.times[0])), None, None)
         else:
             step = path.step(n)
-        _, K = problem.gradient_and_tangent(path.states[n], step, projected=False)
+        _, K = problem.gradient_and_tangent(path.state(n), step, projected=False)
         if n == 0:
             m = self.gel.n_free_u
             K = K[:m][:, :m]
@@ -354,7 +444,9 @@ class KineticAdjoint:
                 raise ConfigError("adjoint", f"step {n} is not on the path (0 ... {N})")
         m = self.gel.n_free_u
         out: dict[str, dict[str, np.ndarray]] = {}
-        lams = [np.zeros(self.problem.n_free) for _ in range(N + 1)]
+        # every step's multipliers for the record, unless the path keeps its states bounded
+        keep = not isinstance(path, CheckpointedPath)
+        lams = [np.zeros(self.problem.n_free) for _ in range(N + 1)] if keep else []
         cross = np.zeros(m)  # d(lambda_{n+1} . R_{n+1})/du_n over the free displacements
         self._bath = 0.0
         last = max(dJ) if dJ else -1
@@ -369,7 +461,8 @@ class KineticAdjoint:
             step, K = self._tangent(n)
             lam = self._solve(K, rhs)
             cross = self._work(n, step, lam, out)
-            lams[n][:lam.size] = lam
+            if keep:
+                lams[n][:lam.size] = lam
         return KineticSensitivities(self._complete(out), self._bath, tuple(lams),
                                     self._coords)
 
