@@ -25,10 +25,13 @@ def register(subparsers) -> argparse.ArgumentParser:
         "design", help=COMMANDS["design"],
         description="Optimise the [design] table of a run file (docs/design.md) and write "
                     "DIR/design.json, DIR/best.toml (a run file of the best design), "
-                    "DIR/best/ (its run folder), DIR/history.png and DIR/checkpoint.npz. "
-                    "Exit status: 0 done, 1 failed, 2 bad input, 3 the gradient check failed or "
-                    "could not be made or best/ does not reproduce the objective, 130 "
-                    "interrupted.")
+                    "DIR/best/ (its run folder), DIR/history.png and DIR/checkpoint.npz; a "
+                    "design for yield ([design.robust]) also DIR/start.toml and the yields of "
+                    "the start and the best design on the [scatter] sample, DIR/start-yield/ "
+                    "and DIR/best-yield/ (--smoke: 2 samples in the design, 4 prints in each "
+                    "yield). Exit status: 0 done, 1 failed, 2 bad input, 3 the gradient "
+                    "check failed or could not be made or best/ does not reproduce the "
+                    "objective, 130 interrupted.")
     p.add_argument("file", metavar="FILE_OR_EXAMPLE",
                    help="a run file with a [design] table, or a bundled design example")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
@@ -61,10 +64,23 @@ def run(args) -> int:
                                for k, v in data["variables"].items())
             final = data["objective"][-1] if data["objective"] else float("nan")
             reproduced = data.get("reproduced") or {}
+            robust = data.get("robust") is not None
             check = ("; best/ reproduces the objective" if reproduced.get("agrees") else
                      "; WARNING: best/ does not reproduce the objective (design.json, "
                      "reproduced)" if reproduced else "")
-            print(f"{summary.status} after {data['iterations']} iterations, objective "
+            what = "objective"
+            if robust:
+                # the optimiser's number is the sample average; best/ is the design as drawn
+                what = "sample-average objective"
+                if reproduced.get("agrees"):
+                    check = (f"; best/ reproduces the drawn design's objective "
+                             f"({reproduced['objective']:.6g})")
+            yields = data.get("yield") or {}
+            if "start" in yields and "best" in yields:
+                s, b = yields["start"], yields["best"]
+                check += (f"; yield on the [scatter] sample: start {s['successes']}/"
+                          f"{s['n_samples']}, best {b['successes']}/{b['n_samples']}")
+            print(f"{summary.status} after {data['iterations']} iterations, {what} "
                   f"{final:.6g}; best design: {values}{check}; results in "
                   f"{summary.out_dir}")
         return summary.exit_code

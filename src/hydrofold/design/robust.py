@@ -144,6 +144,8 @@ class RobustProblem:
         self.n = nominal.n
         self.z0 = nominal.z0
         self.last: list[SampleResult] = []
+        #: the worker processes the samples run on (1: this one; set by who placed them)
+        self.workers = 1
 
     def values(self, z: np.ndarray) -> dict[str, Any]:
         return self.nominal.values(z)

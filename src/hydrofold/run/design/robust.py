@@ -65,7 +65,8 @@ def scatter_of(cfg: RunConfig, section: DesignSection) -> ScatterSpec:
     robust = section.robust
     if cfg.scatter is None:
         raise cfg.error("design.robust", "a robust design samples the run file's [scatter] "
-                        "table: add one (its parameters and distributions, see docs/design.md)")
+                        "table: add one (its parameters and distributions: docs/runfiles.md, "
+                        "'Yield under scatter')")
     spec = parse_scatter(cfg.scatter, cfg.raw, cfg.source, cfg.overrides,
                          bool(cfg.schedule.stability))
     if robust.seed == spec.seed and robust.method == spec.method:
@@ -174,14 +175,17 @@ def robust_problem(cfg: RunConfig, section: DesignSection, nominal: DesignProble
             problem = _sample_problem(cfg, section, smoke, overrides, shifts)
             problem.z0 = nominal.z0.copy()
             samples.append(LocalSample(problem))
-        yield RobustProblem(nominal, samples, robust.k, inputs)
+        problem = RobustProblem(nominal, samples, robust.k, inputs)
+        problem.workers = 1
+        yield problem
         return
     client, cluster = _client(None, workers)
     try:
         futures = [client.submit(_SampleActor, cfg, section, smoke, o, s, nominal.z0,
                                  actor=True, pure=False) for o, s in plans]
         actors = [f.result() for f in futures]
-        log.info("robust design: %d samples on %d Dask workers", n, workers)
-        yield RobustProblem(nominal, [_DaskSample(a) for a in actors], robust.k, inputs)
+        problem = RobustProblem(nominal, [_DaskSample(a) for a in actors], robust.k, inputs)
+        problem.workers = workers
+        yield problem
     finally:
         _close(client, cluster)

@@ -322,6 +322,13 @@ class _Design:
         cfg = self.cfg
         log.info("design %s: %d variables (%d unknowns), %d objective terms, %s", cfg.source,
                  len(p.variables), p.n, len(p.objective), self.section.optimizer)
+        if self.robust:
+            robust = self.section.robust
+            text = (f"design for yield: mean + {p.k:g} std over {len(p.samples)} samples of "
+                    f"the [scatter] (seed {robust.seed}) on {p.workers} "
+                    f"{'worker processes' if p.workers > 1 else 'process (no Dask)'}")
+            log.info("%s", text, extra=QUIET)
+            self.progress.message(text)
         try:
             failed_check = check_gradient and self.check_gradient()
             if failed_check:
@@ -449,6 +456,10 @@ class _Design:
             header = (f"# best design of {name} at smoke size (hydrofold design --smoke): "
                       f"objective {best.objective:.6g}; [structure] smoke = true asks the "
                       "builder for its smoke size, as the design did\n")
+        elif self.robust:
+            header = (f"# best design of {name} (hydrofold design, for yield): sample-average "
+                      f"objective {best.objective:.6g} over {len(self.problem.samples)} "
+                      "samples of the scatter; this file is the design as drawn\n")
         else:
             header = f"# best design of {name} (hydrofold design): objective " \
                 f"{best.objective:.6g}\n"
