@@ -2,6 +2,7 @@
 gradient, the samples' scattered design variables, the adjoint gradient of the robust
 objective against finite differences, the samples on Dask workers, and the input errors."""
 
+import importlib.util
 import json
 
 import numpy as np
@@ -195,3 +196,16 @@ def test_design_robust_smoke_raises_the_yield_it_measures(tmp_path):
     assert record["objective"][-1] < record["objective"][0]
     y = record["yield"]
     assert y["start"]["n_samples"] == y["best"]["n_samples"] == 4
+
+
+def test_without_dask_a_robust_design_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    """The yields are sweeps: without dask.distributed (the [sweep] extra) the design says so
+    before anything runs, exit 2, as hydrofold sweep does."""
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "distributed" else real(name, *a))
+    path = heart_design(tmp_path)
+    assert main(["design", str(path), "--out", str(tmp_path / "o"), "--smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "design.robust" in err[0] and "[sweep]" in err[0]
+    assert not (tmp_path / "o").exists()

@@ -28,6 +28,7 @@ own settings.
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import json
 import logging
@@ -55,7 +56,8 @@ from .sweep_spec import Case, SweepSpec, flatten_measures
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CaseResult", "SweepResult", "run_case", "sweep", "worker_environment"]
+__all__ = ["CaseResult", "SweepResult", "require_distributed", "run_case", "sweep",
+           "worker_environment"]
 
 CASES = "cases"
 TABLE = "sweep.csv"
@@ -166,6 +168,14 @@ TLS_KEYS = {"tls_ca_file": "distributed.comm.tls.ca-file",
             "tls_client_cert": "distributed.comm.tls.client.cert"}
 
 
+def require_distributed(field: str = "sweep") -> None:
+    """A ConfigError naming ``field`` where dask.distributed, the engine of sweeps (the
+    ``[sweep]`` extra), is not installed."""
+    if importlib.util.find_spec("distributed") is None:
+        raise ConfigError(field, "needs dask.distributed, which is not installed: "
+                          "pip install -e \".[sweep]\" (or pip install distributed)")
+
+
 def _client(scheduler: str | None, workers: int | None, dashboard: str | None = None):
     """A dask.distributed Client: of the cluster at ``scheduler``, or of a new LocalCluster
     of ``workers`` processes (default: one per core) with ``cores // workers`` threads each
@@ -174,6 +184,7 @@ def _client(scheduler: str | None, workers: int | None, dashboard: str | None = 
     A ``tls://`` scheduler is reached with Dask's TLS configuration
     (``distributed.comm.tls.*``, read by :class:`distributed.Security`)."""
     # distributed is the optional engine of sweeps: loaded only when a sweep runs
+    require_distributed()
     import dask  # noqa: PLC0415 (optional dependency, the [sweep] extra)
     from distributed import Client, LocalCluster, Security  # noqa: PLC0415 (optional)
     from distributed.comm.registry import backends  # noqa: PLC0415 (optional dependency)

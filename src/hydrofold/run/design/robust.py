@@ -47,7 +47,7 @@ from ...design.variables import CellField
 from ...solvers import NewtonOptions
 from ..config import RunConfig, config_from_dict
 from ..scatter_spec import ScatterSpec, parse_scatter
-from ..sweep import _client, _close
+from ..sweep import _client, _close, require_distributed
 from .build import design_problem
 from .config import DesignSection
 
@@ -119,11 +119,14 @@ def _shifts(cfg: RunConfig, section: DesignSection, nominal: DesignProblem,
 
 
 def _sample_problem(cfg: RunConfig, section: DesignSection, smoke: bool,
-                    overrides: Mapping[str, Any], shifts: Mapping[str, tuple]
-                    ) -> DesignProblem:
+                    overrides: Mapping[str, Any], shifts: Mapping[str, tuple],
+                    z0: np.ndarray) -> LocalSample:
+    """One sample's design problem (the scaled start of the drawn design's, exactly)."""
     sample_cfg = config_from_dict(cfg.raw, cfg.source, cfg.base_dir,
                                   {**cfg.overrides, **overrides})
-    return design_problem(sample_cfg, section, smoke, shifts=shifts)
+    problem = design_problem(sample_cfg, section, smoke, shifts=shifts)
+    problem.z0 = np.array(z0, dtype=float)
+    return LocalSample(problem)
 
 
 class _SampleActor:
@@ -132,9 +135,7 @@ class _SampleActor:
 
     def __init__(self, cfg: RunConfig, section: DesignSection, smoke: bool,
                  overrides: Mapping[str, Any], shifts: Mapping[str, tuple], z0: np.ndarray):
-        problem = _sample_problem(cfg, section, smoke, overrides, shifts)
-        problem.z0 = np.asarray(z0, dtype=float)
-        self.sample = LocalSample(problem)
+        self.sample = _sample_problem(cfg, section, smoke, overrides, shifts, z0)
 
     def evaluate(self, z: np.ndarray, gradient: bool, newton: NewtonOptions | None
                  ) -> SampleResult:
@@ -168,13 +169,10 @@ def robust_problem(cfg: RunConfig, section: DesignSection, nominal: DesignProble
     plans = [_shifts(cfg, section, nominal, spec, columns[i]) for i in range(n)]
     inputs = [{p.key: float(columns[i, j]) for j, p in enumerate(spec.parameters)}
               for i in range(n)]
+    require_distributed("design.robust")  # the yields are sweeps, whatever the workers
     workers = min(n, robust.workers or available_cores())
     if workers <= 1:
-        samples = []
-        for overrides, shifts in plans:
-            problem = _sample_problem(cfg, section, smoke, overrides, shifts)
-            problem.z0 = nominal.z0.copy()
-            samples.append(LocalSample(problem))
+        samples = [_sample_problem(cfg, section, smoke, o, s, nominal.z0) for o, s in plans]
         problem = RobustProblem(nominal, samples, robust.k, inputs)
         problem.workers = 1
         yield problem

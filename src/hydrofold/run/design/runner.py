@@ -300,6 +300,7 @@ class _Design:
         # best.toml and best/ are of the design itself
         self.robust = isinstance(problem, RobustProblem)
         self.nominal = problem.nominal if self.robust else problem
+        self._drawn: dict[bytes, Evaluation] = {}
 
     # ------------------------------------------------------------- the run
     def on_evaluation(self, ev: Evaluation) -> None:
@@ -511,9 +512,9 @@ class _Design:
         expected = best.objective
         if self.robust:
             # best/ is the design as drawn: its objective is the nominal problem's at the
-            # best design (by its path, as best/ follows it), not the sample average
-            expected = p.evaluate(best.z, gradient=False).objective
-            start = p.evaluate(p.z0, gradient=False).objective
+            # best design (by its path, as best/ follows it), not the sample average (which
+            # stays the scale of the start's objective above: a floor of the tolerance only)
+            expected = self.drawn(best.z).objective
         tolerance = REPRODUCED_RTOL * max(abs(expected), 1e-6 * abs(start))
         out = {"objective": None, "design_objective": expected, "difference": None,
                "tolerance": tolerance, "agrees": False, "terms": {}, "warning": ""}
@@ -543,6 +544,14 @@ class _Design:
                               f"{value:.6g} from its run against {expected:.6g} "
                               f"(tolerance {tolerance:.2g}; another branch of the path?)")
         return out
+
+    def drawn(self, z: np.ndarray) -> Evaluation:
+        """The drawn (nominal) problem's evaluation at ``z`` by its path, as ``best/`` and the
+        pictures need it (once per design)."""
+        key = np.asarray(z, dtype=float).tobytes()
+        if key not in self._drawn:
+            self._drawn[key] = self.nominal.evaluate(z, gradient=False)
+        return self._drawn[key]
 
     def robust_record(self, best: Evaluation) -> dict[str, Any]:
         """``design.json``'s ``robust``: the sample, ``k`` and the best design's sample
@@ -607,7 +616,8 @@ class _Design:
 
         def state(z):
             structure = p.structure(p.values(z))
-            ev = p.evaluate(z, gradient=False, warm=self.record.optimization.warm)
+            ev = self.drawn(z) if self.robust else \
+                p.evaluate(z, gradient=False, warm=self.record.optimization.warm)
             return structure, structure.model.dofs.full(ev.states[T]).reshape(-1, 2)
 
         structure, u = state(best.z)
